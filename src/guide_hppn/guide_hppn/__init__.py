@@ -1,0 +1,1 @@
+"""Depth VAE and human path prediction network (HPPN): training and inference."""

@@ -1,0 +1,1 @@
+"""Linear guidance policy, its CMA-ES trainer on the HPPN, and the LSTM baseline."""

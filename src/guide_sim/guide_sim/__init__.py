@@ -1,0 +1,1 @@
+"""Simulated blindfolded participants, data collection to rosbag2, dataset reader."""
