@@ -1,0 +1,1 @@
+"""Omega.7 haptic handle: device interface, simulated twin, Force Dimension backend."""

@@ -1,0 +1,177 @@
+"""stella_b2_driver: the Stella B2 wheel driver node.
+
+Subscribes wheel_cmd (guide_msgs/WheelCommand); sends every command to the
+base at once and keeps a control exchange going at control_rate_hz; publishes
+odom (nav_msgs/Odometry), robot_motion (guide_msgs/RobotMotion, once per
+250 ms step) and /diagnostics. backend 'serial' opens `port` with pyserial;
+backend 'sim' starts a simulated controller on a pseudo-terminal first and
+opens that, so the same node runs on the robot, in tests and in the demo.
+"""
+
+import math
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from guide_msgs.msg import RobotMotion, WheelCommand
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from std_msgs.msg import Bool
+
+import guide_paper as paper
+from guide_drivers import ros_util
+from guide_drivers.kinematics import DiffDriveGeometry, Pose2D
+from guide_drivers.sim_b2_controller import SimB2Controller
+from guide_drivers.stella_b2.driver import DriverConfig, Level, StellaB2Driver
+from guide_drivers.stella_b2.protocol import STATE_TEXT, StopMode
+from guide_drivers.stella_b2.safety import SafetyLimits
+
+
+class StellaB2Node(Node):
+    def __init__(self):
+        super().__init__('stella_b2_driver')
+        d = ros_util.declare
+        backend = d(self, 'backend', 'serial', "'serial': a real port; 'sim': a simulated "
+                    'controller on a pseudo-terminal')
+        port = d(self, 'port', '/dev/ttyUSB0', 'serial device of the B2 controller')
+        baud = d(self, 'baud', 115200, 'serial baud rate (B2: 115200 8N1)')
+        geometry = DiffDriveGeometry(
+            wheel_radius_m=d(self, 'wheel_radius_m', paper.WHEEL_RADIUS_M, 'wheel radius, m'),
+            wheelbase_m=d(self, 'wheelbase_m', paper.WHEELBASE_M, 'distance between wheels, m'),
+            gear_ratio=d(self, 'gear_ratio', paper.GEAR_RATIO,
+                         'motor revolutions per wheel revolution'),
+            encoder_counts_per_motor_rev=d(self, 'encoder_counts_per_motor_rev',
+                                           paper.ENCODER_COUNTS_PER_MOTOR_REV,
+                                           'encoder counts per motor revolution'))
+        limits = SafetyLimits(
+            max_wheel_radps=d(self, 'max_wheel_radps', paper.MAX_WHEEL_RADPS,
+                              'wheel speeds are clamped to this, rad/s at the wheel'),
+            reject_wheel_radps=d(self, 'reject_wheel_radps', 2.0 * paper.MAX_WHEEL_RADPS,
+                                 'commands above this are refused and stop the base, rad/s'),
+            command_timeout_s=d(self, 'command_timeout_s', 2.0 * paper.STEP_S,
+                                'watchdog: stop when no command arrived for this long, s'),
+            stop_threshold=d(self, 'stop_threshold', paper.STOP_THRESHOLD,
+                             'stop_degree above this stops the base'))
+        self.config = DriverConfig(
+            port=port, baud=baud, geometry=geometry, limits=limits,
+            left_sign=d(self, 'left_sign', 1, '+1 if positive CV on the left motor is forward'),
+            right_sign=d(self, 'right_sign', 1, '+1 if positive CV on the right motor is '
+                         'forward'),
+            reply_timeout_s=d(self, 'reply_timeout_s', 0.1, 'how long to wait for a reply, s'),
+            max_failures=d(self, 'max_failures', 3, 'failed exchanges in a row before the '
+                           'port is reopened'),
+            reconnect_min_s=d(self, 'reconnect_min_s', 0.5, 'first reconnect back-off, s'),
+            reconnect_max_s=d(self, 'reconnect_max_s', 5.0, 'longest reconnect back-off, s'),
+            stop_mode=StopMode(d(self, 'stop_mode', 3, 'CSTOP mode: 1 free, 2 hold, '
+                                 '3 decelerate then hold')))
+        rate_hz = d(self, 'control_rate_hz', 20.0, 'control exchanges per second')
+        self.step_s = d(self, 'step_s', paper.STEP_S, 'robot_motion period, s')
+        self.odom_frame = d(self, 'odom_frame', 'odom', 'frame of the odometry pose')
+        self.base_frame = d(self, 'base_frame', 'base_link', 'frame of the robot')
+        grip_check = d(self, 'grip_check', False, 'stop while handle/grip reports the user '
+                       'let go')
+
+        self.sim = None
+        if backend == 'sim':
+            self.sim = SimB2Controller().start()
+            self.config.port = self.sim.port
+            self.get_logger().info(f'simulated B2 controller on {self.sim.port}')
+        elif backend != 'serial':
+            raise ValueError(f"backend must be 'serial' or 'sim', not {backend!r}")
+
+        self.driver = StellaB2Driver(self.config, self._log)
+        self.odom_pub = self.create_publisher(Odometry, 'odom', ros_util.COMMAND_QOS)
+        self.motion_pub = self.create_publisher(RobotMotion, 'robot_motion',
+                                                ros_util.COMMAND_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(WheelCommand, 'wheel_cmd', self._on_command,
+                                 ros_util.COMMAND_QOS)
+        if grip_check:
+            self.create_subscription(Bool, 'handle/grip', self._on_grip, ros_util.LATCHED_QOS)
+        self._step_start = Pose2D()
+        self._step_time = time.monotonic()
+        self.driver.connect(time.monotonic())
+        self.create_timer(1.0 / rate_hz, self._tick)
+        self.create_timer(self.step_s, self._publish_step)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _log(self, level, text):
+        logger = self.get_logger()
+        {Level.INFO: logger.info, Level.WARN: logger.warning, Level.ERROR: logger.error}[level](
+            text)
+        if level >= Level.WARN:
+            self._publish_diagnostics()
+
+    def _on_command(self, msg: WheelCommand):
+        self.driver.command(msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree,
+                            time.monotonic())
+
+    def _on_grip(self, msg: Bool):
+        if not msg.data and not self.driver.gate.blocked_reason:
+            self.driver.gate.block('the user let go of the handle')
+            self._log(Level.ERROR, 'grip lost: the user let go of the handle; stopping')
+            self.driver.tick(time.monotonic())
+        elif msg.data and self.driver.gate.blocked_reason == 'the user let go of the handle':
+            self.driver.gate.unblock()
+            self._log(Level.INFO, 'grip back; waiting for a fresh command')
+
+    def _tick(self):
+        self.driver.tick(time.monotonic())
+        self._publish_odom()
+
+    def _publish_odom(self):
+        odo = self.driver.odometry
+        msg = Odometry()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.odom_frame
+        msg.child_frame_id = self.base_frame
+        msg.pose.pose.position.x = odo.pose.x_m
+        msg.pose.pose.position.y = odo.pose.y_m
+        msg.pose.pose.orientation.z = math.sin(odo.pose.theta_rad / 2.0)
+        msg.pose.pose.orientation.w = math.cos(odo.pose.theta_rad / 2.0)
+        msg.twist.twist.linear.x = odo.v_mps
+        msg.twist.twist.angular.z = odo.w_radps
+        self.odom_pub.publish(msg)
+
+    def _publish_step(self):
+        now = time.monotonic()
+        pose = self.driver.odometry.pose
+        dx, dy, dtheta = self._step_start.relative(pose)
+        msg = RobotMotion(dx_m=dx, dy_m=dy, dtheta_rad=dtheta, dt_s=now - self._step_time)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.base_frame
+        self.motion_pub.publish(msg)
+        self._step_start, self._step_time = pose, now
+
+    def _publish_diagnostics(self):
+        s = self.driver.status
+        gate = self.driver.gate
+        now = time.monotonic()
+        if not s.connected:
+            level, message = ros_util.ERROR, 'not connected'
+        elif s.base_state is not None and s.base_state.is_fault:
+            level, message = ros_util.ERROR, f'base fault: {STATE_TEXT[s.base_state]}'
+        elif gate.blocked_reason:
+            level, message = ros_util.WARN, f'blocked: {gate.blocked_reason}'
+        elif not gate.target.move and gate.target.reason:
+            level, message = ros_util.WARN if 'watchdog' in gate.target.reason or \
+                'failed' in gate.target.reason else ros_util.OK, gate.target.reason
+        else:
+            level, message = ros_util.OK, 'moving' if gate.target.move else 'stopped'
+        values = {
+            'hardware_id': self.config.port, 'connected': s.connected,
+            'base_state': '' if s.base_state is None else int(s.base_state),
+            'base_state_text': '' if s.base_state is None else STATE_TEXT[s.base_state],
+            'moving': gate.target.move, 'last_command_age_s': gate.command_age_s(now),
+            'refusals': s.refusals, 'clamps': s.clamps, 'failed_exchanges': s.total_failures,
+            'reconnect_attempts': s.reconnect_attempts, 'last_event': s.last_reason}
+        self.diag_pub.publish(ros_util.diagnostic(self, 'base', level, message, values))
+
+    def shutdown(self):
+        self.driver.shutdown()
+        if self.sim is not None:
+            self.sim.close()
+
+
+def main(args=None):
+    sys.exit(ros_util.spin_node(StellaB2Node, args))
