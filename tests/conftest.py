@@ -26,3 +26,12 @@ def launcher(domain_id, tmp_path):
     launch = Launcher(domain_id, tmp_path)
     yield launch
     launch.close()
+
+
+@pytest.fixture
+def probe(domain_id):
+    from helpers.ros_probe import RosProbe
+
+    node = RosProbe(domain_id)
+    yield node
+    node.close()

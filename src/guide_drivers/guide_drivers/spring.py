@@ -36,6 +36,6 @@ class Spring2D:
         return force, False
 
     def user_force(self, position_m):
-        """The user's push (x, y) as the spring measures it: k times the displacement, N."""
+        """Return the user's push (x, y) as the spring measures it: k * displacement, N."""
         p = np.asarray(position_m, dtype=float)
         return self.k_npm * p[:2]

@@ -13,18 +13,18 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from guide_msgs.msg import RobotMotion, WheelCommand
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from std_msgs.msg import Bool
 
-import guide_paper as paper
 from guide_drivers import ros_util
 from guide_drivers.kinematics import DiffDriveGeometry, Pose2D
 from guide_drivers.sim_b2_controller import SimB2Controller
 from guide_drivers.stella_b2.driver import DriverConfig, Level, StellaB2Driver
 from guide_drivers.stella_b2.protocol import STATE_TEXT, StopMode
 from guide_drivers.stella_b2.safety import SafetyLimits
+from guide_msgs.msg import RobotMotion, WheelCommand
+import guide_paper as paper
 
 
 class StellaB2Node(Node):
@@ -71,6 +71,7 @@ class StellaB2Node(Node):
         grip_check = d(self, 'grip_check', False, 'stop while handle/grip reports the user '
                        'let go')
 
+        self._grip_lost = False
         self.sim = None
         if backend == 'sim':
             self.sim = SimB2Controller().start()
@@ -96,24 +97,29 @@ class StellaB2Node(Node):
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _log(self, level, text):
-        logger = self.get_logger()
-        {Level.INFO: logger.info, Level.WARN: logger.warning, Level.ERROR: logger.error}[level](
-            text)
+        # rclpy fixes one severity per call site, hence three calls.
+        if level == Level.ERROR:
+            self.get_logger().error(text)
+        elif level == Level.WARN:
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
         if level >= Level.WARN:
             self._publish_diagnostics()
 
     def _on_command(self, msg: WheelCommand):
+        if self._grip_lost:
+            self.driver.block('grip', 'grip lost: the user let go of the handle')
         self.driver.command(msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree,
                             time.monotonic())
 
     def _on_grip(self, msg: Bool):
-        if not msg.data and not self.driver.gate.blocked_reason:
-            self.driver.gate.block('the user let go of the handle')
-            self._log(Level.ERROR, 'grip lost: the user let go of the handle; stopping')
+        self._grip_lost = not msg.data
+        if not msg.data:
+            self.driver.block('grip', 'grip lost: the user let go of the handle')
             self.driver.tick(time.monotonic())
-        elif msg.data and self.driver.gate.blocked_reason == 'the user let go of the handle':
-            self.driver.gate.unblock()
-            self._log(Level.INFO, 'grip back; waiting for a fresh command')
+        else:
+            self.driver.unblock('grip', 'grip back; waiting for a fresh command')
 
     def _tick(self):
         self.driver.tick(time.monotonic())

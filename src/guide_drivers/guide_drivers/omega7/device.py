@@ -35,7 +35,7 @@ class HapticDevice:
         raise NotImplementedError
 
     def button(self) -> bool:
-        """True while the user presses the deadman button (holds the handle)."""
+        """Return True while the user presses the deadman button (holds the handle)."""
         raise NotImplementedError
 
     def close(self):
@@ -87,7 +87,7 @@ class SimulatedOmega7(HapticDevice):
             self._v[over] = 0.0
 
     def set_hand(self, force_n, gripped: bool = True):
-        """What the simulated hand does: its force on the handle (N) and whether it holds it."""
+        """Set what the simulated hand does: its force on the handle (N), whether it holds it."""
         with self._lock:
             self.hand_force_n = np.asarray(force_n, dtype=float).reshape(3) if gripped \
                 else np.zeros(3)

@@ -82,6 +82,7 @@ class StellaB2Driver:
         self._backoff_s = config.reconnect_min_s
         self._last_read_s = None
         self._last_reason = ''
+        self._block_kind = None
 
     # --- connection ------------------------------------------------------------
     def connect(self, now_s: float) -> bool:
@@ -104,8 +105,9 @@ class StellaB2Driver:
         self._backoff_s = self.config.reconnect_min_s
         self.odometry.reset_counts()
         self._last_read_s = None
-        self.gate.unblock()
-        self.gate.stop('connected; waiting for a fresh command')
+        # Commands wait for one good exchange: a new link is not trusted yet.
+        self._block_kind = 'link'
+        self.gate.block('link not verified yet')
         self._say(Level.INFO, f'connected to the B2 on {self.config.port}; base stopped')
         return True
 
@@ -120,6 +122,7 @@ class StellaB2Driver:
     def _lost(self, now_s: float, reason: str):
         self._close_port()
         self.status.connected = False
+        self._block_kind = 'lost'
         self.gate.block(f'connection lost ({reason})')
         self._next_retry_s = now_s + self._backoff_s
         self._say(Level.ERROR, f'lost the B2 on {self.config.port}: {reason}; reconnecting in '
@@ -172,6 +175,8 @@ class StellaB2Driver:
             self._failed(now_s, str(err))
             return
         self.status.consecutive_failures = 0
+        if self._block_kind == 'link':
+            self._unblock('link healthy again; waiting for a fresh command')
         self._on_reply(reply, state, now_s)
 
     @staticmethod
@@ -182,9 +187,9 @@ class StellaB2Driver:
     def _failed(self, now_s: float, reason: str):
         self.status.consecutive_failures += 1
         self.status.total_failures += 1
-        self.gate.stop(f'stopped after a failed exchange: {reason}')
+        self._block('link', f'link fault: {reason}')
         self._say(Level.ERROR, f'failed exchange ({self.status.consecutive_failures}/'
-                  f'{self.config.max_failures}): {reason}; base stopped', force=True)
+                  f'{self.config.max_failures} before reconnecting)', force=True)
         try:
             self._link.stop(self.config.stop_mode)
             self._stop_sent = True
@@ -201,15 +206,35 @@ class StellaB2Driver:
         previous = self.status.base_state
         self.status.base_state = state
         if state is not None and state.is_fault:
-            if not self.gate.blocked_reason:
-                self.gate.block(f'base fault: {protocol.STATE_TEXT[state]} (GSTATE {int(state)})')
-                self._say(Level.ERROR, f'base reports {protocol.STATE_TEXT[state]} '
-                          f'(GSTATE {int(state)}); stopping and refusing commands')
-                self._link.stop(self.config.stop_mode)
-                self._stop_sent = True
-        elif previous is not None and previous.is_fault and self.gate.blocked_reason:
-            self.gate.unblock()
-            self._say(Level.INFO, 'base fault cleared; waiting for a fresh command')
+            if self._block_kind != 'base':
+                self._block('base', f'base fault: {protocol.STATE_TEXT[state]} '
+                            f'(GSTATE {int(state)})')
+                try:
+                    self._link.stop(self.config.stop_mode)
+                    self._stop_sent = True
+                except LinkLost as err:
+                    self._lost(now_s, str(err))
+        elif self._block_kind == 'base':
+            self._unblock(f'base fault cleared (was GSTATE {int(previous)}); '
+                          f'waiting for a fresh command')
+
+    def block(self, kind: str, reason: str):
+        """Stop the base and refuse commands until unblock(kind); kind names the cause."""
+        self._block(kind, reason)
+
+    def unblock(self, kind: str, text: str):
+        if self._block_kind == kind:
+            self._unblock(text)
+
+    def _block(self, kind, reason):
+        self._block_kind = kind
+        self.gate.block(reason)
+        self._say(Level.ERROR, f'{reason}; base stopped, commands refused', force=True)
+
+    def _unblock(self, text):
+        self._block_kind = None
+        self.gate.unblock()
+        self._say(Level.INFO, text)
 
     def shutdown(self):
         """Stop the base, then close the port: the last frame written is a stop."""

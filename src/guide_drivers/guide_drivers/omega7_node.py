@@ -1,0 +1,188 @@
+"""omega7_spring: renders the paper's 2-D spring on the Omega.7 and publishes the user's push.
+
+A haptic thread runs the spring at haptic_rate_hz (about 1 kHz); the node
+publishes handle/force (geometry_msgs/WrenchStamped, the force the user
+applies, N, frame `handle`) and handle/position (geometry_msgs/PointStamped, m)
+at the 4 Hz sample rate, handle/force_fast at fast_rate_hz, handle/grip
+(std_msgs/Bool, latched) when grip_check is on, and /diagnostics. With backend
+'sim' a SimulatedOmega7 is pushed by sim/hand_force (WrenchStamped) and held
+while sim/hand_grip (Bool) is true.
+"""
+
+import sys
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PointStamped, WrenchStamped
+import numpy as np
+from rclpy.node import Node
+from std_msgs.msg import Bool
+
+from guide_drivers import ros_util
+from guide_drivers.omega7.device import ForceDimensionOmega7, HapticDeviceError, SimulatedOmega7
+from guide_drivers.spring import Spring2D
+import guide_paper as paper
+
+
+class HapticLoop:
+    """The spring law at a fixed rate in its own thread; the latest sample under a lock."""
+
+    def __init__(self, device, spring: Spring2D, rate_hz: float):
+        self.device = device
+        self.spring = spring
+        self.period_s = 1.0 / rate_hz
+        self._lock = threading.Lock()
+        self._sample = (np.zeros(3), np.zeros(2), False, True)
+        self.error = None
+        self.loops = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='haptic', daemon=True)
+
+    def start(self):
+        self._thread.start()
+        return self
+
+    def sample(self):
+        """(position m, user force N, saturated, gripped) of the latest loop."""
+        with self._lock:
+            return self._sample
+
+    def _run(self):
+        next_t = time.monotonic()
+        try:
+            while not self._stop.is_set():
+                p = self.device.position_m()
+                v = self.device.velocity_mps()
+                force, saturated = self.spring.rendered_force(p, v)
+                self.device.set_force(force)
+                gripped = self.device.button()
+                with self._lock:
+                    self._sample = (p, self.spring.user_force(p), saturated, gripped)
+                    self.loops += 1
+                next_t += self.period_s
+                delay = next_t - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                else:
+                    next_t = time.monotonic()
+        except HapticDeviceError as err:
+            self.error = err
+            try:
+                self.device.set_force([0.0, 0.0, 0.0])
+            except Exception:
+                pass
+
+    def stop(self):
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(1.0)
+
+
+class Omega7Node(Node):
+    def __init__(self):
+        super().__init__('omega7_spring')
+        d = ros_util.declare
+        backend = d(self, 'backend', 'dhd', "'dhd': Force Dimension SDK; 'sim': simulated handle")
+        self.spring = Spring2D(
+            k_npm=d(self, 'k_npm', paper.SPRING_K_NPM, 'planar spring stiffness, N/m'),
+            k_z_npm=d(self, 'k_z_npm', 2000.0, 'stiffness holding the handle to the plane, N/m'),
+            damping_nspm=d(self, 'damping_nspm', 5.0, 'damping of the rendered force, N*s/m'),
+            max_force_n=d(self, 'max_force_n', paper.OMEGA7_MAX_FORCE_N,
+                          'force saturation of the device, N'))
+        rate_hz = d(self, 'haptic_rate_hz', 1000.0, 'haptic loop rate, Hz')
+        publish_hz = d(self, 'publish_rate_hz', 1.0 / paper.STEP_S, 'handle/force rate, Hz')
+        fast_hz = d(self, 'fast_rate_hz', 50.0, 'handle/force_fast rate, Hz (0: off)')
+        self.frame_id = d(self, 'frame_id', 'handle', 'frame of the force and position')
+        self.grip_check = d(self, 'grip_check', False, 'publish handle/grip from the button')
+        device_index = d(self, 'device_index', -1, 'DHD device index (-1: first found)')
+
+        if backend == 'sim':
+            self.device = SimulatedOmega7(max_force_n=self.spring.max_force_n)
+            self.create_subscription(WrenchStamped, 'sim/hand_force', self._on_hand,
+                                     ros_util.COMMAND_QOS)
+            self.create_subscription(Bool, 'sim/hand_grip', self._on_grip, ros_util.COMMAND_QOS)
+            self._hand_gripped = True
+        elif backend == 'dhd':
+            self.device = ForceDimensionOmega7(device_index, self.spring.max_force_n)
+        else:
+            raise ValueError(f"backend must be 'dhd' or 'sim', not {backend!r}")
+        self.device.open()
+        self.loop = HapticLoop(self.device, self.spring, rate_hz).start()
+        self.get_logger().info(f'{backend} Omega.7 open; spring {self.spring.k_npm:.0f} N/m, '
+                               f'saturation {self.spring.max_force_n:.1f} N, '
+                               f'loop {rate_hz:.0f} Hz')
+
+        self.force_pub = self.create_publisher(WrenchStamped, 'handle/force', ros_util.COMMAND_QOS)
+        self.position_pub = self.create_publisher(PointStamped, 'handle/position',
+                                                  ros_util.COMMAND_QOS)
+        self.grip_pub = self.create_publisher(Bool, 'handle/grip', ros_util.LATCHED_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._last_grip = None
+        self.create_timer(1.0 / publish_hz, self._publish)
+        if fast_hz > 0:
+            self.fast_pub = self.create_publisher(WrenchStamped, 'handle/force_fast',
+                                                  ros_util.SENSOR_QOS)
+            self.create_timer(1.0 / fast_hz, self._publish_fast)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _on_hand(self, msg: WrenchStamped):
+        f = msg.wrench.force
+        self.device.set_hand([f.x, f.y, f.z], self._hand_gripped)
+
+    def _on_grip(self, msg: Bool):
+        self._hand_gripped = bool(msg.data)
+        if not msg.data:
+            self.device.set_hand([0.0, 0.0, 0.0], False)
+
+    def _check(self):
+        if self.loop.error is not None:
+            self._publish_diagnostics()
+            raise HapticDeviceError(f'haptic loop stopped, forces off: {self.loop.error}')
+
+    def _wrench(self, force):
+        msg = WrenchStamped()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.frame_id
+        msg.wrench.force.x, msg.wrench.force.y = float(force[0]), float(force[1])
+        return msg
+
+    def _publish(self):
+        self._check()
+        p, force, _, gripped = self.loop.sample()
+        self.force_pub.publish(self._wrench(force))
+        point = PointStamped()
+        point.header = self._wrench(force).header
+        point.point.x, point.point.y, point.point.z = (float(v) for v in p)
+        self.position_pub.publish(point)
+        if self.grip_check and gripped != self._last_grip:
+            self._last_grip = gripped
+            self.grip_pub.publish(Bool(data=bool(gripped)))
+            if not gripped:
+                self.get_logger().warning('grip lost: the user let go of the handle')
+
+    def _publish_fast(self):
+        self.fast_pub.publish(self._wrench(self.loop.sample()[1]))
+
+    def _publish_diagnostics(self):
+        p, force, saturated, gripped = self.loop.sample()
+        if self.loop.error is not None:
+            level, message = ros_util.ERROR, f'device error: {self.loop.error}'
+        elif saturated:
+            level, message = ros_util.WARN, 'force saturated'
+        else:
+            level, message = ros_util.OK, 'spring on'
+        self.diag_pub.publish(ros_util.diagnostic(self, 'handle', level, message, {
+            'user_force_x_n': float(force[0]), 'user_force_y_n': float(force[1]),
+            'saturated': saturated, 'gripped': gripped, 'haptic_loops': self.loop.loops}))
+
+    def shutdown(self):
+        self.loop.stop()
+        try:
+            self.device.set_force([0.0, 0.0, 0.0])
+        finally:
+            self.device.close()
+
+
+def main(args=None):
+    sys.exit(ros_util.spin_node(Omega7Node, args))

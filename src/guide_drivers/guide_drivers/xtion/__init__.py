@@ -1,0 +1,1 @@
+"""Xtion depth camera: device interface, simulated twin, OpenNI2 backend, depth codecs."""

@@ -1,0 +1,137 @@
+"""xtion_depth: publishes the backward Xtion's depth image at the 4 Hz sample rate.
+
+camera/depth/image_raw (sensor_msgs/Image, 16UC1, mm, sensor-data QoS),
+camera/depth/camera_info, and, with publish_compressed, camera/depth/image_raw/
+compressedDepth (sensor_msgs/CompressedImage, PNG) for recording. With backend
+'sim' the image shows the person at sim/person_pose (geometry_msgs/PoseStamped
+in base_link); with 'openni2' it comes from the device, reopened on loss.
+"""
+
+import math
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+
+from guide_drivers import ros_util
+from guide_drivers.depth_render import CameraModel
+from guide_drivers.xtion.codec import COMPRESSED_DEPTH_FORMAT, encode_png
+from guide_drivers.xtion.device import DepthDeviceError, OpenNI2Xtion, SimulatedXtion
+import guide_paper as paper
+
+
+def yaw_of(q) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def camera_info(camera: CameraModel, header) -> CameraInfo:
+    f = camera.focal_px
+    info = CameraInfo(header=header, width=camera.width_px, height=camera.height_px,
+                      distortion_model='plumb_bob')
+    info.d = [0.0] * 5
+    info.k = [f, 0.0, camera.cx, 0.0, f, camera.cy, 0.0, 0.0, 1.0]
+    info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    info.p = [f, 0.0, camera.cx, 0.0, 0.0, f, camera.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return info
+
+
+def depth_image(depth_mm, header) -> Image:
+    return Image(header=header, height=depth_mm.shape[0], width=depth_mm.shape[1],
+                 encoding='16UC1', is_bigendian=0, step=2 * depth_mm.shape[1],
+                 data=depth_mm.tobytes())
+
+
+class XtionNode(Node):
+    def __init__(self):
+        super().__init__('xtion_depth')
+        d = ros_util.declare
+        backend = d(self, 'backend', 'openni2', "'openni2': a real Xtion; 'sim': rendered")
+        rate_hz = d(self, 'rate_hz', 1.0 / paper.STEP_S, 'publication rate, Hz (device: 30)')
+        self.frame_id = d(self, 'frame_id', 'camera_depth_optical_frame', 'optical frame')
+        self.publish_compressed = d(self, 'publish_compressed', True,
+                                    'also publish the PNG compressedDepth copy')
+        self.reconnect_s = d(self, 'reconnect_s', 1.0, 'wait before reopening a lost device, s')
+        self.camera = CameraModel(
+            width_px=d(self, 'width_px', paper.DEPTH_WIDTH_PX, 'image width, px'),
+            height_px=d(self, 'height_px', paper.DEPTH_HEIGHT_PX, 'image height, px'))
+        if backend == 'sim':
+            self.device = SimulatedXtion(self.camera, seed=d(self, 'seed', 0, 'noise seed'))
+            self.create_subscription(PoseStamped, 'sim/person_pose', self._on_person,
+                                     ros_util.COMMAND_QOS)
+        elif backend == 'openni2':
+            self.device = OpenNI2Xtion(
+                d(self, 'library_path', '/usr/lib/x86_64-linux-gnu', 'folder of libOpenNI2.so'),
+                d(self, 'device_uri', '', "device URI, '.oni' file, or '' for the first"),
+                self.camera.width_px, self.camera.height_px)
+        else:
+            raise ValueError(f"backend must be 'openni2' or 'sim', not {backend!r}")
+        self.image_pub = self.create_publisher(Image, 'camera/depth/image_raw',
+                                               ros_util.SENSOR_QOS)
+        self.info_pub = self.create_publisher(CameraInfo, 'camera/depth/camera_info',
+                                              ros_util.SENSOR_QOS)
+        self.compressed_pub = self.create_publisher(
+            CompressedImage, 'camera/depth/image_raw/compressedDepth', ros_util.SENSOR_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.device.open()
+        self._open = True
+        self._frames = 0
+        self._retry_at = None
+        self._last_error = ''
+        self.get_logger().info(f'{backend} depth camera open, publishing at {rate_hz:.1f} Hz')
+        self.create_timer(1.0 / rate_hz, self._publish)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _on_person(self, msg: PoseStamped):
+        p = msg.pose.position
+        self.device.set_person(p.x, p.y, yaw_of(msg.pose.orientation))
+
+    def _publish(self):
+        now = self.get_clock().now()
+        if not self._open:
+            if now.nanoseconds * 1e-9 < self._retry_at:
+                return
+            try:
+                self.device.open()
+                self._open = True
+                self.get_logger().info('depth camera reopened')
+            except DepthDeviceError as err:
+                self._failed(str(err), now)
+                return
+        try:
+            depth = self.device.read_mm()
+        except DepthDeviceError as err:
+            self.device.close()
+            self._open = False
+            self._failed(str(err), now)
+            return
+        header = Image().header
+        header.stamp = now.to_msg()
+        header.frame_id = self.frame_id
+        self.image_pub.publish(depth_image(depth, header))
+        self.info_pub.publish(camera_info(self.camera, header))
+        if self.publish_compressed:
+            self.compressed_pub.publish(CompressedImage(header=header,
+                                                        format=COMPRESSED_DEPTH_FORMAT,
+                                                        data=encode_png(depth)))
+        self._frames += 1
+
+    def _failed(self, text, now):
+        self._last_error = text
+        self._retry_at = now.nanoseconds * 1e-9 + self.reconnect_s
+        self.get_logger().error(f'{text}; retrying in {self.reconnect_s:.1f} s')
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self):
+        level, message = (ros_util.OK, 'streaming') if self._open else \
+            (ros_util.ERROR, f'no device: {self._last_error}')
+        self.diag_pub.publish(ros_util.diagnostic(self, 'depth', level, message, {
+            'frames': self._frames, 'last_error': self._last_error}))
+
+    def shutdown(self):
+        self.device.close()
+
+
+def main(args=None):
+    sys.exit(ros_util.spin_node(XtionNode, args))
