@@ -169,5 +169,6 @@ def _sense(depth_m, cam: CameraModel, noise, rng, shadow_px):
                 shadow[:, k:] |= jump[:, :-k]
             valid &= ~shadow
         valid &= rng.random(z_mm.shape) >= noise.dropout
+    valid &= (z_mm >= cam.min_range_m * 1000.0) & (z_mm <= cam.max_range_m * 1000.0)
     out = np.where(valid, np.clip(np.round(z_mm), 1, 65535), 0)
     return out.astype(np.uint16)
