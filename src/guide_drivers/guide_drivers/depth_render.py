@@ -9,6 +9,7 @@ and reports 0 outside the 0.4-4.5 m range. Images are uint16 millimetres.
 """
 
 from dataclasses import dataclass
+import functools
 import math
 
 import numpy as np
@@ -58,10 +59,17 @@ class SensorNoise:
     shadow_px: int = 3
 
 
+@functools.lru_cache(maxsize=8)
 def _rays(cam: CameraModel, step: int):
+    """Per-column and per-row ray slopes, and the per-pixel ray directions (X, Y, 1)."""
     u = np.arange(0, cam.width_px, step, dtype=np.float64)
     v = np.arange(0, cam.height_px, step, dtype=np.float64)
-    return (u - cam.cx) / cam.focal_px, (v - cam.cy) / cam.focal_px
+    ax, ay = (u - cam.cx) / cam.focal_px, (v - cam.cy) / cam.focal_px
+    dirs = np.stack(np.broadcast_arrays(ax[None, :], ay[:, None], np.ones((ay.size, 1))),
+                    axis=-1)
+    for a in (ax, ay, dirs):
+        a.flags.writeable = False
+    return ax, ay, dirs
 
 
 def render_depth(person_x_m: float, person_y_m: float, person_theta_rad: float,
@@ -76,7 +84,7 @@ def render_depth(person_x_m: float, person_y_m: float, person_theta_rad: float,
     step > 1 renders every step-th pixel (for fast tests and training).
     """
     rng = rng if rng is not None else np.random.default_rng()
-    ax, ay = _rays(cam, step)
+    ax, ay, ray_dirs = _rays(cam, step)
     rows, cols = ay.size, ax.size
     # Camera frame: Z forward (robot -x), X right (robot +y), Y down.
     depth = np.full((rows, cols), np.inf)
@@ -128,8 +136,6 @@ def render_depth(person_x_m: float, person_y_m: float, person_theta_rad: float,
             hand = np.array([*(centre - side * lat * (body.half_width_m + 0.02)), 0.85])
         for s in np.linspace(0.0, 1.0, 9):
             spheres.append((shoulder + s * (hand - shoulder), body.arm_radius_m))
-    ray_dirs = np.stack(np.broadcast_arrays(ax[None, :], ay[:, None], np.ones((rows, 1))),
-                        axis=-1)
     for centre3, radius in spheres:
         sc = np.array([centre3[1], cam.z_m - centre3[2], cam.x_m - centre3[0]])
         if sc[2] <= 0.05:
@@ -159,7 +165,8 @@ def _sense(depth_m, cam: CameraModel, noise, rng, shadow_px):
     z_mm = depth_m * 1000.0
     valid = (depth_m >= cam.min_range_m) & (depth_m <= cam.max_range_m)
     if noise is not None:
-        z_mm = z_mm + rng.standard_normal(z_mm.shape) * noise.sigma_coeff_per_mm * z_mm ** 2
+        z_mm = z_mm + (rng.standard_normal(z_mm.shape, dtype=np.float32)
+                       * noise.sigma_coeff_per_mm * z_mm ** 2)
         # Projector shadow: pixels just right of a jump to a farther surface lose depth.
         if shadow_px:
             jump = np.zeros_like(valid)
@@ -168,7 +175,7 @@ def _sense(depth_m, cam: CameraModel, noise, rng, shadow_px):
             for k in range(1, shadow_px):
                 shadow[:, k:] |= jump[:, :-k]
             valid &= ~shadow
-        valid &= rng.random(z_mm.shape) >= noise.dropout
+        valid &= rng.random(z_mm.shape, dtype=np.float32) >= noise.dropout
     valid &= (z_mm >= cam.min_range_m * 1000.0) & (z_mm <= cam.max_range_m * 1000.0)
     out = np.where(valid, np.clip(np.round(z_mm), 1, 65535), 0)
     return out.astype(np.uint16)

@@ -22,6 +22,50 @@ from guide_drivers.stella_b2.protocol import BaseState, FrameDecoder, StopMode
 import guide_paper as paper
 
 
+class MotorPair:
+    """The B2's two motors: first-order lag toward the target speed, encoder counting.
+
+    Speeds are in CV units (motor-shaft rad/s), right wheel first, as on the wire.
+    The offline simulator in guide_sim drives the same model without a pty.
+    """
+
+    def __init__(self, motor_tau_s: float = 0.08, decel_tau_s: float = 0.25,
+                 counts_per_motor_rev: int = paper.ENCODER_COUNTS_PER_MOTOR_REV):
+        self.motor_tau_s = motor_tau_s
+        self.decel_tau_s = decel_tau_s
+        self.counts_per_rad = counts_per_motor_rev / (2.0 * math.pi)
+        self.target_cv = [0.0, 0.0]
+        self.speed_cv = [0.0, 0.0]
+        self.counts = [0.0, 0.0]
+        self.tau_s = motor_tau_s
+
+    def drive(self, right_cv: float, left_cv: float):
+        self.target_cv = [float(right_cv), float(left_cv)]
+        self.tau_s = self.motor_tau_s
+
+    def stop(self, mode: StopMode):
+        self.target_cv = [0.0, 0.0]
+        if mode == StopMode.HOLD:
+            self.speed_cv = [0.0, 0.0]
+        self.tau_s = self.decel_tau_s if mode == StopMode.FREE else self.motor_tau_s
+
+    def reset(self):
+        self.target_cv = [0.0, 0.0]
+        self.speed_cv = [0.0, 0.0]
+        self.counts = [0.0, 0.0]
+
+    def integrate(self, dt_s: float):
+        """Advance dt_s; return each motor's rotation over it (right, left), rad."""
+        alpha = 1.0 - math.exp(-dt_s / self.tau_s) if dt_s > 0 else 0.0
+        turned = [0.0, 0.0]
+        for i in range(2):
+            before = self.speed_cv[i]
+            self.speed_cv[i] += (self.target_cv[i] - before) * alpha
+            turned[i] = 0.5 * (before + self.speed_cv[i]) * dt_s
+            self.counts[i] += turned[i] * self.counts_per_rad
+        return turned
+
+
 class SimB2Controller:
     """The controller's firmware and motors, simulated in a thread.
 
@@ -33,16 +77,9 @@ class SimB2Controller:
                  decel_tau_s: float = 0.25, counts_per_motor_rev: int =
                  paper.ENCODER_COUNTS_PER_MOTOR_REV, tick_s: float = 0.002):
         self.link_path = link_path
-        self.motor_tau_s = motor_tau_s
-        self.decel_tau_s = decel_tau_s
-        self.counts_per_rad = counts_per_motor_rev / (2.0 * math.pi)
+        self.motors = MotorPair(motor_tau_s, decel_tau_s, counts_per_motor_rev)
         self.tick_s = tick_s
         self._lock = threading.Lock()
-        self.target_cv = [0.0, 0.0]
-        """Right, left target speed, CV units."""
-        self.speed_cv = [0.0, 0.0]
-        self.counts = [0.0, 0.0]
-        self._tau = motor_tau_s
         self.frames = []
         """(monotonic s, payload) of every frame received, in order."""
         self.garbage_received = 0
@@ -112,17 +149,18 @@ class SimB2Controller:
 
     # --- observation for tests and the simulator -----------------------------
     def wheel_speeds_cv(self):
+        """Right, left motor speed, CV units."""
         with self._lock:
-            return tuple(self.speed_cv)
+            return tuple(self.motors.speed_cv)
 
     def encoder_counts(self):
         with self._lock:
-            return tuple(int(c) for c in self.counts)
+            return tuple(int(c) for c in self.motors.counts)
 
     def is_stopped(self, tolerance_cv: float = 0.5) -> bool:
         with self._lock:
-            return (self.target_cv == [0.0, 0.0]
-                    and all(abs(s) < tolerance_cv for s in self.speed_cv))
+            return (self.motors.target_cv == [0.0, 0.0]
+                    and all(abs(s) < tolerance_cv for s in self.motors.speed_cv))
 
     def received(self):
         with self._lock:
@@ -131,7 +169,7 @@ class SimB2Controller:
     def state(self) -> BaseState:
         if self.fault_state is not None:
             return self.fault_state
-        moving = any(abs(s) > 0.5 for s in self.speed_cv)
+        moving = any(abs(s) > 0.5 for s in self.motors.speed_cv)
         return BaseState.RUNNING if moving else BaseState.NORMAL
 
     # --- firmware ------------------------------------------------------------
@@ -151,20 +189,13 @@ class SimB2Controller:
                 time.sleep(self.tick_s)
             now = time.monotonic()
             with self._lock:
-                self._integrate(now - last)
+                self.motors.integrate(now - last)
                 last = now
                 if data and self._master is not None:
                     for payload in self._decoder.feed(data):
                         self.frames.append((now, payload))
                         self._handle(payload)
                     self.garbage_received = self._decoder.garbage_bytes
-
-    def _integrate(self, dt_s: float):
-        alpha = 1.0 - math.exp(-dt_s / self._tau)
-        for i in range(2):
-            before = self.speed_cv[i]
-            self.speed_cv[i] += (self.target_cv[i] - before) * alpha
-            self.counts[i] += 0.5 * (before + self.speed_cv[i]) * dt_s * self.counts_per_rad
 
     def _reply(self, data: bytes):
         if self.fault_no_reply or self._master is None:
@@ -184,29 +215,23 @@ class SimB2Controller:
         except protocol.ProtocolError:
             return
         if cmd.name == 'CV':
-            self.target_cv = [float(cmd.right_cv), float(cmd.left_cv)]
-            self._tau = self.motor_tau_s
+            self.motors.drive(cmd.right_cv, cmd.left_cv)
             if cmd.with_encoders:
-                r, left = (int(c) for c in self.counts)
+                r, left = (int(c) for c in self.motors.counts)
                 self._reply(protocol.encoder_reply(r, left, self.state()))
         elif cmd.name == 'CSTOP':
-            self.target_cv = [0.0, 0.0]
-            if cmd.stop_mode == StopMode.HOLD:
-                self.speed_cv = [0.0, 0.0]
-            self._tau = self.decel_tau_s if cmd.stop_mode == StopMode.FREE else self.motor_tau_s
+            self.motors.stop(cmd.stop_mode)
         elif cmd.name == 'GENC':
-            r, left = (int(c) for c in self.counts)
+            r, left = (int(c) for c in self.motors.counts)
             self._reply(protocol.encoder_reply(r, left, None))
         elif cmd.name == 'GSTATE':
             self._reply(protocol.state_reply(self.state()))
         elif cmd.name.startswith('GVELOCITY'):
-            self._reply(protocol.velocity_reply(*self.speed_cv))
+            self._reply(protocol.velocity_reply(*self.motors.speed_cv))
         elif cmd.name == 'GVERSION':
             self._reply(protocol.version_reply('1.00'))
         elif cmd.name.startswith('CRESET') or cmd.name == 'CINIT':
-            self.target_cv = [0.0, 0.0]
-            self.speed_cv = [0.0, 0.0]
-            self.counts = [0.0, 0.0]
+            self.motors.reset()
 
 
 def main(argv=None):
