@@ -1,0 +1,59 @@
+"""The Stella B2 as the offline simulator drives it: the wheel driver's gate and the motors.
+
+The same CommandGate clamps and stops, the same CV rounding quantises, and the
+same MotorPair lags and counts as in the live path (driver + simulated
+controller on a pty), so an offline session matches a live one step by step.
+"""
+
+from guide_drivers.kinematics import DiffDriveGeometry, EncoderOdometry, Pose2D, wheel_motion
+from guide_drivers.sim_b2_controller import MotorPair
+from guide_drivers.stella_b2 import protocol
+from guide_drivers.stella_b2.protocol import StopMode
+from guide_drivers.stella_b2.safety import CommandGate, SafetyLimits
+
+
+class SimRobot:
+    def __init__(self, geometry: DiffDriveGeometry = DiffDriveGeometry(),
+                 limits: SafetyLimits = SafetyLimits()):
+        self.geometry = geometry
+        self.gate = CommandGate(limits)
+        self.motors = MotorPair(counts_per_motor_rev=geometry.encoder_counts_per_motor_rev)
+        self.odometry = EncoderOdometry(geometry)
+        self.odometry.update(0, 0, 0.0)
+        self.pose = Pose2D()
+        """True pose in the world (mocap) frame."""
+        self.time_s = 0.0
+
+    def command(self, left_radps: float, right_radps: float, stop_degree: float = 0.0):
+        decision = self.gate.on_command(left_radps, right_radps, stop_degree, self.time_s)
+        if decision.move:
+            g = self.geometry.gear_ratio
+            self.motors.drive(self._cv(decision.right_radps * g),
+                              self._cv(decision.left_radps * g))
+        else:
+            self.motors.stop(StopMode.DECELERATE)
+        return decision
+
+    @staticmethod
+    def _cv(motor_radps):
+        return max(-protocol.CV_MAX, min(protocol.CV_MAX, int(round(motor_radps))))
+
+    def integrate(self, dt_s: float):
+        """Advance dt_s: motors, true pose, encoder odometry."""
+        if not self.gate.tick(self.time_s).move:
+            self.motors.stop(StopMode.DECELERATE)
+        right, left = self.motors.integrate(dt_s)
+        g = self.geometry.gear_ratio
+        self.pose = self.pose.compose(*wheel_motion(left / g, right / g, self.geometry))
+        self.time_s += dt_s
+        counts = self.motors.counts
+        self.odometry.update(int(counts[1]), int(counts[0]), dt_s)
+
+    def wheel_speeds_radps(self):
+        """Left, right wheel speeds now, rad/s at the wheel."""
+        g = self.geometry.gear_ratio
+        return self.motors.speed_cv[1] / g, self.motors.speed_cv[0] / g
+
+    def is_stopped(self):
+        return all(abs(s) < 0.5 for s in self.motors.speed_cv) and \
+            not any(self.motors.target_cv)

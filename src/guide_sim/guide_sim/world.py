@@ -1,0 +1,77 @@
+"""Robot, participant and handle in one simulated world, stepped at a fixed rate.
+
+This is the offline twin of the live graph (stella_b2_driver with its
+simulated controller, omega7_spring with its simulated handle, the
+participant node): it uses the same models, so what an offline session
+records is what a live one records, without DDS.
+"""
+
+import numpy as np
+
+from guide_drivers.kinematics import Pose2D
+from guide_drivers.omega7.device import SimulatedOmega7
+from guide_drivers.spring import Spring2D
+import guide_paper as paper
+from guide_sim.participant import Participant, Traits
+from guide_sim.robot import SimRobot
+
+
+class SimClock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        return self.t
+
+
+class HandleSim:
+    """The simulated Omega.7 and its spring loop, stepped at haptic_dt_s on a sim clock."""
+
+    def __init__(self, spring: Spring2D = Spring2D(), haptic_dt_s: float = 0.002):
+        self.clock = SimClock()
+        self.spring = spring
+        self.haptic_dt_s = haptic_dt_s
+        self.device = SimulatedOmega7(max_force_n=spring.max_force_n, clock=self.clock)
+        self.device.open()
+
+    def advance(self, duration_s: float, hand_force_n):
+        self.device.set_hand([hand_force_n[0], hand_force_n[1], 0.0])
+        end = self.clock.t + duration_s - 1e-12
+        while self.clock.t < end:
+            self.clock.t += self.haptic_dt_s
+            p = self.device.position_m()
+            self.device.set_force(self.spring.rendered_force(p, self.device.velocity_mps())[0])
+
+    def user_force_n(self):
+        """Return what omega7_spring publishes on handle/force: k * displacement, N."""
+        return self.spring.user_force(self.device.position_m())
+
+    def reset(self):
+        self.device = SimulatedOmega7(max_force_n=self.spring.max_force_n, clock=self.clock)
+        self.device.open()
+
+
+class World:
+    def __init__(self, traits: Traits, rng: np.random.Generator, dt_s: float = 0.05):
+        self.dt_s = dt_s
+        self.robot = SimRobot()
+        self.person = Participant(traits, rng, dt_s, handle_k_npm=paper.SPRING_K_NPM)
+        self.handle = HandleSim()
+        self.time_s = 0.0
+
+    def start_episode(self):
+        """Robot where it stands, stopped; the person at rest holding the handle."""
+        self.person.reset(self.robot.pose)
+        self.handle.reset()
+
+    def step(self):
+        """Advance one dt_s: robot, person, handle."""
+        self.robot.integrate(self.dt_s)
+        self.person.step(self.robot.pose)
+        self.handle.advance(self.dt_s, self.person.hand_force_on_handle(self.robot.pose))
+        self.time_s += self.dt_s
+
+    def person_in_robot_frame(self) -> Pose2D:
+        """Torso pose (with sway) relative to the robot: x forward, y left, heading, m/rad."""
+        dx, dy, dth = self.robot.pose.relative(self.person.torso_pose())
+        return Pose2D(dx, dy, dth)
