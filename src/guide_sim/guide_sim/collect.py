@@ -1,0 +1,182 @@
+"""guide-collect: the offline data-collection path, without DDS.
+
+Runs the same robot, handle and participant models as the live graph, drives
+them with the same random guidance, and writes bags with the same topics,
+types and layout: bags/<dataset>/<participant>/ (one rosbag2 bag per
+participant session), plus participants.json with the traits that made them.
+"""
+
+import argparse
+from dataclasses import dataclass
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from guide_drivers.depth_render import Body, CameraModel, render_depth
+from guide_drivers.xtion.codec import encode_png
+import guide_paper as paper
+from guide_sim import bag_layout as L
+from guide_sim.bag_writer import SessionWriter
+from guide_sim.messages import MessageFactory
+from guide_sim.participant import participant_traits
+from guide_sim.random_guidance import GuidanceConfig, episode_actions, session_rng
+from guide_sim.world import World
+
+SUBSTEPS = 5
+"""World steps of 50 ms per 250 ms control step."""
+REST_S = 2.0
+"""Pause between episodes, s (the robot stops; the person lets the handle rest)."""
+
+
+@dataclass
+class Summary:
+    participants: int = 0
+    episodes: int = 0
+    steps: int = 0
+    frames: int = 0
+    bytes: int = 0
+    seconds: float = 0.0
+
+    def line(self):
+        return (f'{self.participants} participants, {self.episodes} episodes, {self.steps} '
+                f'steps, {self.frames} depth frames, {self.bytes / 1e6:.1f} MB in '
+                f'{self.seconds:.1f} s ({self.episodes / max(self.seconds, 1e-9):.2f} '
+                f'episodes/s, {self.frames / max(self.seconds, 1e-9):.1f} frames/s, '
+                f'{self.bytes / max(self.frames, 1):.0f} bytes/frame)')
+
+
+def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, body, last):
+    """Write what the sensors see at stamp_ns: mocap, handle force, depth, odometry, motion."""
+    robot, person = world.robot, world.person
+    writer.write(L.MOCAP_ROBOT, stamp_ns, factory.serialize(
+        factory.pose_stamped(stamp_ns, robot.pose), L.MOCAP_ROBOT))
+    writer.write(L.MOCAP_HUMAN, stamp_ns, factory.serialize(
+        factory.pose_stamped(stamp_ns, person.torso_pose()), L.MOCAP_HUMAN))
+    writer.write(L.HANDLE_FORCE, stamp_ns, factory.serialize(
+        factory.wrench(stamp_ns, world.handle.user_force_n()), L.HANDLE_FORCE))
+    rel = world.person_in_robot_frame()
+    depth = render_depth(rel.x_m, rel.y_m, rel.theta_rad, cam=camera, body=body,
+                         hand_side=person.traits.hand_side, rng=rng, step=depth_step)
+    png = encode_png(depth)
+    writer.write(L.DEPTH, stamp_ns, factory.serialize(factory.compressed_depth(stamp_ns, png),
+                                                      L.DEPTH))
+    odo = robot.odometry
+    writer.write(L.ODOM, stamp_ns, factory.serialize(
+        factory.odometry(stamp_ns, odo.pose, odo.v_mps, odo.w_radps), L.ODOM))
+    if last is not None:
+        dx, dy, dth = last[0].relative(odo.pose)
+        writer.write(L.ROBOT_MOTION, stamp_ns, factory.serialize(
+            factory.robot_motion(stamp_ns, dx, dy, dth, (stamp_ns - last[1]) * 1e-9),
+            L.ROBOT_MOTION))
+    return len(png), (odo.pose, stamp_ns)
+
+
+def collect_session(path, seed: int, participant_index: int, episodes: int,
+                    storage='mcap', depth_step: int = 1, guidance=GuidanceConfig(),
+                    start_ns: int = 1_700_000_000 * 10 ** 9, progress=None) -> Summary:
+    """One participant's session: `episodes` random-guidance episodes into one bag."""
+    traits = participant_traits(seed, participant_index)
+    world = World(traits, np.random.default_rng([seed, participant_index, 1]))
+    actions_rng = session_rng(seed, participant_index)
+    depth_rng = np.random.default_rng([seed, participant_index, 2])
+    camera, body = CameraModel(), Body(half_width_m=traits.torso_half_width_m)
+    factory = MessageFactory()
+    event = factory.store.types[L.TOPICS[L.EPISODE]]
+    step_ns = int(round(paper.STEP_S * 1e9))
+    summary = Summary(participants=1)
+    t_ns = start_ns
+    with SessionWriter(path, storage) as writer:
+        for episode in range(episodes):
+            world.start_episode()
+            actions = episode_actions(actions_rng, guidance)
+            writer.write(L.EPISODE, t_ns, factory.serialize(factory.episode_event(
+                t_ns, event.START, episode, traits.participant_id), L.EPISODE))
+            last = None
+            for left, right in actions:
+                size, last = record_state(writer, factory, world, t_ns, depth_rng, depth_step,
+                                          camera, body, last)
+                summary.bytes += size
+                summary.frames += 1
+                writer.write(L.WHEEL_CMD, t_ns, factory.serialize(
+                    factory.wheel_command(t_ns, left, right), L.WHEEL_CMD))
+                world.robot.command(left, right)
+                for _ in range(SUBSTEPS):
+                    world.step()
+                t_ns += step_ns
+            size, _ = record_state(writer, factory, world, t_ns, depth_rng, depth_step, camera,
+                                   body, last)
+            summary.bytes += size
+            summary.frames += 1
+            writer.write(L.WHEEL_CMD, t_ns, factory.serialize(
+                factory.wheel_command(t_ns, 0.0, 0.0, 1.0), L.WHEEL_CMD))
+            writer.write(L.EPISODE, t_ns, factory.serialize(factory.episode_event(
+                t_ns, event.STOP, episode, traits.participant_id), L.EPISODE))
+            world.robot.command(0.0, 0.0, 1.0)
+            for _ in range(int(REST_S / world.dt_s)):
+                world.step()
+            t_ns += int(REST_S * 1e9)
+            summary.episodes += 1
+            summary.steps += len(actions)
+            if progress is not None:
+                progress(1)
+    summary.bytes = max(summary.bytes, writer.bytes)
+    return summary
+
+
+def collect(out_dir, participants: int, episodes: int, seed: int = 0, storage='mcap',
+            depth_step: int = 1, first_participant: int = 0, show_progress=True) -> Summary:
+    """A dataset: one session bag per participant, and participants.json."""
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    total = Summary()
+    began = time.perf_counter()
+    bar = None
+    if show_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=participants * episodes, unit='episode', file=sys.stderr)
+    traits = {}
+    for index in range(first_participant, first_participant + participants):
+        t = participant_traits(seed, index)
+        traits[t.participant_id] = t.as_dict()
+        s = collect_session(out / t.participant_id, seed, index, episodes, storage, depth_step,
+                            progress=bar.update if bar else None)
+        total.participants += 1
+        total.episodes += s.episodes
+        total.steps += s.steps
+        total.frames += s.frames
+        total.bytes += s.bytes
+    if bar:
+        bar.close()
+    total.seconds = time.perf_counter() - began
+    (out / 'participants.json').write_text(json.dumps(
+        {'seed': seed, 'depth_step': depth_step, 'participants': traits}, indent=1))
+    return total
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(
+        prog='guide-collect', description='Offline random-guidance sessions with simulated '
+        'participants, written as rosbag2 bags (no DDS).')
+    parser.add_argument('out', help='dataset folder, e.g. bags/sim_train')
+    parser.add_argument('--participants', type=int, default=paper.PAPER_PARTICIPANTS)
+    parser.add_argument('--episodes', type=int, default=paper.PAPER_EPISODES_PER_PARTICIPANT,
+                        help='episodes per participant')
+    parser.add_argument('--first-participant', type=int, default=0,
+                        help='index of the first participant (held-out sets use others)')
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--storage', choices=['mcap', 'sqlite3'], default='mcap')
+    parser.add_argument('--depth-step', type=int, default=1,
+                        help='render every n-th pixel (1: full 640 x 480)')
+    parser.add_argument('--no-progress', action='store_true')
+    args = parser.parse_args(argv)
+    summary = collect(args.out, args.participants, args.episodes, args.seed, args.storage,
+                      args.depth_step, args.first_participant, not args.no_progress)
+    print(f'guide-collect: {summary.line()}')
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,277 @@
+"""Read session bags into per-step episode arrays for the offline trainers.
+
+A bag is split into episodes by /episode events; inside an episode the steps
+are the wheel commands (one per 250 ms). At each step boundary every other
+stream is sampled at its latest message up to SAMPLE_TOLERANCE_NS after the
+boundary. Memory stays bounded: a bag is read in time order and each episode
+is assembled and handed on at its STOP event; depth frames are decoded, and
+optionally reduced (e.g. to a VAE latent), one at a time.
+
+Bad input never passes silently: a bag that cannot be read raises
+DatasetError naming the bag; an episode with a missing stream, steps out of
+order or non-finite values is skipped and recorded in the Report with the
+bag, topic and time.
+"""
+
+from dataclasses import dataclass, field
+import json
+import math
+import pathlib
+
+import numpy as np
+from rosbags.rosbag2 import Reader
+
+from guide_drivers.kinematics import Pose2D
+from guide_drivers.xtion.codec import DepthCodecError, decode_png
+from guide_sim import bag_layout as L
+
+SAMPLE_TOLERANCE_NS = 60_000_000
+"""A stream's sample at a boundary may arrive this late (DDS delivery, timer jitter)."""
+MAX_STALENESS_NS = 600_000_000
+"""A sample older than this at a boundary means the stream dropped out."""
+
+
+class DatasetError(RuntimeError):
+    """A bag that cannot be read; the message names the bag (and topic and time)."""
+
+
+@dataclass
+class Episode:
+    """One episode's per-step arrays. T steps, T + 1 boundaries.
+
+    action (T, 2): commanded (left, right) wheel speeds, rad/s, held over step k.
+    robot_motion (T, 3): robot (dx, dy, dtheta) over step k in the robot frame at its start
+        (m, m, rad), from motion capture.
+    relative_pose (T + 1, 3): person (x, y, theta) in the robot frame at each boundary.
+    force (T + 1, 2): handle force the user applies (x, y), N.
+    depth (T + 1, ...): depth images (uint16 mm) or whatever depth_transform made of them.
+    robot_pose, human_pose (T + 1, 3): mocap poses in the mocap frame.
+    time_s (T + 1,): boundary times from the episode start, s.
+    """
+
+    bag: str
+    participant_id: str
+    episode_id: int
+    action: np.ndarray
+    robot_motion: np.ndarray
+    relative_pose: np.ndarray
+    force: np.ndarray
+    depth: np.ndarray | None
+    robot_pose: np.ndarray
+    human_pose: np.ndarray
+    time_s: np.ndarray
+
+    @property
+    def steps(self) -> int:
+        return len(self.action)
+
+
+@dataclass
+class Report:
+    episodes: int = 0
+    steps: int = 0
+    skipped: list = field(default_factory=list)
+    """(bag, episode_id, reason) of every episode left out."""
+
+    def skip(self, bag, episode_id, reason):
+        self.skipped.append((str(bag), episode_id, reason))
+
+    def summary(self):
+        lines = [f'{self.episodes} episodes ({self.steps} steps) read, '
+                 f'{len(self.skipped)} skipped']
+        lines += [f'  skipped {bag} episode {ep}: {why}' for bag, ep, why in self.skipped]
+        return '\n'.join(lines)
+
+
+def _yaw(q) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _pose(msg):
+    p = msg.pose.position
+    return (p.x, p.y, _yaw(msg.pose.orientation))
+
+
+def _stamp_text(ns):
+    return f'{ns / 1e9:.3f} s'
+
+
+class _EpisodeBuffer:
+    def __init__(self, bag, event, t_ns):
+        self.bag = bag
+        self.episode_id = int(event.episode_id)
+        self.participant_id = event.participant_id
+        self.start_ns = t_ns
+        self.streams = {topic: [] for topic in L.TOPICS}
+        self.problem = None
+
+    def add(self, topic, t_ns, value):
+        stream = self.streams[topic]
+        if stream and t_ns < stream[-1][0]:
+            self.problem = self.problem or f'{topic} out of order at {_stamp_text(t_ns)}'
+        stream.append((t_ns, value))
+
+
+def _sample(stream, times_ns, topic):
+    """Latest value at or before each boundary (+ tolerance), with its age."""
+    stamps = np.array([t for t, _ in stream], dtype=np.int64)
+    idx = np.searchsorted(stamps, np.asarray(times_ns) + SAMPLE_TOLERANCE_NS, side='right') - 1
+    if idx[0] < 0:
+        raise ValueError(f'{topic} has no message before {_stamp_text(times_ns[0])}')
+    ages = np.asarray(times_ns) - stamps[idx]
+    if ages.max() > MAX_STALENESS_NS:
+        k = int(ages.argmax())
+        raise ValueError(f'{topic} dropped out: {ages[k] / 1e9:.2f} s without a message at '
+                         f'{_stamp_text(times_ns[k])}')
+    return [stream[i][1] for i in idx]
+
+
+def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform):
+    if buf.problem:
+        raise ValueError(buf.problem)
+    for topic in L.REQUIRED:
+        if not buf.streams[topic]:
+            raise ValueError(f'no {topic} messages in the episode')
+    cmds = [(t, v) for t, v in buf.streams[L.WHEEL_CMD] if v[2] <= 0.5]
+    if len(cmds) < 2:
+        raise ValueError(f'{L.WHEEL_CMD}: fewer than two moving commands')
+    times = np.array([t for t, _ in cmds] + [stop_ns], dtype=np.int64)
+    if np.any(np.diff(times) <= 0):
+        raise ValueError(f'{L.WHEEL_CMD} steps out of order near '
+                         f'{_stamp_text(int(times[np.argmin(np.diff(times))]))}')
+    action = np.array([v[:2] for _, v in cmds], dtype=np.float64)
+    robot = np.array(_sample(buf.streams[L.MOCAP_ROBOT], times, L.MOCAP_ROBOT))
+    human = np.array(_sample(buf.streams[L.MOCAP_HUMAN], times, L.MOCAP_HUMAN))
+    force = np.array(_sample(buf.streams[L.HANDLE_FORCE], times, L.HANDLE_FORCE))
+    depth_msgs = _sample(buf.streams[L.DEPTH], times, L.DEPTH)
+    rel = np.array([Pose2D(*r).relative(Pose2D(*h)) for r, h in zip(robot, human)])
+    motion = np.array([Pose2D(*robot[k]).relative(Pose2D(*robot[k + 1]))
+                       for k in range(len(action))])
+    for name, arr in (('action', action), ('mocap', robot), ('mocap', human),
+                      (L.HANDLE_FORCE, force)):
+        if not np.all(np.isfinite(arr)):
+            k = int(np.argwhere(~np.isfinite(arr))[0][0])
+            raise ValueError(f'non-finite {name} value at {_stamp_text(int(times[k]))}')
+    depth = None
+    if depth_transform is not False:
+        frames = []
+        for k, data in enumerate(depth_msgs):
+            try:
+                image = decode_png(data)
+            except DepthCodecError as err:
+                raise ValueError(f'{L.DEPTH} at {_stamp_text(int(times[k]))}: {err}') from None
+            frames.append(depth_transform(image) if depth_transform else image)
+        depth = np.stack(frames)
+    return Episode(bag=str(buf.bag), participant_id=buf.participant_id,
+                   episode_id=buf.episode_id, action=action, robot_motion=motion,
+                   relative_pose=rel, force=force, depth=depth, robot_pose=robot,
+                   human_pose=human, time_s=(times - times[0]) / 1e9)
+
+
+def _decode(store, topic, raw, msgtype):
+    msg = store.deserialize_cdr(raw, msgtype)
+    if topic in (L.MOCAP_ROBOT, L.MOCAP_HUMAN):
+        return _pose(msg)
+    if topic == L.HANDLE_FORCE:
+        return (msg.wrench.force.x, msg.wrench.force.y)
+    if topic == L.WHEEL_CMD:
+        return (msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree)
+    if topic == L.DEPTH:
+        return bytes(msg.data)
+    return msg
+
+
+def read_bag(path, depth_transform=None, report: Report | None = None):
+    """Yield the good episodes of one bag; skipped ones go to report.
+
+    depth_transform: None keeps uint16 images, False skips depth, or a function
+    applied to each decoded image (e.g. downsampling, a VAE encoder).
+    """
+    path = pathlib.Path(path)
+    report = report if report is not None else Report()
+    store = L.typestore()
+    wanted = set(L.TOPICS) if depth_transform is not False else set(L.TOPICS) - {L.DEPTH}
+    try:
+        reader = Reader(path)
+        reader.open()
+    except Exception as err:
+        raise DatasetError(f'{path}: cannot open the bag ({type(err).__name__}: {err})') from err
+    try:
+        missing = [t for t in (L.EPISODE, L.WHEEL_CMD) if t not in reader.topics]
+        if missing:
+            raise DatasetError(f'{path}: not a guide session bag: no {", ".join(missing)}')
+        conns = [c for c in reader.connections if c.topic in wanted]
+        buf = None
+        t_ns = None
+        try:
+            for conn, t_ns, raw in reader.messages(connections=conns):
+                try:
+                    value = _decode(store, conn.topic, raw, conn.msgtype)
+                except Exception as err:
+                    raise DatasetError(f'{path}: cannot decode {conn.topic} at '
+                                       f'{_stamp_text(t_ns)}: {err}') from err
+                if conn.topic == L.EPISODE:
+                    if value.event == value.START:
+                        if buf is not None:
+                            report.skip(path, buf.episode_id,
+                                        f'no STOP before the next START at {_stamp_text(t_ns)}')
+                        buf = _EpisodeBuffer(path, value, t_ns)
+                    elif buf is not None:
+                        done, buf = buf, None
+                        if value.event == value.ABORT:
+                            report.skip(path, done.episode_id, f'aborted: {value.reason}')
+                            continue
+                        try:
+                            episode = _assemble(done, t_ns, depth_transform)
+                        except ValueError as err:
+                            report.skip(path, done.episode_id, f'{path}: {err}')
+                            continue
+                        report.episodes += 1
+                        report.steps += episode.steps
+                        yield episode
+                elif buf is not None:
+                    buf.add(conn.topic, t_ns, value)
+        except DatasetError:
+            raise
+        except Exception as err:
+            where = f' after {_stamp_text(t_ns)}' if t_ns is not None else ''
+            raise DatasetError(f'{path}: the bag is truncated or corrupted{where} '
+                               f'({type(err).__name__}: {err})') from err
+        if buf is not None:
+            report.skip(path, buf.episode_id, f'{path}: the episode never stopped '
+                        '(recording cut short?)')
+    finally:
+        reader.close()
+
+
+def find_bags(root):
+    """Every rosbag2 bag (a folder holding metadata.yaml) at or below root, sorted."""
+    root = pathlib.Path(root)
+    if (root / 'metadata.yaml').exists():
+        return [root]
+    return sorted(p.parent for p in root.rglob('metadata.yaml'))
+
+
+def read_dataset(roots, depth_transform=None, report: Report | None = None,
+                 participants=None):
+    """Yield episodes from every bag under roots; participants filters by id."""
+    if isinstance(roots, (str, pathlib.Path)):
+        roots = [roots]
+    bags = [b for root in roots for b in find_bags(root)]
+    if not bags:
+        raise DatasetError(f'no rosbag2 bags under {", ".join(map(str, roots))}')
+    for bag in bags:
+        for episode in read_bag(bag, depth_transform, report):
+            if participants is None or episode.participant_id in participants:
+                yield episode
+
+
+def load_traits(root):
+    """The participants.json an offline dataset carries (None for real sessions)."""
+    path = pathlib.Path(root) / 'participants.json'
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def windows(episode: Episode, length: int = 20, stride: int = 1):
+    """Start indices of the length-step training windows of an episode."""
+    return list(range(0, episode.steps - length + 1, stride))
