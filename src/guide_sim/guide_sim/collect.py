@@ -18,7 +18,7 @@ import numpy as np
 from guide_drivers.depth_render import Body, CameraModel, render_depth
 from guide_drivers.xtion.codec import encode_png
 import guide_paper as paper
-from guide_sim import bag_layout as L
+from guide_sim import bag_layout as layout
 from guide_sim.bag_writer import SessionWriter
 from guide_sim.messages import MessageFactory
 from guide_sim.participant import participant_traits
@@ -51,26 +51,26 @@ class Summary:
 def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, body, last):
     """Write what the sensors see at stamp_ns: mocap, handle force, depth, odometry, motion."""
     robot, person = world.robot, world.person
-    writer.write(L.MOCAP_ROBOT, stamp_ns, factory.serialize(
-        factory.pose_stamped(stamp_ns, robot.pose), L.MOCAP_ROBOT))
-    writer.write(L.MOCAP_HUMAN, stamp_ns, factory.serialize(
-        factory.pose_stamped(stamp_ns, person.torso_pose()), L.MOCAP_HUMAN))
-    writer.write(L.HANDLE_FORCE, stamp_ns, factory.serialize(
-        factory.wrench(stamp_ns, world.handle.user_force_n()), L.HANDLE_FORCE))
+    writer.write(layout.MOCAP_ROBOT, stamp_ns, factory.serialize(
+        factory.pose_stamped(stamp_ns, robot.pose), layout.MOCAP_ROBOT))
+    writer.write(layout.MOCAP_HUMAN, stamp_ns, factory.serialize(
+        factory.pose_stamped(stamp_ns, person.torso_pose()), layout.MOCAP_HUMAN))
+    writer.write(layout.HANDLE_FORCE, stamp_ns, factory.serialize(
+        factory.wrench(stamp_ns, world.handle.user_force_n()), layout.HANDLE_FORCE))
     rel = world.person_in_robot_frame()
     depth = render_depth(rel.x_m, rel.y_m, rel.theta_rad, cam=camera, body=body,
                          hand_side=person.traits.hand_side, rng=rng, step=depth_step)
     png = encode_png(depth)
-    writer.write(L.DEPTH, stamp_ns, factory.serialize(factory.compressed_depth(stamp_ns, png),
-                                                      L.DEPTH))
+    writer.write(layout.DEPTH, stamp_ns, factory.serialize(factory.compressed_depth(stamp_ns, png),
+                                                      layout.DEPTH))
     odo = robot.odometry
-    writer.write(L.ODOM, stamp_ns, factory.serialize(
-        factory.odometry(stamp_ns, odo.pose, odo.v_mps, odo.w_radps), L.ODOM))
+    writer.write(layout.ODOM, stamp_ns, factory.serialize(
+        factory.odometry(stamp_ns, odo.pose, odo.v_mps, odo.w_radps), layout.ODOM))
     if last is not None:
         dx, dy, dth = last[0].relative(odo.pose)
-        writer.write(L.ROBOT_MOTION, stamp_ns, factory.serialize(
+        writer.write(layout.ROBOT_MOTION, stamp_ns, factory.serialize(
             factory.robot_motion(stamp_ns, dx, dy, dth, (stamp_ns - last[1]) * 1e-9),
-            L.ROBOT_MOTION))
+            layout.ROBOT_MOTION))
     return len(png), (odo.pose, stamp_ns)
 
 
@@ -84,7 +84,7 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
     depth_rng = np.random.default_rng([seed, participant_index, 2])
     camera, body = CameraModel(), Body(half_width_m=traits.torso_half_width_m)
     factory = MessageFactory()
-    event = factory.store.types[L.TOPICS[L.EPISODE]]
+    event = factory.store.types[layout.TOPICS[layout.EPISODE]]
     step_ns = int(round(paper.STEP_S * 1e9))
     summary = Summary(participants=1)
     t_ns = start_ns
@@ -92,16 +92,16 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
         for episode in range(episodes):
             world.start_episode()
             actions = episode_actions(actions_rng, guidance)
-            writer.write(L.EPISODE, t_ns, factory.serialize(factory.episode_event(
-                t_ns, event.START, episode, traits.participant_id), L.EPISODE))
+            writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
+                t_ns, event.START, episode, traits.participant_id), layout.EPISODE))
             last = None
             for left, right in actions:
                 size, last = record_state(writer, factory, world, t_ns, depth_rng, depth_step,
                                           camera, body, last)
                 summary.bytes += size
                 summary.frames += 1
-                writer.write(L.WHEEL_CMD, t_ns, factory.serialize(
-                    factory.wheel_command(t_ns, left, right), L.WHEEL_CMD))
+                writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
+                    factory.wheel_command(t_ns, left, right), layout.WHEEL_CMD))
                 world.robot.command(left, right)
                 for _ in range(SUBSTEPS):
                     world.step()
@@ -110,10 +110,10 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
                                    body, last)
             summary.bytes += size
             summary.frames += 1
-            writer.write(L.WHEEL_CMD, t_ns, factory.serialize(
-                factory.wheel_command(t_ns, 0.0, 0.0, 1.0), L.WHEEL_CMD))
-            writer.write(L.EPISODE, t_ns, factory.serialize(factory.episode_event(
-                t_ns, event.STOP, episode, traits.participant_id), L.EPISODE))
+            writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
+                factory.wheel_command(t_ns, 0.0, 0.0, 1.0), layout.WHEEL_CMD))
+            writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
+                t_ns, event.STOP, episode, traits.participant_id), layout.EPISODE))
             world.robot.command(0.0, 0.0, 1.0)
             for _ in range(int(REST_S / world.dt_s)):
                 world.step()
@@ -128,7 +128,7 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
 
 def collect(out_dir, participants: int, episodes: int, seed: int = 0, storage='mcap',
             depth_step: int = 1, first_participant: int = 0, show_progress=True) -> Summary:
-    """A dataset: one session bag per participant, and participants.json."""
+    """Write a dataset: one session bag per participant, and participants.json."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     total = Summary()

@@ -23,7 +23,7 @@ from rosbags.rosbag2 import Reader
 
 from guide_drivers.kinematics import Pose2D
 from guide_drivers.xtion.codec import DepthCodecError, decode_png
-from guide_sim import bag_layout as L
+from guide_sim import bag_layout as layout
 
 SAMPLE_TOLERANCE_NS = 60_000_000
 """A stream's sample at a boundary may arrive this late (DDS delivery, timer jitter)."""
@@ -102,7 +102,7 @@ class _EpisodeBuffer:
         self.episode_id = int(event.episode_id)
         self.participant_id = event.participant_id
         self.start_ns = t_ns
-        self.streams = {topic: [] for topic in L.TOPICS}
+        self.streams = {topic: [] for topic in layout.TOPICS}
         self.problem = None
 
     def add(self, topic, t_ns, value):
@@ -129,26 +129,26 @@ def _sample(stream, times_ns, topic):
 def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform):
     if buf.problem:
         raise ValueError(buf.problem)
-    for topic in L.REQUIRED:
+    for topic in layout.REQUIRED:
         if not buf.streams[topic]:
             raise ValueError(f'no {topic} messages in the episode')
-    cmds = [(t, v) for t, v in buf.streams[L.WHEEL_CMD] if v[2] <= 0.5]
+    cmds = [(t, v) for t, v in buf.streams[layout.WHEEL_CMD] if v[2] <= 0.5]
     if len(cmds) < 2:
-        raise ValueError(f'{L.WHEEL_CMD}: fewer than two moving commands')
+        raise ValueError(f'{layout.WHEEL_CMD}: fewer than two moving commands')
     times = np.array([t for t, _ in cmds] + [stop_ns], dtype=np.int64)
     if np.any(np.diff(times) <= 0):
-        raise ValueError(f'{L.WHEEL_CMD} steps out of order near '
+        raise ValueError(f'{layout.WHEEL_CMD} steps out of order near '
                          f'{_stamp_text(int(times[np.argmin(np.diff(times))]))}')
     action = np.array([v[:2] for _, v in cmds], dtype=np.float64)
-    robot = np.array(_sample(buf.streams[L.MOCAP_ROBOT], times, L.MOCAP_ROBOT))
-    human = np.array(_sample(buf.streams[L.MOCAP_HUMAN], times, L.MOCAP_HUMAN))
-    force = np.array(_sample(buf.streams[L.HANDLE_FORCE], times, L.HANDLE_FORCE))
-    depth_msgs = _sample(buf.streams[L.DEPTH], times, L.DEPTH)
+    robot = np.array(_sample(buf.streams[layout.MOCAP_ROBOT], times, layout.MOCAP_ROBOT))
+    human = np.array(_sample(buf.streams[layout.MOCAP_HUMAN], times, layout.MOCAP_HUMAN))
+    force = np.array(_sample(buf.streams[layout.HANDLE_FORCE], times, layout.HANDLE_FORCE))
+    depth_msgs = _sample(buf.streams[layout.DEPTH], times, layout.DEPTH)
     rel = np.array([Pose2D(*r).relative(Pose2D(*h)) for r, h in zip(robot, human)])
     motion = np.array([Pose2D(*robot[k]).relative(Pose2D(*robot[k + 1]))
                        for k in range(len(action))])
     for name, arr in (('action', action), ('mocap', robot), ('mocap', human),
-                      (L.HANDLE_FORCE, force)):
+                      (layout.HANDLE_FORCE, force)):
         if not np.all(np.isfinite(arr)):
             k = int(np.argwhere(~np.isfinite(arr))[0][0])
             raise ValueError(f'non-finite {name} value at {_stamp_text(int(times[k]))}')
@@ -159,7 +159,7 @@ def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform):
             try:
                 image = decode_png(data)
             except DepthCodecError as err:
-                raise ValueError(f'{L.DEPTH} at {_stamp_text(int(times[k]))}: {err}') from None
+                raise ValueError(f'{layout.DEPTH} at {_stamp_text(int(times[k]))}: {err}') from None
             frames.append(depth_transform(image) if depth_transform else image)
         depth = np.stack(frames)
     return Episode(bag=str(buf.bag), participant_id=buf.participant_id,
@@ -170,13 +170,13 @@ def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform):
 
 def _decode(store, topic, raw, msgtype):
     msg = store.deserialize_cdr(raw, msgtype)
-    if topic in (L.MOCAP_ROBOT, L.MOCAP_HUMAN):
+    if topic in (layout.MOCAP_ROBOT, layout.MOCAP_HUMAN):
         return _pose(msg)
-    if topic == L.HANDLE_FORCE:
+    if topic == layout.HANDLE_FORCE:
         return (msg.wrench.force.x, msg.wrench.force.y)
-    if topic == L.WHEEL_CMD:
+    if topic == layout.WHEEL_CMD:
         return (msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree)
-    if topic == L.DEPTH:
+    if topic == layout.DEPTH:
         return bytes(msg.data)
     return msg
 
@@ -189,15 +189,15 @@ def read_bag(path, depth_transform=None, report: Report | None = None):
     """
     path = pathlib.Path(path)
     report = report if report is not None else Report()
-    store = L.typestore()
-    wanted = set(L.TOPICS) if depth_transform is not False else set(L.TOPICS) - {L.DEPTH}
+    store = layout.typestore()
+    wanted = set(layout.TOPICS) if depth_transform is not False else set(layout.TOPICS) - {layout.DEPTH}
     try:
         reader = Reader(path)
         reader.open()
     except Exception as err:
         raise DatasetError(f'{path}: cannot open the bag ({type(err).__name__}: {err})') from err
     try:
-        missing = [t for t in (L.EPISODE, L.WHEEL_CMD) if t not in reader.topics]
+        missing = [t for t in (layout.EPISODE, layout.WHEEL_CMD) if t not in reader.topics]
         if missing:
             raise DatasetError(f'{path}: not a guide session bag: no {", ".join(missing)}')
         conns = [c for c in reader.connections if c.topic in wanted]
@@ -210,7 +210,7 @@ def read_bag(path, depth_transform=None, report: Report | None = None):
                 except Exception as err:
                     raise DatasetError(f'{path}: cannot decode {conn.topic} at '
                                        f'{_stamp_text(t_ns)}: {err}') from err
-                if conn.topic == L.EPISODE:
+                if conn.topic == layout.EPISODE:
                     if value.event == value.START:
                         if buf is not None:
                             report.skip(path, buf.episode_id,
@@ -267,7 +267,7 @@ def read_dataset(roots, depth_transform=None, report: Report | None = None,
 
 
 def load_traits(root):
-    """The participants.json an offline dataset carries (None for real sessions)."""
+    """Return the participants.json of an offline dataset (None for real sessions)."""
     path = pathlib.Path(root) / 'participants.json'
     return json.loads(path.read_text()) if path.exists() else None
 

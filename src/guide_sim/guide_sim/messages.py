@@ -66,7 +66,6 @@ class MessageFactory:
                                 data=np.frombuffer(data, dtype=np.uint8))
 
     def odometry(self, stamp_ns, pose: Pose2D, v_mps, w_radps):
-        zero = self._vector(x=0.0, y=0.0, z=0.0)
         return self._odom(
             header=self.header(stamp_ns, 'odom'), child_frame_id='base_link',
             pose=self._pose_cov(pose=self._pose_of(pose), covariance=np.zeros(36)),
