@@ -159,7 +159,8 @@ def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform):
             try:
                 image = decode_png(data)
             except DepthCodecError as err:
-                raise ValueError(f'{layout.DEPTH} at {_stamp_text(int(times[k]))}: {err}') from None
+                where = _stamp_text(int(times[k]))
+                raise ValueError(f'{layout.DEPTH} at {where}: {err}') from None
             frames.append(depth_transform(image) if depth_transform else image)
         depth = np.stack(frames)
     return Episode(bag=str(buf.bag), participant_id=buf.participant_id,
@@ -190,7 +191,9 @@ def read_bag(path, depth_transform=None, report: Report | None = None):
     path = pathlib.Path(path)
     report = report if report is not None else Report()
     store = layout.typestore()
-    wanted = set(layout.TOPICS) if depth_transform is not False else set(layout.TOPICS) - {layout.DEPTH}
+    wanted = set(layout.TOPICS)
+    if depth_transform is False:
+        wanted.discard(layout.DEPTH)
     try:
         reader = Reader(path)
         reader.open()
