@@ -130,20 +130,24 @@ def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform):
     if buf.problem:
         raise ValueError(buf.problem)
     for topic in layout.REQUIRED:
+        if topic == layout.DEPTH and depth_transform is False:
+            continue
         if not buf.streams[topic]:
             raise ValueError(f'no {topic} messages in the episode')
     cmds = [(t, v) for t, v in buf.streams[layout.WHEEL_CMD] if v[2] <= 0.5]
     if len(cmds) < 2:
         raise ValueError(f'{layout.WHEEL_CMD}: fewer than two moving commands')
+    stamps = np.array([v[3] for _, v in cmds], dtype=np.int64)
+    if np.any(np.diff(stamps) <= 0):
+        k = int(np.argmin(np.diff(stamps)))
+        later, earlier = _stamp_text(int(stamps[k + 1])), _stamp_text(int(stamps[k]))
+        raise ValueError(f'{layout.WHEEL_CMD} steps out of order: header stamp {later} '
+                         f'follows {earlier}')
     times = np.array([t for t, _ in cmds] + [stop_ns], dtype=np.int64)
-    if np.any(np.diff(times) <= 0):
-        raise ValueError(f'{layout.WHEEL_CMD} steps out of order near '
-                         f'{_stamp_text(int(times[np.argmin(np.diff(times))]))}')
     action = np.array([v[:2] for _, v in cmds], dtype=np.float64)
     robot = np.array(_sample(buf.streams[layout.MOCAP_ROBOT], times, layout.MOCAP_ROBOT))
     human = np.array(_sample(buf.streams[layout.MOCAP_HUMAN], times, layout.MOCAP_HUMAN))
     force = np.array(_sample(buf.streams[layout.HANDLE_FORCE], times, layout.HANDLE_FORCE))
-    depth_msgs = _sample(buf.streams[layout.DEPTH], times, layout.DEPTH)
     rel = np.array([Pose2D(*r).relative(Pose2D(*h)) for r, h in zip(robot, human)])
     motion = np.array([Pose2D(*robot[k]).relative(Pose2D(*robot[k + 1]))
                        for k in range(len(action))])
@@ -154,6 +158,7 @@ def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform):
             raise ValueError(f'non-finite {name} value at {_stamp_text(int(times[k]))}')
     depth = None
     if depth_transform is not False:
+        depth_msgs = _sample(buf.streams[layout.DEPTH], times, layout.DEPTH)
         frames = []
         for k, data in enumerate(depth_msgs):
             try:
@@ -176,7 +181,8 @@ def _decode(store, topic, raw, msgtype):
     if topic == layout.HANDLE_FORCE:
         return (msg.wrench.force.x, msg.wrench.force.y)
     if topic == layout.WHEEL_CMD:
-        return (msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree)
+        stamp = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        return (msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree, stamp)
     if topic == layout.DEPTH:
         return bytes(msg.data)
     return msg
