@@ -24,6 +24,10 @@ setup(
     entry_points={
         'console_scripts': [
             'collect = guide_sim.collect:main',
+            'participant = guide_sim.participant_node:main',
+            'random_guidance = guide_sim.random_guidance_node:main',
+            'bag_recorder = guide_sim.bag_recorder_node:main',
+            'live_session = guide_sim.live_session:main',
 
         ],
     },

@@ -1,11 +1,12 @@
 """Small rclpy helpers shared by the guide nodes: parameters, QoS, diagnostics, main()."""
 
 import math
+import signal
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -13,6 +14,7 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_sensor_data,
 )
+from rclpy.signals import SignalHandlerOptions
 
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
@@ -50,18 +52,42 @@ def _text(value):
     return str(value)
 
 
+WAKE_S = 0.2
+"""Longest a node's executor waits before checking for SIGINT/SIGTERM, s."""
+
+
+class StopRequested(BaseException):
+    """SIGINT or SIGTERM arrived: leave spin and shut down in order."""
+
+
+def _raise_stop(signum, frame):
+    raise StopRequested(signal.Signals(signum).name)
+
+
 def spin_node(node_factory, args=None):
     """Run a node until SIGINT/SIGTERM; call its shutdown() hook before destroying it.
 
-    Returns the process exit code: 0 on a clean stop, 1 when the node raised.
+    A node with a `done` future runs until it completes, and its result is the
+    exit code. Returns the process exit code: 0 on a clean stop, 1 when the
+    node raised.
     """
-    rclpy.init(args=args)
+    # Own handlers, so the context stays valid while shutdown() stops devices and logs.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _raise_stop)
     node = None
     code = 0
     try:
         node = node_factory()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        done = getattr(node, 'done', None)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        # Wake at least every WAKE_S so the signal handlers run even on a quiet graph.
+        while rclpy.ok() and (done is None or not done.done()):
+            executor.spin_once(timeout_sec=WAKE_S)
+        if done is not None and done.done():
+            code = int(done.result() or 0)
+    except (KeyboardInterrupt, ExternalShutdownException, StopRequested):
         pass
     except Exception as err:  # the error text goes to the log before the exit code
         if node is not None:

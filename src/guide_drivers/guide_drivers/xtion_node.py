@@ -16,7 +16,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from guide_drivers import ros_util
-from guide_drivers.depth_render import CameraModel
+from guide_drivers.depth_render import Body, CameraModel
 from guide_drivers.xtion.codec import COMPRESSED_DEPTH_FORMAT, encode_png
 from guide_drivers.xtion.device import DepthDeviceError, OpenNI2Xtion, SimulatedXtion
 import guide_paper as paper
@@ -58,6 +58,11 @@ class XtionNode(Node):
             height_px=d(self, 'height_px', paper.DEPTH_HEIGHT_PX, 'image height, px'))
         if backend == 'sim':
             self.device = SimulatedXtion(self.camera, seed=d(self, 'seed', 0, 'noise seed'))
+            self.device.body = Body(half_width_m=d(
+                self, 'sim_torso_half_width_m', Body().half_width_m,
+                '(sim) half shoulder width of the simulated person, m'))
+            self.device.render_kwargs = {'hand_side': d(
+                self, 'sim_hand_side', 1.0, '(sim) +1: the right hand holds the handle')}
             self.create_subscription(PoseStamped, 'sim/person_pose', self._on_person,
                                      ros_util.COMMAND_QOS)
         elif backend == 'openni2':

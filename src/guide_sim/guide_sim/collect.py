@@ -21,7 +21,7 @@ import guide_paper as paper
 from guide_sim import bag_layout as layout
 from guide_sim.bag_writer import SessionWriter
 from guide_sim.messages import MessageFactory
-from guide_sim.participant import participant_traits
+from guide_sim.participant import episode_rng, participant_traits
 from guide_sim.random_guidance import GuidanceConfig, episode_actions, session_rng
 from guide_sim.world import World
 
@@ -90,7 +90,7 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
     t_ns = start_ns
     with SessionWriter(path, storage) as writer:
         for episode in range(episodes):
-            world.start_episode()
+            world.start_episode(episode_rng(seed, participant_index, episode))
             actions = episode_actions(actions_rng, guidance)
             writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
                 t_ns, event.START, episode, traits.participant_id), layout.EPISODE))

@@ -97,12 +97,14 @@ def _stamp_text(ns):
 
 
 class _EpisodeBuffer:
-    def __init__(self, bag, event, t_ns):
+    def __init__(self, bag, event, t_ns, latest):
         self.bag = bag
         self.episode_id = int(event.episode_id)
         self.participant_id = event.participant_id
         self.start_ns = t_ns
-        self.streams = {topic: [] for topic in layout.TOPICS}
+        # A sensor's last message before START is its state when the episode begins.
+        self.streams = {topic: [latest[topic]] if topic in latest and topic != layout.WHEEL_CMD
+                        else [] for topic in layout.TOPICS}
         self.problem = None
 
     def add(self, topic, t_ns, value):
@@ -211,6 +213,7 @@ def read_bag(path, depth_transform=None, report: Report | None = None):
             raise DatasetError(f'{path}: not a guide session bag: no {", ".join(missing)}')
         conns = [c for c in reader.connections if c.topic in wanted]
         buf = None
+        latest = {}
         t_ns = None
         try:
             for conn, t_ns, raw in reader.messages(connections=conns):
@@ -224,7 +227,7 @@ def read_bag(path, depth_transform=None, report: Report | None = None):
                         if buf is not None:
                             report.skip(path, buf.episode_id,
                                         f'no STOP before the next START at {_stamp_text(t_ns)}')
-                        buf = _EpisodeBuffer(path, value, t_ns)
+                        buf = _EpisodeBuffer(path, value, t_ns, latest)
                     elif buf is not None:
                         done, buf = buf, None
                         if value.event == value.ABORT:
@@ -240,6 +243,8 @@ def read_bag(path, depth_transform=None, report: Report | None = None):
                         yield episode
                 elif buf is not None:
                     buf.add(conn.topic, t_ns, value)
+                else:
+                    latest[conn.topic] = (t_ns, value)
         except DatasetError:
             raise
         except Exception as err:

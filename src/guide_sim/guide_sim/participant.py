@@ -111,6 +111,11 @@ def participant_traits(seed: int, index: int) -> Traits:
     return draw_traits(np.random.default_rng([seed, index]), f'P{index:02d}')
 
 
+def episode_rng(seed: int, participant_index: int, episode_id: int) -> np.random.Generator:
+    """Return the noise source of one participant's episode (the same live and offline)."""
+    return np.random.default_rng([seed, participant_index, 1, episode_id])
+
+
 def series_stiffness(arm_npm: float, handle_npm: float) -> float:
     return arm_npm * handle_npm / (arm_npm + handle_npm)
 

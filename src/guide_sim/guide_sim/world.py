@@ -59,8 +59,14 @@ class World:
         self.handle = HandleSim()
         self.time_s = 0.0
 
-    def start_episode(self):
-        """Robot where it stands, stopped; the person at rest holding the handle."""
+    def start_episode(self, rng: np.random.Generator | None = None):
+        """Robot where it stands, stopped; the person at rest holding the handle.
+
+        rng, when given, becomes the person's noise source for the episode, so an
+        episode replays the same whatever came before it (live and offline alike).
+        """
+        if rng is not None:
+            self.person.rng = rng
         self.person.reset(self.robot.pose)
         self.handle.reset()
 

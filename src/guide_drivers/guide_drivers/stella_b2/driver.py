@@ -234,6 +234,7 @@ class StellaB2Driver:
     def _unblock(self, text):
         self._block_kind = None
         self.gate.unblock()
+        self.gate.stop(text)
         self._say(Level.INFO, text)
 
     def shutdown(self):

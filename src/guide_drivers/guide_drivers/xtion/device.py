@@ -10,7 +10,7 @@ import threading
 
 import numpy as np
 
-from guide_drivers.depth_render import CameraModel, render_depth
+from guide_drivers.depth_render import Body, CameraModel, render_depth
 
 
 class DepthDeviceError(RuntimeError):
@@ -35,23 +35,23 @@ class SimulatedXtion(DepthDevice):
         self._rng = np.random.default_rng(seed)
         self._lock = threading.Lock()
         self._pose = None
+        self.body = Body()
         self.render_kwargs = {}
 
     def open(self):
         pass
 
-    def set_person(self, x_m, y_m, theta_rad, **render_kwargs):
+    def set_person(self, x_m, y_m, theta_rad):
         """Where the person stands in the robot frame (None: nobody in view)."""
         with self._lock:
             self._pose = None if x_m is None else (x_m, y_m, theta_rad)
-            self.render_kwargs = render_kwargs
 
     def read_mm(self):
         with self._lock:
             pose, kwargs = self._pose, dict(self.render_kwargs)
         if pose is None:
             pose = (-50.0, 0.0, 0.0)  # nobody within range: floor only
-        return render_depth(*pose, cam=self.camera, rng=self._rng, **kwargs)
+        return render_depth(*pose, cam=self.camera, body=self.body, rng=self._rng, **kwargs)
 
     def close(self):
         pass

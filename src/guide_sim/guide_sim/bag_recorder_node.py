@@ -1,0 +1,62 @@
+"""bag_recorder: records the session topics into a rosbag2 bag with rosbags.
+
+Subscribes every topic of guide_sim.bag_layout in serialised form and writes
+the CDR bytes as received, with the receive time as log time; the same topics
+`ros2 bag record` takes on the robot laptop. The bag is closed cleanly on
+SIGINT, SIGTERM or an error, so nothing recorded is lost.
+"""
+
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+
+from guide_drivers import ros_util
+from guide_sim import bag_layout
+from guide_sim.bag_writer import SessionWriter
+
+
+def _message_class(msgtype: str):
+    package, _, name = msgtype.split('/')
+    module = __import__(f'{package}.msg', fromlist=[name])
+    return getattr(module, name)
+
+
+class BagRecorderNode(Node):
+    def __init__(self):
+        super().__init__('bag_recorder')
+        d = ros_util.declare
+        path = d(self, 'path', 'bags/session', 'bag folder to create (must not exist)')
+        storage = d(self, 'storage', 'mcap', "'mcap' or 'sqlite3'")
+        self.writer = SessionWriter(path, storage).open()
+        self.counts = dict.fromkeys(bag_layout.TOPICS, 0)
+        for topic, msgtype in bag_layout.TOPICS.items():
+            qos = ros_util.SENSOR_QOS if topic == bag_layout.DEPTH else ros_util.COMMAND_QOS
+            self.create_subscription(_message_class(msgtype), topic.lstrip('/'),
+                                     self._callback(topic), qos, raw=True)
+        self.path = path
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(f'recording {len(bag_layout.TOPICS)} topics to {path} '
+                               f'({storage})')
+
+    def _publish_diagnostics(self):
+        values = {'path': self.path, 'messages': self.writer.messages,
+                  'bytes': self.writer.bytes, **self.counts}
+        self.diag_pub.publish(ros_util.diagnostic(self, 'bag', ros_util.OK, 'recording',
+                                                  values))
+
+    def _callback(self, topic):
+        def write(data: bytes):
+            self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+            self.counts[topic] += 1
+        return write
+
+    def shutdown(self):
+        self.writer.close()
+        summary = ', '.join(f'{t} {n}' for t, n in self.counts.items())
+        self.get_logger().info(f'bag closed: {self.writer.messages} messages ({summary})')
+
+
+def main(args=None):
+    sys.exit(ros_util.spin_node(BagRecorderNode, args))

@@ -1,0 +1,100 @@
+"""participant: a simulated blindfolded person holding the handle, live over DDS.
+
+Reads the robot's pose from odom (the simulated base has no slip, so its
+encoder odometry is the truth), steps the person at rate_hz with a fixed
+time step, and speaks the drivers' simulation topics: sim/hand_force
+(geometry_msgs/WrenchStamped, robot frame, N) for omega7_spring's simulated
+handle and sim/person_pose (geometry_msgs/PoseStamped, base_link) for
+xtion_depth's simulated camera. It also plays the motion-capture system:
+mocap/robot and mocap/human (geometry_msgs/PoseStamped, frame `mocap`).
+Resets the person behind the robot at every episode START.
+"""
+
+import math
+import sys
+
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+
+from guide_drivers import ros_util
+from guide_drivers.kinematics import Pose2D
+from guide_msgs.msg import EpisodeEvent
+import guide_paper as paper
+from guide_sim import bag_layout
+from guide_sim.participant import Participant, episode_rng, participant_traits
+
+
+def _pose_msg(stamp, frame_id, pose: Pose2D) -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y = pose.x_m, pose.y_m
+    msg.pose.orientation.z = math.sin(pose.theta_rad / 2.0)
+    msg.pose.orientation.w = math.cos(pose.theta_rad / 2.0)
+    return msg
+
+
+BEFORE_FIRST_EPISODE = 2 ** 31 - 1
+"""Episode id of the noise source used until the first START."""
+
+
+class ParticipantNode(Node):
+    def __init__(self):
+        super().__init__('participant')
+        d = ros_util.declare
+        self.seed = d(self, 'seed', 0, 'population seed: the same seed, the same people')
+        self.index = d(self, 'participant_index', 0, 'which person of the population')
+        rate_hz = d(self, 'rate_hz', 20.0, 'simulation steps per second (fixed dt = 1/rate)')
+        self.traits = participant_traits(self.seed, self.index)
+        self.person = Participant(self.traits,
+                                  episode_rng(self.seed, self.index, BEFORE_FIRST_EPISODE),
+                                  dt_s=1.0 / rate_hz, handle_k_npm=paper.SPRING_K_NPM)
+        self.robot = None
+        self.hand_pub = self.create_publisher(WrenchStamped, 'sim/hand_force',
+                                              ros_util.COMMAND_QOS)
+        self.pose_pub = self.create_publisher(PoseStamped, 'sim/person_pose',
+                                              ros_util.COMMAND_QOS)
+        self.mocap_robot = self.create_publisher(PoseStamped, 'mocap/robot',
+                                                 ros_util.COMMAND_QOS)
+        self.mocap_human = self.create_publisher(PoseStamped, 'mocap/human',
+                                                 ros_util.COMMAND_QOS)
+        self.create_subscription(Odometry, 'odom', self._on_odom, ros_util.COMMAND_QOS)
+        self.create_subscription(EpisodeEvent, 'episode', self._on_episode, ros_util.COMMAND_QOS)
+        self.create_timer(1.0 / rate_hz, self._step)
+        self.get_logger().info(f'participant {self.traits.participant_id} (seed {self.seed}): '
+                               f'lateral offset {self.traits.lateral_offset_m:+.2f} m, '
+                               f'reaction {self.traits.reaction_delay_s:.2f} s')
+
+    def _on_odom(self, msg: Odometry):
+        q = msg.pose.pose.orientation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        first = self.robot is None
+        self.robot = Pose2D(msg.pose.pose.position.x, msg.pose.pose.position.y, yaw)
+        if first:
+            self.person.reset(self.robot)
+
+    def _on_episode(self, msg: EpisodeEvent):
+        if msg.event == EpisodeEvent.START and self.robot is not None:
+            self.person.rng = episode_rng(self.seed, self.index, msg.episode_id)
+            self.person.reset(self.robot)
+
+    def _step(self):
+        if self.robot is None:
+            return
+        self.person.step(self.robot)
+        stamp = self.get_clock().now().to_msg()
+        force = self.person.hand_force_on_handle(self.robot)
+        wrench = WrenchStamped()
+        wrench.header.stamp = stamp
+        wrench.header.frame_id = 'handle'
+        wrench.wrench.force.x, wrench.wrench.force.y = float(force[0]), float(force[1])
+        self.hand_pub.publish(wrench)
+        torso = self.person.torso_pose()
+        self.pose_pub.publish(_pose_msg(stamp, 'base_link', Pose2D(*self.robot.relative(torso))))
+        self.mocap_robot.publish(_pose_msg(stamp, bag_layout.MOCAP_FRAME, self.robot))
+        self.mocap_human.publish(_pose_msg(stamp, bag_layout.MOCAP_FRAME, torso))
+
+
+def main(args=None):
+    sys.exit(ros_util.spin_node(ParticipantNode, args))
