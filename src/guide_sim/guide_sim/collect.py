@@ -126,24 +126,47 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
     return summary
 
 
+def _session_job(args):
+    out, seed, index, episodes, storage, depth_step = args
+    return collect_session(out / participant_traits(seed, index).participant_id, seed, index,
+                           episodes, storage, depth_step)
+
+
 def collect(out_dir, participants: int, episodes: int, seed: int = 0, storage='mcap',
-            depth_step: int = 1, first_participant: int = 0, show_progress=True) -> Summary:
-    """Write a dataset: one session bag per participant, and participants.json."""
+            depth_step: int = 1, first_participant: int = 0, show_progress=True,
+            jobs: int = 1) -> Summary:
+    """Write a dataset: one session bag per participant, and participants.json.
+
+    jobs > 1 writes that many sessions at once in worker processes.
+    """
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     total = Summary()
     began = time.perf_counter()
+    indices = list(range(first_participant, first_participant + participants))
+    traits = {participant_traits(seed, i).participant_id: participant_traits(seed, i).as_dict()
+              for i in indices}
     bar = None
     if show_progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=participants * episodes, unit='episode', file=sys.stderr)
-    traits = {}
-    for index in range(first_participant, first_participant + participants):
-        t = participant_traits(seed, index)
-        traits[t.participant_id] = t.as_dict()
-        s = collect_session(out / t.participant_id, seed, index, episodes, storage, depth_step,
-                            progress=bar.update if bar else None)
+        bar = tqdm(total=participants * episodes if jobs == 1 else participants,
+                   unit='episode' if jobs == 1 else 'session', file=sys.stderr)
+    if jobs > 1:
+        import multiprocessing
+
+        with multiprocessing.get_context('spawn').Pool(jobs) as pool:
+            sessions = []
+            for s in pool.imap(_session_job, [(out, seed, i, episodes, storage, depth_step)
+                                              for i in indices]):
+                sessions.append(s)
+                if bar:
+                    bar.update(1)
+    else:
+        sessions = [collect_session(out / participant_traits(seed, i).participant_id, seed, i,
+                                    episodes, storage, depth_step,
+                                    progress=bar.update if bar else None) for i in indices]
+    for s in sessions:
         total.participants += 1
         total.episodes += s.episodes
         total.steps += s.steps
@@ -171,10 +194,12 @@ def main(argv=None):
     parser.add_argument('--storage', choices=['mcap', 'sqlite3'], default='mcap')
     parser.add_argument('--depth-step', type=int, default=1,
                         help='render every n-th pixel (1: full 640 x 480)')
+    parser.add_argument('--jobs', type=int, default=1, help='sessions written in parallel')
     parser.add_argument('--no-progress', action='store_true')
     args = parser.parse_args(argv)
     summary = collect(args.out, args.participants, args.episodes, args.seed, args.storage,
-                      args.depth_step, args.first_participant, not args.no_progress)
+                      args.depth_step, args.first_participant, not args.no_progress,
+                      args.jobs)
     print(f'guide-collect: {summary.line()}')
 
 
