@@ -23,6 +23,10 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'train_vae = guide_hppn.train_vae:main',
+            'train_hppn = guide_hppn.train_hppn:main',
+            'evaluate_hppn = guide_hppn.evaluate:main',
+            'hppn_node = guide_hppn.hppn_node:main',
 
         ],
     },

@@ -1,0 +1,98 @@
+"""train_vae: fit the depth VAE to the depth frames of session bags.
+
+`ros2 run guide_hppn train_vae --data bags/sim --out runs/vae.pt --epochs 200`
+(the paper: 200 epochs, Adam, lr 1e-3, ~130K frames).
+"""
+
+import argparse
+from dataclasses import asdict, dataclass, field
+import time
+
+import numpy as np
+import torch
+
+from guide_hppn import checkpoint
+from guide_hppn.data import frames, load_episodes, participant_ids, split_by_participant
+from guide_hppn.training import batches, device_of, progress, seed_everything
+from guide_hppn.vae import VAE, VaeConfig
+import guide_paper as paper
+
+
+@dataclass
+class TrainVaeConfig:
+    data: list
+    """Bag folders (datasets or single bags)."""
+    out: str
+    """Checkpoint to write."""
+    epochs: int = paper.VAE_EPOCHS
+    lr: float = paper.VAE_LR
+    batch: int = 64
+    seed: int = 0
+    device: str = 'cpu'
+    held_out: list = field(default_factory=list)
+    """Participants left out (for validation; never trained on)."""
+    model: dict = field(default_factory=lambda: VaeConfig().as_dict())
+    show_progress: bool = True
+
+
+def train_vae(cfg: TrainVaeConfig, episodes=None) -> dict:
+    """Train and save; return the metrics. episodes: already loaded (else read cfg.data)."""
+    seed_everything(cfg.seed)
+    device = device_of(cfg.device)
+    if episodes is None:
+        episodes, _ = load_episodes(cfg.data)
+    train_eps, val_eps = split_by_participant(episodes, cfg.held_out)
+    x_train = torch.as_tensor(frames(train_eps).astype(np.float32))
+    x_val = torch.as_tensor(frames(val_eps).astype(np.float32)) if val_eps else None
+    model = VAE(VaeConfig(**cfg.model)).to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    history, started = [], time.perf_counter()
+    for _ in progress(range(cfg.epochs), cfg.epochs, 'vae epochs', cfg.show_progress):
+        model.train()
+        total, count = 0.0, 0
+        for idx in batches(len(x_train), cfg.batch, gen):
+            xb = x_train[idx].to(device)
+            loss, _ = model.loss(xb)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(idx)
+            count += len(idx)
+        history.append(total / count)
+    model.eval()
+    metrics = {'train_loss': history, 'seconds': time.perf_counter() - started,
+               'frames': len(x_train)}
+    if x_val is not None:
+        with torch.no_grad():
+            metrics['val_loss'] = float(np.mean([model.loss(x_val[i:i + 256].to(device))[0]
+                                                 .item() for i in range(0, len(x_val), 256)]))
+    data = {'bags': sorted({e.bag for e in episodes}), 'participants':
+            participant_ids(train_eps), 'held_out': sorted(cfg.held_out),
+            'episodes': len(train_eps)}
+    checkpoint.save(cfg.out, 'vae', model.cpu(), {'model': cfg.model, 'train': asdict(cfg)},
+                    metrics, data)
+    return metrics
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog='train_vae', description=__doc__.splitlines()[0])
+    p.add_argument('--data', nargs='+', required=True)
+    p.add_argument('--out', required=True)
+    p.add_argument('--epochs', type=int, default=paper.VAE_EPOCHS)
+    p.add_argument('--lr', type=float, default=paper.VAE_LR)
+    p.add_argument('--batch', type=int, default=64)
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--device', default='cpu', choices=['cpu', 'cuda'])
+    p.add_argument('--held-out', nargs='*', default=[])
+    p.add_argument('--no-progress', action='store_true')
+    a = p.parse_args(argv)
+    metrics = train_vae(TrainVaeConfig(a.data, a.out, a.epochs, a.lr, a.batch, a.seed,
+                                       a.device, a.held_out, show_progress=not a.no_progress))
+    val = f', held-out loss {metrics["val_loss"]:.5f}' if 'val_loss' in metrics else ''
+    print(f'train_vae: {metrics["frames"]} frames, loss {metrics["train_loss"][0]:.5f} -> '
+          f'{metrics["train_loss"][-1]:.5f}{val} in {metrics["seconds"]:.0f} s; wrote {a.out}')
+
+
+if __name__ == '__main__':
+    main()

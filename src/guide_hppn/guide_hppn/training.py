@@ -1,0 +1,33 @@
+"""Shared pieces of the trainers: seeding, devices, batches, progress."""
+
+import random
+import sys
+
+import numpy as np
+import torch
+
+
+def seed_everything(seed: int):
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def device_of(name: str) -> torch.device:
+    if name == 'cuda' and not torch.cuda.is_available():
+        raise RuntimeError('device cuda requested but torch sees no CUDA device')
+    return torch.device(name)
+
+
+def batches(n: int, size: int, generator: torch.Generator):
+    order = torch.randperm(n, generator=generator)
+    for start in range(0, n, size):
+        yield order[start:start + size]
+
+
+def progress(iterable, total, desc, enabled=True):
+    if not enabled:
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=total, desc=desc, file=sys.stderr, leave=False)
