@@ -127,14 +127,14 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
 
 
 def _session_job(args):
-    out, seed, index, episodes, storage, depth_step = args
+    out, seed, index, episodes, storage, depth_step, guidance = args
     return collect_session(out / participant_traits(seed, index).participant_id, seed, index,
-                           episodes, storage, depth_step)
+                           episodes, storage, depth_step, guidance)
 
 
 def collect(out_dir, participants: int, episodes: int, seed: int = 0, storage='mcap',
             depth_step: int = 1, first_participant: int = 0, show_progress=True,
-            jobs: int = 1) -> Summary:
+            jobs: int = 1, guidance: GuidanceConfig = GuidanceConfig()) -> Summary:
     """Write a dataset: one session bag per participant, and participants.json.
 
     jobs > 1 writes that many sessions at once in worker processes.
@@ -157,14 +157,15 @@ def collect(out_dir, participants: int, episodes: int, seed: int = 0, storage='m
 
         with multiprocessing.get_context('spawn').Pool(jobs) as pool:
             sessions = []
-            for s in pool.imap(_session_job, [(out, seed, i, episodes, storage, depth_step)
-                                              for i in indices]):
+            jobs_args = [(out, seed, i, episodes, storage, depth_step, guidance)
+                         for i in indices]
+            for s in pool.imap(_session_job, jobs_args):
                 sessions.append(s)
                 if bar:
                     bar.update(1)
     else:
         sessions = [collect_session(out / participant_traits(seed, i).participant_id, seed, i,
-                                    episodes, storage, depth_step,
+                                    episodes, storage, depth_step, guidance,
                                     progress=bar.update if bar else None) for i in indices]
     for s in sessions:
         total.participants += 1

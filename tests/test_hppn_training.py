@@ -1,0 +1,52 @@
+"""The trainers learn from bags, record what they learnt from, and the evaluation runs."""
+
+import json
+import subprocess
+
+from guide_hppn.checkpoint import load_raw
+from guide_hppn.evaluate import evaluate
+from helpers.procs import executable
+
+
+def test_vae_loss_falls_and_the_checkpoint_records_its_data(tiny_models):
+    loss = tiny_models['vae_metrics']['train_loss']
+    assert loss[-1] < 0.7 * loss[0]
+    raw = load_raw(tiny_models['vae'], 'vae')
+    assert raw['data']['participants'] == ['P00', 'P01']
+    assert raw['data']['held_out'] == ['P02']
+    assert raw['config']['train']['epochs'] == 4
+
+
+def test_hppn_losses_fall_and_it_names_its_vae(tiny_models):
+    m = tiny_models['hppn_metrics']
+    assert m['robot_loss'][-1] < 0.7 * m['robot_loss'][0]
+    assert m['human_loss'][-1] < 0.9 * m['human_loss'][0]
+    assert m['windows'] > 50
+    raw = load_raw(tiny_models['hppn'], 'hppn')
+    assert raw['data']['vae_sha256'] == load_raw(tiny_models['vae'], 'vae')['sha256']
+
+
+def test_evaluation_writes_a_table_and_plots_for_held_out_participants(tiny_models, tmp_path):
+    report = evaluate(tiny_models['hppn'], tiny_models['vae'], [str(tiny_models['data'])],
+                      ['P02'], tmp_path)
+    assert report['participants'] == ['P02'] and report['rollouts'] > 0
+    assert set(report['table']) == {'hppn_open_loop', 'hppn_closed_loop', 'constant_velocity',
+                                    'follow'}
+    assert (tmp_path / 'hppn_paths.png').stat().st_size > 1000
+    assert '| hppn_closed_loop |' in (tmp_path / 'hppn_eval.md').read_text()
+    assert json.loads((tmp_path / 'hppn_eval.json').read_text())['table']
+
+
+def test_the_trainer_executables_run_from_the_command_line(tiny_models, tmp_path):
+    data = str(tiny_models['data'])
+    out = subprocess.run([executable('guide_hppn', 'train_vae'), '--data', data, '--out',
+                          str(tmp_path / 'v.pt'), '--epochs', '1', '--no-progress'],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert 'train_vae:' in out.stdout
+    out = subprocess.run([executable('guide_hppn', 'train_hppn'), '--data', data, '--vae',
+                          str(tmp_path / 'v.pt'), '--out', str(tmp_path / 'h.pt'),
+                          '--robot-epochs', '1', '--human-epochs', '1', '--no-progress'],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert load_raw(tmp_path / 'h.pt', 'hppn')['config']['train']['robot_epochs'] == 1
