@@ -20,6 +20,7 @@ import pathlib
 import numpy as np
 
 from guide_drivers.kinematics import DiffDriveGeometry, Pose2D, body_twist, wrap_angle
+from guide_hppn import probe
 from guide_hppn.data import load_episodes, responses
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.vae import encode_frames, load_vae
@@ -110,8 +111,18 @@ def errors(pred, truth):
     return pos, head
 
 
+def latent_probe(vae, train_episodes, test_episodes):
+    """R^2 of a linear probe from the latent to the relative pose (fit on train)."""
+    def stack(episodes):
+        return (np.concatenate([encode_frames(vae, e.depth[:, None]) for e in episodes]),
+                np.concatenate([e.relative_pose for e in episodes]))
+    return probe.probe(*stack(train_episodes), *stack(test_episodes))
+
+
 def evaluate(hppn_path, vae_path, data, participants, out_dir, warmup: int = 8,
-             stride: int = 4, episodes=None, plots: int = 4):
+             stride: int = 4, episodes=None, plots: int = 4, probe_train_episodes=None,
+             closed_loop_steps: int = 100):
+    """Evaluate on the held-out participants; probe_train_episodes adds the latent probe."""
     model = NumpyHppn.load(hppn_path)
     vae = load_vae(vae_path)
     if episodes is None:
@@ -144,11 +155,39 @@ def evaluate(hppn_path, vae_path, data, participants, out_dir, warmup: int = 8,
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     report = {'participants': sorted(participants), 'episodes': len(episodes), 'rollouts': n,
-              'warmup_steps': warmup, 'table': table}
+              'warmup_steps': warmup, 'table': table,
+              'closed_loop': closed_loop_plausibility(model, vae, episodes, closed_loop_steps)}
+    if probe_train_episodes:
+        report['latent_probe_r2'] = latent_probe(vae, probe_train_episodes, episodes)
     (out / 'hppn_eval.json').write_text(json.dumps(report, indent=1))
     (out / 'hppn_eval.md').write_text(markdown(report))
     _plot(samples, out / 'hppn_paths.png')
     return report
+
+
+def closed_loop_plausibility(model: NumpyHppn, vae, episodes, steps: int = 100):
+    """Run the HPPN as a simulator for `steps` steps from each episode's first response.
+
+    Actions are the episode's own, repeated to fill `steps`. A plausible person
+    stays behind the robot at a human distance: report the range of the
+    predicted distance and the share of steps where the person is ahead of it.
+    """
+    distances, ahead = [], []
+    for episode in episodes:
+        first = encode_frames(vae, episode.depth[:1, None])
+        r = np.concatenate([episode.force[:1], first], axis=1)
+        reps = int(np.ceil(steps / episode.steps))
+        actions = np.tile(episode.action, (reps, 1))[:steps]
+        state = model.zero_state(1)
+        for a in actions:
+            _, pose, r, state = model.step(a[None], r, state)
+            distances.append(float(np.hypot(pose[0, 0], pose[0, 1])))
+            ahead.append(bool(pose[0, 0] > 0.0))
+    d = np.array(distances)
+    return {'steps': steps, 'episodes': len(episodes), 'distance_min_m': float(d.min()),
+            'distance_max_m': float(d.max()), 'distance_mean_m': float(d.mean()),
+            'share_ahead_of_robot': float(np.mean(ahead)),
+            'finite': bool(np.all(np.isfinite(d)))}
 
 
 def markdown(report):
@@ -163,6 +202,17 @@ def markdown(report):
                                               for h in HORIZONS_S) + ' | '
                      + ' | '.join(f'{row[f"{h:g}s"]["heading_rad"]:.3f}' for h in HORIZONS_S)
                      + ' |')
+    cl = report.get('closed_loop')
+    if cl:
+        lines += ['', f'Closed loop for {cl["steps"]} steps from {cl["episodes"]} episode '
+                  f'starts: person {cl["distance_min_m"]:.2f}-{cl["distance_max_m"]:.2f} m '
+                  f'from the robot (mean {cl["distance_mean_m"]:.2f} m), ahead of it in '
+                  f'{cl["share_ahead_of_robot"]:.1%} of steps.']
+    if 'latent_probe_r2' in report:
+        r2 = report['latent_probe_r2']
+        lines += ['', 'Linear probe from the 16-d depth latent (fit on training participants, '
+                  'scored on held-out): R^2 ' + ', '.join(f'{k} {v:.3f}' for k, v in r2.items())
+                  + '.']
     return '\n'.join(lines) + '\n'
 
 
@@ -197,8 +247,18 @@ def main(argv=None):
     p.add_argument('--vae', required=True)
     p.add_argument('--participants', nargs='+', required=True, help='held-out participant ids')
     p.add_argument('--out', required=True, help='folder for the table and plots')
+    p.add_argument('--probe-episodes', type=int, default=200,
+                   help='training-participant episodes to fit the latent probe on (0: none)')
     a = p.parse_args(argv)
-    report = evaluate(a.hppn, a.vae, a.data, a.participants, a.out)
+    train_eps = None
+    if a.probe_episodes:
+        from guide_hppn.checkpoint import load_raw
+
+        trained_on = set(load_raw(a.vae, 'vae')['data'].get('participants', []))
+        train_eps, _ = load_episodes(a.data, participants=trained_on)
+        train_eps = train_eps[:a.probe_episodes]
+    report = evaluate(a.hppn, a.vae, a.data, a.participants, a.out,
+                      probe_train_episodes=train_eps)
     print(markdown(report))
 
 
