@@ -11,3 +11,5 @@ xtion_depth:
     library_path: /usr/lib/x86_64-linux-gnu  # folder holding libOpenNI2.so
     device_uri: ''                 # device URI or .oni file; '' opens the first device
     seed: 0                        # (sim) noise seed
+    sim_torso_half_width_m: 0.23   # (sim) half shoulder width of the simulated person, m
+    sim_hand_side: 1.0             # (sim) +1: the right hand holds the handle, -1: the left
