@@ -50,3 +50,9 @@ def test_the_trainer_executables_run_from_the_command_line(tiny_models, tmp_path
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert load_raw(tmp_path / 'h.pt', 'hppn')['config']['train']['robot_epochs'] == 1
+
+
+def test_numpy_and_torch_agree_on_the_trained_checkpoint(tiny_models):
+    from guide_hppn.hppn_numpy import disagreement_with_torch
+
+    assert disagreement_with_torch(tiny_models['hppn'], steps=100) < 1e-4

@@ -59,3 +59,9 @@ def test_letting_go_is_reported_on_handle_grip(probe, omega7):
     pub.publish(Bool(data=False))
     wait_for(lambda: not grips[-1].data, what='grip false after letting go')
     omega7.wait_line('grip lost')
+
+
+def test_without_the_force_dimension_sdk_the_node_exits_with_its_error(launcher):
+    proc = launcher.run_node('guide_drivers', 'omega7_spring', params={'backend': 'dhd'})
+    assert proc.popen.wait(60) == 1
+    assert 'DHD SDK' in proc.text()

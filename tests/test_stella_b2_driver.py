@@ -210,3 +210,29 @@ def test_sigterm_sends_a_stop_as_the_last_frame(cmd, b2, driver):
     assert driver.popen.wait(30) == 0
     assert b2.received()[-1][1].startswith('CSTOP')
     assert_ends_stopped(b2)
+
+
+def test_grip_check_stops_the_base_when_the_user_lets_go(launcher, probe, b2):
+    from std_msgs.msg import Bool
+
+    from guide_drivers.ros_util import LATCHED_QOS
+
+    driver = launcher.run_node('guide_drivers', 'stella_b2_driver', params={
+        'port': b2.port, 'grip_check': True})
+    driver.wait_line('connected to the B2')
+    cmd = Commander(probe)
+    grip = probe.publisher(Bool, 'handle/grip', LATCHED_QOS)
+    probe.wait_subscribers(cmd.pub)
+    probe.wait_subscribers(grip)
+    grip.publish(Bool(data=True))
+    drive_until_moving(cmd, b2)
+    grip.publish(Bool(data=False))
+    assert_ends_stopped(b2)
+    driver.wait_line('grip lost')
+    n = len(b2.received())
+    wait_for(lambda: len(b2.received()) > n + 10, what='commands to keep coming while let go')
+    assert b2.is_stopped()
+    grip.publish(Bool(data=True))
+    wait_for(lambda: moving(b2), what='fresh commands to move the base once the grip is back')
+    cmd.silence()
+    assert_ends_stopped(b2)

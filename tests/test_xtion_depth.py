@@ -66,3 +66,11 @@ def test_moving_the_torso_moves_it_in_the_depth_image(probe, xtion):
     wait_for(lambda: compressed, what='the compressed copy')
     assert compressed[-1].format == '16UC1; compressedDepth png'
     assert decode_png(compressed[-1].data).shape == (480, 640)
+
+
+def test_without_a_camera_the_node_exits_with_a_clear_error(launcher, tmp_path):
+    proc = launcher.run_node('guide_drivers', 'xtion_depth', params={
+        'backend': 'openni2', 'library_path': str(tmp_path)})
+    assert proc.popen.wait(60) == 1
+    text = proc.text()
+    assert 'FATAL' in text and ('openni' in text.lower())

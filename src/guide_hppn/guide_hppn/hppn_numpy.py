@@ -97,3 +97,32 @@ class NumpyHppn:
         (rh, _), (hh, _) = state
         return np.concatenate([rh.transpose(1, 0, 2).reshape(rh.shape[1], -1),
                                hh.transpose(1, 0, 2).reshape(hh.shape[1], -1)], axis=1)
+
+
+def disagreement_with_torch(path, steps: int = 100, seed: int = 0) -> float:
+    """Largest difference between the numpy and torch steps over a closed-loop rollout.
+
+    Both load the checkpoint at path and run `steps` closed-loop steps from the
+    same random response with random paper-range actions; every output and
+    hidden value is compared.
+    """
+    import torch
+
+    from guide_hppn.hppn import HPPN, load_hppn
+
+    np_model, torch_model = NumpyHppn.load(path), load_hppn(path)
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(2.5, 5.0, size=(steps, 2))
+    r_np = rng.standard_normal((1, np_model.config.response))
+    r_t = torch.as_tensor(r_np, dtype=torch.float32)
+    state_np, state_t = np_model.zero_state(1), None
+    worst = 0.0
+    with torch.no_grad():
+        for a in actions:
+            m1, p1, r_np, state_np = np_model.step(a[None], r_np, state_np)
+            m2, p2, r_t, state_t = torch_model.step(torch.as_tensor(a[None], dtype=torch.float32),
+                                                    r_t, state_t)
+            for x, y in ((m1, m2), (p1, p2), (r_np, r_t),
+                         (np_model.hidden_values(state_np), HPPN.hidden_values(state_t))):
+                worst = max(worst, float(np.abs(x - y.numpy()).max()))
+    return worst

@@ -10,7 +10,7 @@ from guide_hppn import checkpoint
 from guide_hppn.checkpoint import CheckpointError
 from guide_hppn.depth_preprocess import HEIGHT, WIDTH, downsample
 from guide_hppn.hppn import HPPN, HppnConfig, load_hppn
-from guide_hppn.hppn_numpy import NumpyHppn
+from guide_hppn.hppn_numpy import disagreement_with_torch
 from guide_hppn.vae import VAE, VaeConfig, encode_frames, load_vae
 
 
@@ -72,25 +72,8 @@ def test_hppn_sequence_equals_stepping_and_exposes_144_hidden_values():
 
 
 def test_numpy_and_torch_agree_over_100_closed_loop_steps(tmp_path):
-    model = random_hppn(3)
-    path = save_hppn(model, tmp_path / 'hppn.pt')
-    np_model = NumpyHppn.load(path)
-    torch_model = load_hppn(path)
-    rng = np.random.default_rng(0)
-    actions = rng.uniform(2.5, 5.0, size=(100, 2))
-    r_np = r_t = rng.standard_normal((1, 18))
-    state_np, state_t = np_model.zero_state(1), None
-    r_t = torch.as_tensor(r_t, dtype=torch.float32)
-    worst = 0.0
-    with torch.no_grad():
-        for a in actions:
-            m1, p1, r_np, state_np = np_model.step(a[None], r_np, state_np)
-            m2, p2, r_t, state_t = torch_model.step(torch.as_tensor(a[None], dtype=torch.float32),
-                                                    r_t, state_t)
-            for x, y in ((m1, m2), (p1, p2), (r_np, r_t),
-                         (np_model.hidden_values(state_np), HPPN.hidden_values(state_t))):
-                worst = max(worst, float(np.abs(x - y.numpy()).max()))
-    assert worst < 1e-4, worst
+    path = save_hppn(random_hppn(3), tmp_path / 'hppn.pt')
+    assert disagreement_with_torch(path, steps=100) < 1e-4
 
 
 def test_checkpoint_round_trip_keeps_weights_config_and_metrics(tmp_path):
@@ -122,6 +105,7 @@ def test_a_checkpoint_whose_shapes_do_not_match_its_config_is_refused(tmp_path):
         load_hppn(path)
 
 
+@pytest.mark.filterwarnings('ignore:Detected pickle protocol')
 def test_wrong_kind_missing_file_and_pickled_code_are_refused(tmp_path):
     vae = VAE(VaeConfig(channels=8))
     path = tmp_path / 'vae.pt'

@@ -177,3 +177,12 @@ def test_bag_metadata_lists_every_session_topic(session):
     with Reader(path) as reader:
         assert {c.topic: c.msgtype for c in reader.connections} == layout.TOPICS
     assert isinstance(path, pathlib.Path)
+
+
+def test_the_committed_sample_session_still_reads():
+    sample = pathlib.Path(__file__).resolve().parents[3] / 'bags' / 'sample'
+    report = Report()
+    episodes = list(read_dataset(sample, report=report))
+    assert [e.episode_id for e in episodes] == [0, 1] and not report.skipped
+    assert all(e.participant_id == 'P00' and e.steps >= 32 for e in episodes)
+    assert load_traits(sample)['participants']['P00']['participant_id'] == 'P00'
