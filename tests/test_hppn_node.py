@@ -23,7 +23,7 @@ def start_node(launcher, models, **extra):
 
 
 class Inputs:
-    """Feeds wheel commands, handle forces and depth images from the probe at 10 Hz."""
+    """Feeds wheel commands and handle forces at 10 Hz and depth images at 4 Hz."""
 
     def __init__(self, probe):
         self.cmd = probe.publisher(WheelCommand, 'wheel_cmd')
@@ -34,12 +34,15 @@ class Inputs:
         self.image = Image(height=480, width=640, encoding='16UC1', step=1280,
                            data=img.tobytes())
         probe.node.create_timer(0.1, self._tick)
+        probe.node.create_timer(0.25, self._tick_depth)
 
     def _tick(self):
         self.cmd.publish(WheelCommand(left_wheel_radps=4.0, right_wheel_radps=3.5))
         wrench = WrenchStamped()
         wrench.wrench.force.x = -3.0
         self.force.publish(wrench)
+
+    def _tick_depth(self):
         if self.send_depth:
             self.depth.publish(self.image)
 
@@ -62,8 +65,8 @@ def test_the_node_publishes_state_and_a_predicted_path(launcher, probe, tiny_mod
     assert later.robot_x_m > state.robot_x_m, 'the robot part dead-reckons forward motion'
 
     inputs.send_depth = False
-    stale = probe.wait_message('hppn/state', lambda m: m.depth_stale)
-    assert not stale.force_stale and np.all(np.isfinite(stale.hidden))
+    stale = probe.wait_message('hppn/state', lambda m: m.depth_stale and not m.force_stale)
+    assert np.all(np.isfinite(stale.hidden))
     wait_for(lambda: any('stale input: depth' in s.message for a in diagnostics
                          for s in a.status), what='a stale-depth diagnostic')
     assert paths
