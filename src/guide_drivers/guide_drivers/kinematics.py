@@ -70,6 +70,11 @@ class Pose2D:
         return c * ex + s * ey, -s * ex + c * ey, wrap_angle(other.theta_rad - self.theta_rad)
 
 
+def yaw_of_quaternion(q) -> float:
+    """Heading (rad) of a quaternion with x, y, z, w fields (a planar rotation about z)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
 def wrap_angle(angle_rad: float) -> float:
     """Wrap to [-pi, pi)."""
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi

@@ -7,7 +7,6 @@ compressedDepth (sensor_msgs/CompressedImage, PNG) for recording. With backend
 in base_link); with 'openni2' it comes from the device, reopened on loss.
 """
 
-import math
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -17,13 +16,10 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from guide_drivers import ros_util
 from guide_drivers.depth_render import Body, CameraModel
+from guide_drivers.kinematics import yaw_of_quaternion
 from guide_drivers.xtion.codec import COMPRESSED_DEPTH_FORMAT, encode_png
 from guide_drivers.xtion.device import DepthDeviceError, OpenNI2Xtion, SimulatedXtion
 import guide_paper as paper
-
-
-def yaw_of(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def camera_info(camera: CameraModel, header) -> CameraInfo:
@@ -90,7 +86,7 @@ class XtionNode(Node):
 
     def _on_person(self, msg: PoseStamped):
         p = msg.pose.position
-        self.device.set_person(p.x, p.y, yaw_of(msg.pose.orientation))
+        self.device.set_person(p.x, p.y, yaw_of_quaternion(msg.pose.orientation))
 
     def _publish(self):
         now = self.get_clock().now()

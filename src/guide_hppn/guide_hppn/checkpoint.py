@@ -61,6 +61,16 @@ def load_raw(path, kind: str) -> dict:
     return ckpt
 
 
+def load_model(path, kind: str, model_class, config_class):
+    """Build model_class(config_class(**stored config)) and load the checked weights into it."""
+    ckpt = load_raw(path, kind)
+    try:
+        model = model_class(config_class(**ckpt['config']['model']))
+    except (KeyError, TypeError) as err:
+        raise CheckpointError(f'{path}: config does not describe a {kind}: {err}') from None
+    return load_into(model, ckpt, path).eval()
+
+
 def load_into(model: torch.nn.Module, ckpt: dict, path='checkpoint'):
     """Load weights strictly; shape or name mismatches become a CheckpointError."""
     try:

@@ -133,11 +133,6 @@ class HPPN(nn.Module):
 
 def load_hppn(path) -> HPPN:
     """Load an HPPN from its checkpoint, checked and in eval mode."""
-    from guide_hppn.checkpoint import CheckpointError, load_into, load_raw
+    from guide_hppn.checkpoint import load_model
 
-    ckpt = load_raw(path, 'hppn')
-    try:
-        model = HPPN(HppnConfig(**ckpt['config']['model']))
-    except (KeyError, TypeError) as err:
-        raise CheckpointError(f'{path}: config does not describe an HPPN: {err}') from None
-    return load_into(model, ckpt, path).eval()
+    return load_model(path, 'hppn', HPPN, HppnConfig)

@@ -75,14 +75,9 @@ class VAE(nn.Module):
 
 def load_vae(path) -> VAE:
     """Load a VAE from its checkpoint, checked and in eval mode."""
-    from guide_hppn.checkpoint import CheckpointError, load_into, load_raw
+    from guide_hppn.checkpoint import load_model
 
-    ckpt = load_raw(path, 'vae')
-    try:
-        model = VAE(VaeConfig(**ckpt['config']['model']))
-    except (KeyError, TypeError) as err:
-        raise CheckpointError(f'{path}: config does not describe a VAE: {err}') from None
-    return load_into(model, ckpt, path).eval()
+    return load_model(path, 'vae', VAE, VaeConfig)
 
 
 @torch.no_grad()

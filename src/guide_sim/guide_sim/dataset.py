@@ -15,13 +15,12 @@ bag, topic and time.
 
 from dataclasses import dataclass, field
 import json
-import math
 import pathlib
 
 import numpy as np
 from rosbags.rosbag2 import Reader
 
-from guide_drivers.kinematics import Pose2D
+from guide_drivers.kinematics import Pose2D, yaw_of_quaternion
 from guide_drivers.xtion.codec import DepthCodecError, decode_png
 from guide_sim import bag_layout as layout
 
@@ -83,13 +82,9 @@ class Report:
         return '\n'.join(lines)
 
 
-def _yaw(q) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
 def _pose(msg):
     p = msg.pose.position
-    return (p.x, p.y, _yaw(msg.pose.orientation))
+    return (p.x, p.y, yaw_of_quaternion(msg.pose.orientation))
 
 
 def _stamp_text(ns):

@@ -18,7 +18,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from guide_drivers import ros_util
-from guide_drivers.kinematics import Pose2D
+from guide_drivers.kinematics import Pose2D, yaw_of_quaternion
 from guide_msgs.msg import EpisodeEvent
 import guide_paper as paper
 from guide_sim import bag_layout
@@ -67,10 +67,9 @@ class ParticipantNode(Node):
                                f'reaction {self.traits.reaction_delay_s:.2f} s')
 
     def _on_odom(self, msg: Odometry):
-        q = msg.pose.pose.orientation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
         first = self.robot is None
-        self.robot = Pose2D(msg.pose.pose.position.x, msg.pose.pose.position.y, yaw)
+        self.robot = Pose2D(msg.pose.pose.position.x, msg.pose.pose.position.y,
+                            yaw_of_quaternion(msg.pose.pose.orientation))
         if first:
             self.person.reset(self.robot)
 
