@@ -1,24 +1,47 @@
 """Fixtures for the workspace-level tests: an isolated ROS domain per test."""
 
+import fcntl
 import itertools
 import os
+import tempfile
 
 import pytest
 
 from helpers.procs import Launcher
 
-_domains = itertools.count()
+DOMAIN_IDS = range(1, 201)
+"""ROS domains the tests may use (Fast DDS maps each to its own ports)."""
 
 
-def _domain_id():
-    """Pick a ROS_DOMAIN_ID for this test alone; parallel runs are told apart by pid."""
-    worker = os.getpid() % 50
-    return 1 + (worker * 4 + next(_domains)) % 200
+_next = itertools.count()
+
+
+def _claim_domain():
+    """Lock a ROS_DOMAIN_ID no other test on this machine holds, in this run or a parallel one.
+
+    Successive tests start the search at successive ids, so a test never shares a domain
+    with the processes of the one before it, even while they are still going away.
+    """
+    start = next(_next)
+    ids = list(DOMAIN_IDS)
+    for k in range(len(ids)):
+        domain = ids[(start + k) % len(ids)]
+        path = os.path.join(tempfile.gettempdir(), f'guide-ros-domain-{domain}.lock')
+        handle = open(path, 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        return domain, handle
+    raise RuntimeError('every ROS domain id for tests is in use')
 
 
 @pytest.fixture
 def domain_id():
-    return _domain_id()
+    domain, lock = _claim_domain()
+    yield domain
+    lock.close()
 
 
 @pytest.fixture
