@@ -56,7 +56,8 @@ def test_closed_loop_person_stays_plausible_for_100_steps(report):
     assert cl['share_ahead_of_robot'] < 0.02, 'the simulated person never walks through it'
 
 
-def test_depth_latent_carries_the_lateral_position(report):
+def test_depth_latent_carries_the_position_and_heading(report):
     r2 = report['latent_probe_r2']
-    assert r2['y_m'] >= 0.8, r2
+    assert r2['y_m'] >= 0.8 and r2['position_2d'] >= 0.8, r2
+    assert r2['theta_rad'] >= 0.7, r2
     assert np.isfinite(list(r2.values())).all()

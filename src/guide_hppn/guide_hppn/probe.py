@@ -20,9 +20,12 @@ def r2(weights, latents, targets):
     pred = x @ weights
     ss_res = ((targets - pred) ** 2).sum(axis=0)
     ss_tot = ((targets - targets.mean(axis=0)) ** 2).sum(axis=0)
-    return {name: float(1.0 - a / b) for name, a, b in zip(TARGETS, ss_res, ss_tot)}
+    scores = {name: float(1.0 - a / b) for name, a, b in zip(TARGETS, ss_res, ss_tot)}
+    # The position as one 2-D quantity: residual and total variance pooled over x and y.
+    scores['position_2d'] = float(1.0 - ss_res[:2].sum() / ss_tot[:2].sum())
+    return scores
 
 
 def probe(train_latents, train_poses, test_latents, test_poses):
-    """R^2 per pose component on the test set."""
+    """R^2 per pose component, and of the 2-D position, on the test set."""
     return r2(fit(train_latents, train_poses), test_latents, test_poses)

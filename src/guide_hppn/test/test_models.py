@@ -123,3 +123,15 @@ def test_wrong_kind_missing_file_and_pickled_code_are_refused(tmp_path):
     evil.write_bytes(pickle.dumps({'state_dict': Exploit()}))
     with pytest.raises(CheckpointError, match='not a readable checkpoint'):
         load_hppn(evil)
+
+
+def test_linear_probe_scores_a_linear_relation_and_pools_the_position():
+    from guide_hppn.probe import probe
+
+    rng = np.random.default_rng(0)
+    latents = rng.standard_normal((400, 16))
+    poses = latents[:, :3] @ np.diag([0.05, 0.2, 0.3]) + np.array([-0.7, 0.0, 0.0])
+    noisy = poses + rng.standard_normal(poses.shape) * np.array([0.05, 0.02, 0.03])
+    scores = probe(latents[:200], noisy[:200], latents[200:], noisy[200:])
+    assert scores['y_m'] > 0.9 and scores['theta_rad'] > 0.9
+    assert scores['x_m'] < 0.7 < scores['position_2d'] < scores['y_m']
