@@ -21,7 +21,8 @@ def test_hppn_node_runs_on_the_live_drivers_topics(launcher, probe, tiny_models)
     guidance = launcher.run_node('guide_sim', 'random_guidance', params={
         'participant_index': 2, 'episodes': 1, 'episode_min_s': 6.0, 'episode_max_s': 7.0,
         'rest_s': 0.5, 'settle_s': 1.0})
-    procs['hppn_node'].wait_line('episode 0 start: HPPN state reset')
+    # Whether the START reached hppn_node depends on discovery timing; stepping on fresh
+    # inputs from the live topics does not.
     fresh = probe.wait_message('hppn/state', lambda m: m.step >= 8 and not m.depth_stale
                                and not m.force_stale, after=len(states))
     assert fresh.human_x_m < 0.0

@@ -70,6 +70,19 @@ class Pose2D:
         return c * ex + s * ey, -s * ex + c * ey, wrap_angle(other.theta_rad - self.theta_rad)
 
 
+def compose_poses(poses, motions):
+    """Apply motions (..., 3) given in each pose's frame to poses (..., 3); numpy, batched."""
+    import numpy as np
+
+    poses, motions = np.asarray(poses, dtype=float), np.asarray(motions, dtype=float)
+    c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
+    out = np.empty(np.broadcast_shapes(poses.shape, motions.shape))
+    out[..., 0] = poses[..., 0] + c * motions[..., 0] - s * motions[..., 1]
+    out[..., 1] = poses[..., 1] + s * motions[..., 0] + c * motions[..., 1]
+    out[..., 2] = (poses[..., 2] + motions[..., 2] + math.pi) % (2.0 * math.pi) - math.pi
+    return out
+
+
 def yaw_of_quaternion(q) -> float:
     """Heading (rad) of a quaternion with x, y, z, w fields (a planar rotation about z)."""
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))

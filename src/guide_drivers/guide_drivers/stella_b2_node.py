@@ -140,10 +140,12 @@ class StellaB2Node(Node):
         self.odom_pub.publish(msg)
 
     def _publish_step(self):
-        now = time.monotonic()
+        # The pose is as of the last encoder read, so the step spans encoder-read times.
+        now = self.driver.odometry_time_s or time.monotonic()
         pose = self.driver.odometry.pose
         dx, dy, dtheta = self._step_start.relative(pose)
-        msg = RobotMotion(dx_m=dx, dy_m=dy, dtheta_rad=dtheta, dt_s=now - self._step_time)
+        msg = RobotMotion(dx_m=dx, dy_m=dy, dtheta_rad=dtheta,
+                          dt_s=max(now - self._step_time, 0.0))
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.base_frame
         self.motion_pub.publish(msg)

@@ -19,7 +19,13 @@ import pathlib
 
 import numpy as np
 
-from guide_drivers.kinematics import DiffDriveGeometry, Pose2D, body_twist, wrap_angle
+from guide_drivers.kinematics import (
+    DiffDriveGeometry,
+    Pose2D,
+    body_twist,
+    compose_poses,
+    wrap_angle,
+)
 from guide_hppn import probe
 from guide_hppn.data import load_episodes, responses
 from guide_hppn.hppn_numpy import NumpyHppn
@@ -28,16 +34,6 @@ import guide_paper as paper
 
 HORIZONS_S = (1.0, 2.0, 5.0)
 METHODS = ('hppn_open_loop', 'hppn_closed_loop', 'constant_velocity', 'follow')
-
-
-def _compose(poses, motion):
-    """Apply (B, 3) motions in each pose's frame to (B, 3) world poses."""
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    out = poses.copy()
-    out[:, 0] += c * motion[:, 0] - s * motion[:, 1]
-    out[:, 1] += s * motion[:, 0] + c * motion[:, 1]
-    out[:, 2] = np.vectorize(wrap_angle)(poses[:, 2] + motion[:, 2])
-    return out
 
 
 def _warm_states(model: NumpyHppn, episode, resp, starts):
@@ -53,7 +49,6 @@ def _warm_states(model: NumpyHppn, episode, resp, starts):
 
 
 def _stack(states):
-    (rh, rc), (hh, hc) = states[0]
     def cat(i, j):
         return np.concatenate([s[i][j] for s in states], axis=1)
     return (cat(0, 0), cat(0, 1)), (cat(1, 0), cat(1, 1))
@@ -78,8 +73,8 @@ def rollouts(model: NumpyHppn, episode, latent, warmup: int, horizon: int, strid
         for k in range(horizon):
             a = episode.action[[s + k for s in starts]]
             motion, pose, nxt, state = model.step(a, r, state)
-            robot = _compose(robot, motion)
-            path[:, k] = _compose(robot, pose)
+            robot = compose_poses(robot, motion)
+            path[:, k] = compose_poses(robot, pose)
             r = nxt if closed else resp[[s + k + 1 for s in starts]]
         out[method] = path
     # Constant velocity: the last step's world displacement and turn, repeated.

@@ -26,6 +26,7 @@ from sensor_msgs.msg import Image
 import torch
 
 from guide_drivers import ros_util
+from guide_drivers.kinematics import compose_poses
 from guide_hppn.checkpoint import CheckpointError, load_raw
 from guide_hppn.depth_preprocess import downsample
 from guide_hppn.hppn_numpy import NumpyHppn
@@ -92,7 +93,7 @@ class LiveHppn:
             self.reset()
             return False, depth_stale, force_stale
         self.state = state
-        self.robot = compose(self.robot, motion[0])
+        self.robot = compose_poses(self.robot, motion[0])
         self.pose = pose[0]
         self.step_index += 1
         self.response = response[0]
@@ -106,19 +107,12 @@ class LiveHppn:
         for _ in range(self.horizon_steps):
             motion, pose, response, state = self.model.step(
                 np.asarray(action, dtype=np.float64)[None], response, state)
-            robot = compose(robot, motion[0])
-            path.append(compose(robot, pose[0]))
+            robot = compose_poses(robot, motion[0])
+            path.append(compose_poses(robot, pose[0]))
         return np.array(path)
 
     def hidden(self):
         return self.model.hidden_values(self.state)[0]
-
-
-def compose(pose, motion):
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    theta = math.atan2(math.sin(pose[2] + motion[2]), math.cos(pose[2] + motion[2]))
-    return np.array([pose[0] + c * motion[0] - s * motion[1],
-                     pose[1] + s * motion[0] + c * motion[1], theta])
 
 
 class HppnNode(Node):

@@ -49,7 +49,10 @@ class Summary:
 
 
 def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, body, last):
-    """Write what the sensors see at stamp_ns: mocap, handle force, depth, odometry, motion."""
+    """Write what the sensors see at stamp_ns: mocap, handle force, depth, odometry, motion.
+
+    Returns (odometry pose, stamp_ns): where the next step's robot motion starts.
+    """
     robot, person = world.robot, world.person
     writer.write(layout.MOCAP_ROBOT, stamp_ns, factory.serialize(
         factory.pose_stamped(stamp_ns, robot.pose), layout.MOCAP_ROBOT))
@@ -60,9 +63,8 @@ def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, body
     rel = world.person_in_robot_frame()
     depth = render_depth(rel.x_m, rel.y_m, rel.theta_rad, cam=camera, body=body,
                          hand_side=person.traits.hand_side, rng=rng, step=depth_step)
-    png = encode_png(depth)
-    writer.write(layout.DEPTH, stamp_ns, factory.serialize(factory.compressed_depth(stamp_ns, png),
-                                                      layout.DEPTH))
+    writer.write(layout.DEPTH, stamp_ns, factory.serialize(
+        factory.compressed_depth(stamp_ns, encode_png(depth)), layout.DEPTH))
     odo = robot.odometry
     writer.write(layout.ODOM, stamp_ns, factory.serialize(
         factory.odometry(stamp_ns, odo.pose, odo.v_mps, odo.w_radps), layout.ODOM))
@@ -71,7 +73,7 @@ def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, body
         writer.write(layout.ROBOT_MOTION, stamp_ns, factory.serialize(
             factory.robot_motion(stamp_ns, dx, dy, dth, (stamp_ns - last[1]) * 1e-9),
             layout.ROBOT_MOTION))
-    return len(png), (odo.pose, stamp_ns)
+    return odo.pose, stamp_ns
 
 
 def collect_session(path, seed: int, participant_index: int, episodes: int,
@@ -96,9 +98,8 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
                 t_ns, event.START, episode, traits.participant_id), layout.EPISODE))
             last = None
             for left, right in actions:
-                size, last = record_state(writer, factory, world, t_ns, depth_rng, depth_step,
-                                          camera, body, last)
-                summary.bytes += size
+                last = record_state(writer, factory, world, t_ns, depth_rng, depth_step, camera,
+                                    body, last)
                 summary.frames += 1
                 writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
                     factory.wheel_command(t_ns, left, right), layout.WHEEL_CMD))
@@ -106,9 +107,8 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
                 for _ in range(SUBSTEPS):
                     world.step()
                 t_ns += step_ns
-            size, _ = record_state(writer, factory, world, t_ns, depth_rng, depth_step, camera,
-                                   body, last)
-            summary.bytes += size
+            record_state(writer, factory, world, t_ns, depth_rng, depth_step, camera, body,
+                         last)
             summary.frames += 1
             writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
                 factory.wheel_command(t_ns, 0.0, 0.0, 1.0), layout.WHEEL_CMD))
@@ -122,7 +122,7 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
             summary.steps += len(actions)
             if progress is not None:
                 progress(1)
-    summary.bytes = max(summary.bytes, writer.bytes)
+    summary.bytes = writer.bytes
     return summary
 
 

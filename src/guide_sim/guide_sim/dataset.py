@@ -96,7 +96,6 @@ class _EpisodeBuffer:
         self.bag = bag
         self.episode_id = int(event.episode_id)
         self.participant_id = event.participant_id
-        self.start_ns = t_ns
         # A sensor's last message before START is its state when the episode begins.
         self.streams = {topic: [latest[topic]] if topic in latest and topic != layout.WHEEL_CMD
                         else [] for topic in layout.TOPICS}

@@ -81,6 +81,8 @@ class StellaB2Driver:
         self._next_retry_s = 0.0
         self._backoff_s = config.reconnect_min_s
         self._last_read_s = None
+        self.odometry_time_s = None
+        """Monotonic time of the encoder read behind odometry.pose (None before the first)."""
         self._last_reason = ''
         self._block_kind = None
 
@@ -176,7 +178,7 @@ class StellaB2Driver:
             return
         self.status.consecutive_failures = 0
         if self._block_kind == 'link':
-            self._unblock('link healthy again; waiting for a fresh command')
+            self.unblock('link', 'link healthy again; waiting for a fresh command')
         self._on_reply(reply, state, now_s)
 
     @staticmethod
@@ -187,7 +189,7 @@ class StellaB2Driver:
     def _failed(self, now_s: float, reason: str):
         self.status.consecutive_failures += 1
         self.status.total_failures += 1
-        self._block('link', f'link fault: {reason}')
+        self.block('link', f'link fault: {reason}')
         self._say(Level.ERROR, f'failed exchange ({self.status.consecutive_failures}/'
                   f'{self.config.max_failures} before reconnecting)', force=True)
         try:
@@ -202,12 +204,13 @@ class StellaB2Driver:
     def _on_reply(self, reply, state, now_s: float):
         dt = 0.0 if self._last_read_s is None else now_s - self._last_read_s
         self._last_read_s = now_s
+        self.odometry_time_s = now_s
         self.odometry.update(reply.left_counts, reply.right_counts, dt)
         previous = self.status.base_state
         self.status.base_state = state
         if state is not None and state.is_fault:
             if self._block_kind != 'base':
-                self._block('base', f'base fault: {protocol.STATE_TEXT[state]} '
+                self.block('base', f'base fault: {protocol.STATE_TEXT[state]} '
                             f'(GSTATE {int(state)})')
                 try:
                     self._link.stop(self.config.stop_mode)
@@ -215,23 +218,19 @@ class StellaB2Driver:
                 except LinkLost as err:
                     self._lost(now_s, str(err))
         elif self._block_kind == 'base':
-            self._unblock(f'base fault cleared (was GSTATE {int(previous)}); '
+            self.unblock('base', f'base fault cleared (was GSTATE {int(previous)}); '
                           f'waiting for a fresh command')
 
     def block(self, kind: str, reason: str):
         """Stop the base and refuse commands until unblock(kind); kind names the cause."""
-        self._block(kind, reason)
-
-    def unblock(self, kind: str, text: str):
-        if self._block_kind == kind:
-            self._unblock(text)
-
-    def _block(self, kind, reason):
         self._block_kind = kind
         self.gate.block(reason)
         self._say(Level.ERROR, f'{reason}; base stopped, commands refused', force=True)
 
-    def _unblock(self, text):
+    def unblock(self, kind: str, text: str):
+        """Accept commands again if the block was of this kind; the base stays stopped."""
+        if self._block_kind != kind:
+            return
         self._block_kind = None
         self.gate.unblock()
         self.gate.stop(text)

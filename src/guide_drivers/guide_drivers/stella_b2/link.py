@@ -40,12 +40,8 @@ class B2Link:
         try:
             self.port.write(data)
             self.port.flush()
-        except (OSError, ValueError, TypeError) as err:
+        except (OSError, ValueError, TypeError) as err:  # serial.SerialException is an OSError
             raise LinkLost(f'write failed: {err}') from err
-        except Exception as err:
-            if type(err).__name__ == 'SerialException':
-                raise LinkLost(f'write failed: {err}') from err
-            raise
         self.frames_written += 1
 
     def _request(self, data: bytes) -> str:
