@@ -7,7 +7,7 @@ import pathlib
 import sys
 import tempfile
 
-import guide_paper as paper
+from guide_common import paper
 from guide_sim.collect import collect
 
 EPISODES = int(sys.argv[1]) if len(sys.argv) > 1 else 4

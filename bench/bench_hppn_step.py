@@ -10,13 +10,13 @@ import time
 import numpy as np
 import torch
 
+from guide_common import paper
 from guide_drivers.depth_render import render_depth
 from guide_hppn import checkpoint
 from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.hppn_node import LiveHppn
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.vae import VAE, VaeConfig
-import guide_paper as paper
 
 
 def median_ms(fn, n=300, warmup=20):

@@ -4,7 +4,7 @@ import sys
 
 import numpy as np
 
-from guide_sim.dataset import Report, load_traits, read_dataset
+from guide_common.dataset import Report, load_traits, read_dataset
 
 
 def describe(root):

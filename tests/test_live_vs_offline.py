@@ -12,9 +12,9 @@ from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 from rosbags.rosbag2 import Reader
 
-from guide_sim import bag_layout
+from guide_common import bag_layout
+from guide_common.dataset import Report, read_dataset
 from guide_sim.collect import collect_session
-from guide_sim.dataset import Report, read_dataset
 from guide_sim.random_guidance import GuidanceConfig
 from helpers.procs import wait_for
 

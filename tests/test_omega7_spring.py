@@ -5,7 +5,7 @@ from geometry_msgs.msg import WrenchStamped
 import pytest
 from std_msgs.msg import Bool
 
-from guide_drivers.ros_util import LATCHED_QOS
+from guide_common.ros_util import LATCHED_QOS
 from helpers.procs import wait_for
 
 

@@ -11,10 +11,11 @@ import signal
 from nav_msgs.msg import Odometry
 import pytest
 
+from guide_common import paper
+from guide_drivers import limits
 from guide_drivers.sim_b2_controller import SimB2Controller
 from guide_drivers.stella_b2.protocol import BaseState
 from guide_msgs.msg import RobotMotion, WheelCommand
-import guide_paper as paper
 from helpers.procs import wait_for
 
 R, B, GEAR = paper.WHEEL_RADIUS_M, paper.WHEELBASE_M, paper.GEAR_RATIO
@@ -126,7 +127,7 @@ def test_out_of_range_command_is_refused(cmd, b2, driver):
 
 def test_over_limit_command_is_clamped_and_logged(cmd, b2, driver):
     cmd.set(7.0, 7.0)
-    cap_cv = paper.MAX_WHEEL_RADPS * GEAR
+    cap_cv = limits.MAX_WHEEL_RADPS * GEAR
     wait_for(lambda: b2.wheel_speeds_cv()[0] == pytest.approx(cap_cv, rel=0.03),
              what='the base to run at the clamped speed')
     assert max(b2.wheel_speeds_cv()) < cap_cv + 1.0
@@ -215,7 +216,7 @@ def test_sigterm_sends_a_stop_as_the_last_frame(cmd, b2, driver):
 def test_grip_check_stops_the_base_when_the_user_lets_go(launcher, probe, b2):
     from std_msgs.msg import Bool
 
-    from guide_drivers.ros_util import LATCHED_QOS
+    from guide_common.ros_util import LATCHED_QOS
 
     driver = launcher.run_node('guide_drivers', 'stella_b2_driver', params={
         'port': b2.port, 'grip_check': True})

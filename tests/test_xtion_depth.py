@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
-from guide_drivers.ros_util import SENSOR_QOS
-from guide_drivers.xtion.codec import decode_png
+from guide_common.depth_codec import decode_png
+from guide_common.ros_util import SENSOR_QOS
 from helpers.procs import wait_for
 
 

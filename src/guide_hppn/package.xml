@@ -9,7 +9,9 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>guide_msgs</exec_depend>
-  <exec_depend>guide_sim</exec_depend>
+  <exec_depend>guide_common</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

@@ -3,12 +3,11 @@
 <package format="3">
   <name>guide_msgs</name>
   <version>0.1.0</version>
-  <description>Interfaces of the guide robotic guide (wheel command, robot motion, human response, HPPN state, episode events) and the paper's shared constants.</description>
+  <description>Interfaces of the guide robotic guide (wheel command, robot motion, human response, HPPN state, episode events).</description>
   <maintainer email="guide-dev@guide-robotics.org">guide developers</maintainer>
   <license>Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
-  <buildtool_depend>ament_cmake_python</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
 
   <depend>std_msgs</depend>

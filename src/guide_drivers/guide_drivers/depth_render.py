@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-import guide_paper as paper
+from guide_common import paper
 
 
 @dataclass(frozen=True)

@@ -1,96 +1,9 @@
-"""Differential-drive kinematics of the Stella B2, in SI units (m, rad, s).
+"""Encoder odometry of the Stella B2 (frames follow REP 103: x forward, y left, theta CCW)."""
 
-Frames follow REP 103: x forward, y left, theta counter-clockwise.
-"""
-
-from dataclasses import dataclass
 import math
 
-import guide_paper as paper
-
-
-@dataclass(frozen=True)
-class DiffDriveGeometry:
-    wheel_radius_m: float = paper.WHEEL_RADIUS_M
-    wheelbase_m: float = paper.WHEELBASE_M
-    gear_ratio: float = paper.GEAR_RATIO
-    encoder_counts_per_motor_rev: int = paper.ENCODER_COUNTS_PER_MOTOR_REV
-
-    @property
-    def counts_per_wheel_rad(self) -> float:
-        return self.encoder_counts_per_motor_rev * self.gear_ratio / (2.0 * math.pi)
-
-
-def body_twist(left_radps: float, right_radps: float, geom: DiffDriveGeometry):
-    """Wheel speeds (rad/s at the wheel) to forward speed (m/s) and yaw rate (rad/s)."""
-    v_mps = geom.wheel_radius_m * (left_radps + right_radps) / 2.0
-    w_radps = geom.wheel_radius_m * (right_radps - left_radps) / geom.wheelbase_m
-    return v_mps, w_radps
-
-
-def wheel_speeds(v_mps: float, w_radps: float, geom: DiffDriveGeometry):
-    """Forward speed and yaw rate to (left, right) wheel speeds in rad/s."""
-    left = (v_mps - w_radps * geom.wheelbase_m / 2.0) / geom.wheel_radius_m
-    right = (v_mps + w_radps * geom.wheelbase_m / 2.0) / geom.wheel_radius_m
-    return left, right
-
-
-def arc_motion(ds_m: float, dtheta_rad: float):
-    """Displacement (dx, dy) in the start frame for a constant-curvature arc."""
-    if abs(dtheta_rad) < 1e-9:
-        return ds_m, 0.0
-    radius = ds_m / dtheta_rad
-    return radius * math.sin(dtheta_rad), radius * (1.0 - math.cos(dtheta_rad))
-
-
-def wheel_motion(d_left_rad: float, d_right_rad: float, geom: DiffDriveGeometry):
-    """Wheel rotations over a short interval to (dx, dy, dtheta) in the start frame."""
-    ds = geom.wheel_radius_m * (d_left_rad + d_right_rad) / 2.0
-    dtheta = geom.wheel_radius_m * (d_right_rad - d_left_rad) / geom.wheelbase_m
-    dx, dy = arc_motion(ds, dtheta)
-    return dx, dy, dtheta
-
-
-@dataclass
-class Pose2D:
-    x_m: float = 0.0
-    y_m: float = 0.0
-    theta_rad: float = 0.0
-
-    def compose(self, dx: float, dy: float, dtheta: float) -> 'Pose2D':
-        """Apply a motion given in this pose's frame; return the new pose."""
-        c, s = math.cos(self.theta_rad), math.sin(self.theta_rad)
-        return Pose2D(self.x_m + c * dx - s * dy, self.y_m + s * dx + c * dy,
-                      wrap_angle(self.theta_rad + dtheta))
-
-    def relative(self, other: 'Pose2D'):
-        """Motion (dx, dy, dtheta) that takes this pose to other, in this pose's frame."""
-        c, s = math.cos(self.theta_rad), math.sin(self.theta_rad)
-        ex, ey = other.x_m - self.x_m, other.y_m - self.y_m
-        return c * ex + s * ey, -s * ex + c * ey, wrap_angle(other.theta_rad - self.theta_rad)
-
-
-def compose_poses(poses, motions):
-    """Apply motions (..., 3) given in each pose's frame to poses (..., 3); numpy, batched."""
-    import numpy as np
-
-    poses, motions = np.asarray(poses, dtype=float), np.asarray(motions, dtype=float)
-    c, s = np.cos(poses[..., 2]), np.sin(poses[..., 2])
-    out = np.empty(np.broadcast_shapes(poses.shape, motions.shape))
-    out[..., 0] = poses[..., 0] + c * motions[..., 0] - s * motions[..., 1]
-    out[..., 1] = poses[..., 1] + s * motions[..., 0] + c * motions[..., 1]
-    out[..., 2] = (poses[..., 2] + motions[..., 2] + math.pi) % (2.0 * math.pi) - math.pi
-    return out
-
-
-def yaw_of_quaternion(q) -> float:
-    """Heading (rad) of a quaternion with x, y, z, w fields (a planar rotation about z)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def wrap_angle(angle_rad: float) -> float:
-    """Wrap to [-pi, pi)."""
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+from guide_common.diff_drive import DiffDriveGeometry, wheel_motion
+from guide_common.geometry import Pose2D
 
 
 def encoder_delta(previous: int, current: int, modulus: int = 10 ** 9) -> int:

@@ -17,9 +17,9 @@ import threading
 import time
 import tty
 
+from guide_common import paper
 from guide_drivers.stella_b2 import protocol
 from guide_drivers.stella_b2.protocol import BaseState, FrameDecoder, StopMode
-import guide_paper as paper
 
 
 class MotorPair:

@@ -17,14 +17,15 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from std_msgs.msg import Bool
 
-from guide_drivers import ros_util
-from guide_drivers.kinematics import DiffDriveGeometry, Pose2D
+from guide_common import paper, ros_util
+from guide_common.diff_drive import DiffDriveGeometry
+from guide_common.geometry import Pose2D
+from guide_drivers import limits as driver_limits
 from guide_drivers.sim_b2_controller import SimB2Controller
 from guide_drivers.stella_b2.driver import DriverConfig, Level, StellaB2Driver
 from guide_drivers.stella_b2.protocol import STATE_TEXT, StopMode
 from guide_drivers.stella_b2.safety import SafetyLimits
 from guide_msgs.msg import RobotMotion, WheelCommand
-import guide_paper as paper
 
 
 class StellaB2Node(Node):
@@ -44,9 +45,9 @@ class StellaB2Node(Node):
                                            paper.ENCODER_COUNTS_PER_MOTOR_REV,
                                            'encoder counts per motor revolution'))
         limits = SafetyLimits(
-            max_wheel_radps=d(self, 'max_wheel_radps', paper.MAX_WHEEL_RADPS,
+            max_wheel_radps=d(self, 'max_wheel_radps', driver_limits.MAX_WHEEL_RADPS,
                               'wheel speeds are clamped to this, rad/s at the wheel'),
-            reject_wheel_radps=d(self, 'reject_wheel_radps', 2.0 * paper.MAX_WHEEL_RADPS,
+            reject_wheel_radps=d(self, 'reject_wheel_radps', 2.0 * driver_limits.MAX_WHEEL_RADPS,
                                  'commands above this are refused and stop the base, rad/s'),
             command_timeout_s=d(self, 'command_timeout_s', 2.0 * paper.STEP_S,
                                 'watchdog: stop when no command arrived for this long, s'),

@@ -14,12 +14,11 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
-from guide_drivers import ros_util
+from guide_common import paper, ros_util
+from guide_common.depth_codec import COMPRESSED_DEPTH_FORMAT, encode_png
+from guide_common.geometry import yaw_of_quaternion
 from guide_drivers.depth_render import Body, CameraModel
-from guide_drivers.kinematics import yaw_of_quaternion
-from guide_drivers.xtion.codec import COMPRESSED_DEPTH_FORMAT, encode_png
 from guide_drivers.xtion.device import DepthDeviceError, OpenNI2Xtion, SimulatedXtion
-import guide_paper as paper
 
 
 def camera_info(camera: CameraModel, header) -> CameraInfo:

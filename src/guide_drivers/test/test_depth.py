@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from guide_common.depth_codec import DepthCodecError, decode_png, encode_png
 from guide_drivers.depth_render import render_depth
-from guide_drivers.xtion.codec import DepthCodecError, decode_png, encode_png
 
 
 def centre_row(img):

@@ -4,16 +4,9 @@ import math
 
 import pytest
 
-from guide_drivers.kinematics import (
-    DiffDriveGeometry,
-    EncoderOdometry,
-    Pose2D,
-    body_twist,
-    encoder_delta,
-    wheel_motion,
-    wheel_speeds,
-    wrap_angle,
-)
+from guide_common.diff_drive import DiffDriveGeometry, body_twist, wheel_motion, wheel_speeds
+from guide_common.geometry import Pose2D, wrap_angle
+from guide_drivers.kinematics import EncoderOdometry, encoder_delta
 
 GEOM = DiffDriveGeometry()
 

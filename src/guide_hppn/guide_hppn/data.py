@@ -8,9 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from guide_common import paper
+from guide_common.dataset import Report, read_dataset
 from guide_hppn.depth_preprocess import downsample
-import guide_paper as paper
-from guide_sim.dataset import Report, read_dataset
 
 
 def _reduce(image):

@@ -8,7 +8,7 @@ values instead of 307,200, which keeps training on two CPU cores practical.
 
 import numpy as np
 
-import guide_paper as paper
+from guide_common import paper
 
 FACTOR = 8
 MAX_RANGE_MM = 4500.0

@@ -19,18 +19,13 @@ import pathlib
 
 import numpy as np
 
-from guide_drivers.kinematics import (
-    DiffDriveGeometry,
-    Pose2D,
-    body_twist,
-    compose_poses,
-    wrap_angle,
-)
+from guide_common import paper
+from guide_common.diff_drive import DiffDriveGeometry, body_twist
+from guide_common.geometry import Pose2D, compose_poses, wrap_angle
 from guide_hppn import probe
 from guide_hppn.data import load_episodes, responses
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.vae import encode_frames, load_vae
-import guide_paper as paper
 
 HORIZONS_S = (1.0, 2.0, 5.0)
 METHODS = ('hppn_open_loop', 'hppn_closed_loop', 'constant_velocity', 'follow')

@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import nn
 
-import guide_paper as paper
+from guide_common import paper
 
 ACTION = paper.ACTION_SIZE
 RESPONSE = paper.RESPONSE_SIZE

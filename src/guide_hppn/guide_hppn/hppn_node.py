@@ -25,14 +25,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 import torch
 
-from guide_drivers import ros_util
-from guide_drivers.kinematics import compose_poses
+from guide_common import paper, ros_util
+from guide_common.geometry import compose_poses
 from guide_hppn.checkpoint import CheckpointError, load_raw
 from guide_hppn.depth_preprocess import downsample
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.vae import load_vae
 from guide_msgs.msg import EpisodeEvent, HppnState, HumanResponse, WheelCommand
-import guide_paper as paper
 
 
 def check_pair(hppn_path, vae_path):

@@ -13,12 +13,12 @@ import time
 import torch
 from torch.nn import functional
 
+from guide_common import paper
 from guide_hppn import checkpoint
 from guide_hppn.data import load_episodes, make_windows, participant_ids, split_by_participant
 from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.training import batches, device_of, progress, seed_everything
 from guide_hppn.vae import encode_frames, load_vae
-import guide_paper as paper
 
 
 @dataclass

@@ -11,11 +11,11 @@ import time
 import numpy as np
 import torch
 
+from guide_common import paper
 from guide_hppn import checkpoint
 from guide_hppn.data import frames, load_episodes, participant_ids, split_by_participant
 from guide_hppn.training import batches, device_of, progress, seed_everything
 from guide_hppn.vae import VAE, VaeConfig
-import guide_paper as paper
 
 
 @dataclass

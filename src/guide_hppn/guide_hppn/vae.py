@@ -10,8 +10,8 @@ import torch
 from torch import nn
 from torch.nn import functional
 
+from guide_common import paper
 from guide_hppn.depth_preprocess import HEIGHT, WIDTH
-import guide_paper as paper
 
 
 @dataclass(frozen=True)

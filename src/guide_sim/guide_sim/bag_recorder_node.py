@@ -11,9 +11,8 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
-from guide_drivers import ros_util
-from guide_sim import bag_layout
-from guide_sim.bag_writer import SessionWriter
+from guide_common import bag_layout, ros_util
+from guide_common.bag_writer import SessionWriter
 
 
 def _message_class(msgtype: str):

@@ -15,12 +15,12 @@ import time
 
 import numpy as np
 
+from guide_common import bag_layout as layout
+from guide_common import paper
+from guide_common.bag_writer import SessionWriter
+from guide_common.depth_codec import encode_png
+from guide_common.messages import MessageFactory
 from guide_drivers.depth_render import Body, CameraModel, render_depth
-from guide_drivers.xtion.codec import encode_png
-import guide_paper as paper
-from guide_sim import bag_layout as layout
-from guide_sim.bag_writer import SessionWriter
-from guide_sim.messages import MessageFactory
 from guide_sim.participant import episode_rng, participant_traits
 from guide_sim.random_guidance import GuidanceConfig, episode_actions, session_rng
 from guide_sim.world import World

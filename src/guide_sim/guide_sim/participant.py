@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from guide_drivers.kinematics import Pose2D, wrap_angle
+from guide_common.geometry import Pose2D, wrap_angle
 
 HANDLE_MOUNT_X_M = -0.25
 """Where the handle's rest point sits on the robot (robot frame x), m."""

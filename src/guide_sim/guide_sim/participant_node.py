@@ -17,11 +17,9 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from guide_drivers import ros_util
-from guide_drivers.kinematics import Pose2D, yaw_of_quaternion
+from guide_common import bag_layout, paper, ros_util
+from guide_common.geometry import Pose2D, yaw_of_quaternion
 from guide_msgs.msg import EpisodeEvent
-import guide_paper as paper
-from guide_sim import bag_layout
 from guide_sim.participant import Participant, episode_rng, participant_traits
 
 

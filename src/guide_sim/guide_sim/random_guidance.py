@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import guide_paper as paper
+from guide_common import paper
 
 
 @dataclass(frozen=True)

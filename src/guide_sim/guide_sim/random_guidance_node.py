@@ -12,9 +12,8 @@ import time
 from rclpy.node import Node
 from rclpy.task import Future
 
-from guide_drivers import ros_util
+from guide_common import paper, ros_util
 from guide_msgs.msg import EpisodeEvent, WheelCommand
-import guide_paper as paper
 from guide_sim.participant import participant_traits
 from guide_sim.random_guidance import GuidanceConfig, episode_actions, session_rng
 

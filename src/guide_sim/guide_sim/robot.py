@@ -5,7 +5,9 @@ same MotorPair lags and counts as in the live path (driver + simulated
 controller on a pty), so an offline session matches a live one step by step.
 """
 
-from guide_drivers.kinematics import DiffDriveGeometry, EncoderOdometry, Pose2D, wheel_motion
+from guide_common.diff_drive import DiffDriveGeometry, wheel_motion
+from guide_common.geometry import Pose2D
+from guide_drivers.kinematics import EncoderOdometry
 from guide_drivers.sim_b2_controller import MotorPair
 from guide_drivers.stella_b2 import protocol
 from guide_drivers.stella_b2.protocol import StopMode

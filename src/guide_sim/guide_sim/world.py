@@ -8,10 +8,10 @@ records is what a live one records, without DDS.
 
 import numpy as np
 
-from guide_drivers.kinematics import Pose2D
+from guide_common import paper
+from guide_common.geometry import Pose2D
 from guide_drivers.omega7.device import SimulatedOmega7
 from guide_drivers.spring import Spring2D
-import guide_paper as paper
 from guide_sim.participant import Participant, Traits
 from guide_sim.robot import SimRobot
 

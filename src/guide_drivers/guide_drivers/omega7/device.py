@@ -10,7 +10,7 @@ import threading
 
 import numpy as np
 
-import guide_paper as paper
+from guide_drivers import limits
 
 
 class HapticDeviceError(RuntimeError):
@@ -50,7 +50,7 @@ class SimulatedOmega7(HapticDevice):
     """
 
     def __init__(self, mass_kg: float = 0.3, damping_nspm: float = 3.0,
-                 workspace_m: float = 0.08, max_force_n: float = paper.OMEGA7_MAX_FORCE_N,
+                 workspace_m: float = 0.08, max_force_n: float = limits.OMEGA7_MAX_FORCE_N,
                  clock=None):
         import time
 
@@ -129,7 +129,7 @@ class ForceDimensionOmega7(HapticDevice):
     succeeds, then close.
     """
 
-    def __init__(self, device_index: int = -1, max_force_n: float = paper.OMEGA7_MAX_FORCE_N,
+    def __init__(self, device_index: int = -1, max_force_n: float = limits.OMEGA7_MAX_FORCE_N,
                  stop_retries: int = 50):
         self.device_index = device_index
         self.max_force_n = max_force_n

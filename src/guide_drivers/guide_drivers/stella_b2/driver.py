@@ -9,7 +9,8 @@ codes, a lost port) and the reconnect with back-off.
 from dataclasses import dataclass, field
 import enum
 
-from guide_drivers.kinematics import DiffDriveGeometry, EncoderOdometry
+from guide_common.diff_drive import DiffDriveGeometry
+from guide_drivers.kinematics import EncoderOdometry
 from guide_drivers.stella_b2 import protocol
 from guide_drivers.stella_b2.link import B2Link, LinkError, LinkLost
 from guide_drivers.stella_b2.protocol import BaseState, StopMode

@@ -7,14 +7,15 @@ with wheel speeds (clamped) or a stop and the reason for it.
 from dataclasses import dataclass
 import math
 
-import guide_paper as paper
+from guide_common import paper
+from guide_drivers import limits
 
 
 @dataclass(frozen=True)
 class SafetyLimits:
-    max_wheel_radps: float = paper.MAX_WHEEL_RADPS
+    max_wheel_radps: float = limits.MAX_WHEEL_RADPS
     """Commands above this (rad/s at the wheel) are clamped to it."""
-    reject_wheel_radps: float = 2.0 * paper.MAX_WHEEL_RADPS
+    reject_wheel_radps: float = 2.0 * limits.MAX_WHEEL_RADPS
     """Commands above this are out of range: refused, and the base stops."""
     command_timeout_s: float = 2.0 * paper.STEP_S
     """The watchdog stops the base when no command arrived for this long."""

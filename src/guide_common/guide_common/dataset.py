@@ -20,9 +20,9 @@ import pathlib
 import numpy as np
 from rosbags.rosbag2 import Reader
 
-from guide_drivers.kinematics import Pose2D, yaw_of_quaternion
-from guide_drivers.xtion.codec import DepthCodecError, decode_png
-from guide_sim import bag_layout as layout
+from guide_common import bag_layout as layout
+from guide_common.depth_codec import DepthCodecError, decode_png
+from guide_common.geometry import Pose2D, yaw_of_quaternion
 
 SAMPLE_TOLERANCE_NS = 60_000_000
 """A stream's sample at a boundary may arrive this late (DDS delivery, timer jitter)."""

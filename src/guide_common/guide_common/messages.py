@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
-from guide_drivers.kinematics import Pose2D
-from guide_sim import bag_layout
+from guide_common import bag_layout
+from guide_common.geometry import Pose2D
 
 
 class MessageFactory:
@@ -59,7 +59,7 @@ class MessageFactory:
                                                    z=0.0), torque=zero))
 
     def compressed_depth(self, stamp_ns, data: bytes, frame_id='camera_depth_optical_frame'):
-        from guide_drivers.xtion.codec import COMPRESSED_DEPTH_FORMAT
+        from guide_common.depth_codec import COMPRESSED_DEPTH_FORMAT
 
         return self._compressed(header=self.header(stamp_ns, frame_id),
                                 format=COMPRESSED_DEPTH_FORMAT,

@@ -4,7 +4,7 @@ import pathlib
 
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from guide_sim import bag_layout
+from guide_common import bag_layout
 
 STORAGE = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
 

@@ -1,8 +1,8 @@
 """The figures of Moon & Seo (IEEE Access 2022) that the whole workspace honours.
 
 Every node, trainer and simulator takes its defaults from here, so that a
-figure of the paper is written once. See docs/paper-numbers in the design
-notes for where each comes from.
+figure of the paper is written once. The safety limits of the drivers are not
+the paper's: they live in guide_drivers.limits.
 """
 
 # Sampling and control.
@@ -14,8 +14,6 @@ WHEEL_RADIUS_M = 0.0752
 WHEELBASE_M = 0.289
 GEAR_RATIO = 13.71
 ENCODER_COUNTS_PER_MOTOR_REV = 1024
-CV_UNIT_MAX = 270
-"""Largest magnitude of a CV velocity field (motor-shaft rad/s)."""
 
 # Data collection (random guidance).
 COLLECT_WHEEL_MIN_RADPS = 2.5
@@ -27,14 +25,12 @@ COLLECT_EPISODE_MAX_S = 30.0
 PAPER_PARTICIPANTS = 11
 PAPER_EPISODES_PER_PARTICIPANT = 140
 
-# Safety limits of the wheel driver.
-MAX_WHEEL_RADPS = 5.0
+# The policy's stop degree: an episode stops when it exceeds this.
 STOP_THRESHOLD = 0.5
 
 # Omega.7 handle spring.
 SPRING_K_NPM = 500.0
 """2-D spring toward the origin, N/m."""
-OMEGA7_MAX_FORCE_N = 12.0
 
 # Xtion depth image.
 DEPTH_WIDTH_PX = 640
