@@ -10,7 +10,7 @@ import numpy as np
 
 from guide_common import paper
 from guide_common.geometry import Pose2D
-from guide_drivers.omega7.device import SimulatedOmega7
+from guide_drivers.omega7.device import HapticSample, SimulatedOmega7
 from guide_drivers.spring import Spring2D
 from guide_sim.participant import Participant, Traits
 from guide_sim.robot import SimRobot
@@ -25,30 +25,36 @@ class SimClock:
 
 
 class HandleSim:
-    """The simulated Omega.7 and its spring loop, stepped at haptic_dt_s on a sim clock."""
+    """The simulated Omega.7 and its spring loop at haptic_dt_s, on the world's clock.
+
+    The loop is omega7_spring's (HapticDevice.haptic_step once per period); the
+    simulated device runs it in closed form over each world step (run_spring).
+    """
 
     def __init__(self, spring: Spring2D = Spring2D(), haptic_dt_s: float = 0.002):
         self.clock = SimClock()
         self.spring = spring
         self.haptic_dt_s = haptic_dt_s
-        self.device = SimulatedOmega7(max_force_n=spring.max_force_n, clock=self.clock)
-        self.device.open()
+        self.reset()
 
     def advance(self, duration_s: float, hand_force_n):
+        """Run the spring loop for duration_s with the hand pushing hand_force_n (x, y), N."""
         self.device.set_hand([hand_force_n[0], hand_force_n[1], 0.0])
-        end = self.clock.t + duration_s - 1e-12
-        while self.clock.t < end:
-            self.clock.t += self.haptic_dt_s
-            p = self.device.position_m()
-            self.device.set_force(self.spring.rendered_force(p, self.device.velocity_mps())[0])
+        self._sample = self.device.run_spring(self.spring, duration_s, self.haptic_dt_s)
+        self.clock.t += duration_s
+
+    def position_m(self):
+        """Handle position (x, y, z) at the end of the last period, m."""
+        return self._sample.position_m
 
     def user_force_n(self):
         """Return what omega7_spring publishes on handle/force: k * displacement, N."""
-        return self.spring.user_force(self.device.position_m())
+        return self.spring.user_force(self._sample.position_m)
 
     def reset(self):
         self.device = SimulatedOmega7(max_force_n=self.spring.max_force_n, clock=self.clock)
         self.device.open()
+        self._sample = HapticSample(np.zeros(3), np.zeros(3), np.zeros(3), False)
 
 
 class World:

@@ -1,12 +1,25 @@
 """The haptic device behind the omega7_spring node: an interface and two backends.
 
-HapticDevice is the handful of DHD calls the node needs. ForceDimensionOmega7
-makes them through the forcedimension-core bindings (Force Dimension's SDK
-must be installed); SimulatedOmega7 is a handle with mass and damping that a
-simulated hand pushes, with the same workspace and force limit.
+HapticDevice is the handful of DHD calls the node needs, and haptic_step, one
+period of the spring loop (read the handle, render the spring, command the
+force), written once for every backend. ForceDimensionOmega7 makes the calls
+through the forcedimension-core bindings (Force Dimension's SDK must be
+installed); SimulatedOmega7 is a handle with mass and damping that a simulated
+hand pushes, with the same workspace and force limit.
+
+The simulated handle is linear between contacts (the workspace walls, the
+force saturation): under a force held over an interval its motion is solved
+exactly (HandleDynamics.free_motion), and the spring loop at a fixed period
+composes into one linear map per loop period, so run_spring advances any
+number of periods in closed form and falls back to period-by-period stepping
+only where a contact happens.
 """
 
+from dataclasses import dataclass
+import functools
+import math
 import threading
+from typing import NamedTuple
 
 import numpy as np
 
@@ -15,6 +28,18 @@ from guide_drivers import limits
 
 class HapticDeviceError(RuntimeError):
     """The device or its SDK failed; the message carries the SDK's own text."""
+
+
+class HapticSample(NamedTuple):
+    """One period of the spring loop: what was read and what was commanded."""
+
+    position_m: np.ndarray
+    """Handle position (x, y, z) read at the start of the period, m."""
+    velocity_mps: np.ndarray
+    """Handle velocity read with it, m/s."""
+    force_n: np.ndarray
+    """Force (x, y, z) commanded for the period, N (after saturation)."""
+    saturated: bool
 
 
 class HapticDevice:
@@ -41,12 +66,99 @@ class HapticDevice:
     def close(self):
         raise NotImplementedError
 
+    def haptic_step(self, spring) -> HapticSample:
+        """Run one period of the spring loop: read the handle, render `spring`, command it.
+
+        spring: a guide_drivers.spring.Spring2D (anything with rendered_force(p, v)).
+        The omega7_spring node's haptic thread calls this once per period, whatever
+        the backend; the simulated world's handle is the same loop in closed form.
+        """
+        p = self.position_m()
+        v = self.velocity_mps()
+        force, saturated = spring.rendered_force(p, v)
+        self.set_force(force)
+        return HapticSample(p, v, force, saturated)
+
+
+@dataclass(frozen=True)
+class HandleDynamics:
+    """The simulated handle: a mass with viscous damping in a box workspace.
+
+    Each axis obeys m dv/dt = F - c v, dx/dt = v under the force F on the handle
+    (device force plus hand force, N).
+    """
+
+    mass_kg: float = 0.3
+    damping_nspm: float = 3.0
+    """The mechanism's own viscous damping c, N*s/m."""
+    workspace_m: float = 0.08
+    """Half side of the box the handle moves in, m."""
+
+    def free_motion(self, dt_s: float):
+        """Return (A, b): the exact motion over dt_s under a held force.
+
+        [x, v](t + dt_s) = A @ [x, v](t) + b * F for a force F (N) held over the
+        interval; A is 2 x 2, b has 2 entries (m/N, m/s/N).
+        """
+        m, c = self.mass_kg, self.damping_nspm
+        if c <= 0.0:
+            return (np.array([[1.0, dt_s], [0.0, 1.0]]),
+                    np.array([dt_s * dt_s / (2.0 * m), dt_s / m]))
+        a = c / m
+        one_minus_e = -math.expm1(-a * dt_s)
+        return (np.array([[1.0, one_minus_e / a], [0.0, 1.0 - one_minus_e]]),
+                np.array([(dt_s - one_minus_e / a) / c, one_minus_e / c]))
+
+    def advance(self, position_m, velocity_mps, force_n, dt_s: float):
+        """Move the handle exactly over dt_s under force_n (3 axes); stop it at the walls.
+
+        Returns (position m, velocity m/s), new arrays. A wall stops an axis at the
+        end of the interval (its velocity becomes 0).
+        """
+        a, b = self.free_motion(dt_s)
+        p = a[0, 0] * position_m + a[0, 1] * velocity_mps + b[0] * force_n
+        v = a[1, 0] * position_m + a[1, 1] * velocity_mps + b[1] * force_n
+        over = np.abs(p) > self.workspace_m
+        if over.any():
+            p = np.clip(p, -self.workspace_m, self.workspace_m)
+            v = np.where(over, 0.0, v)
+        return p, v
+
+
+@functools.lru_cache(maxsize=16)
+def _spring_loop_maps(dynamics: HandleDynamics, stiffness_npm: tuple, damping_nspm: float,
+                      period_s: float, periods: int):
+    """State maps of the unsaturated spring loop at period_s, per axis, for 0..periods periods.
+
+    With the force held over each period at F = -k x - d v + F_hand (read at the
+    period's start), one period is [x, v] <- M [x, v] + n F_hand. Returns (P, Q):
+    P[j] = M^j (axes, j, 2, 2) and Q[j] = sum_{i<j} M^i n (axes, j, 2), j = 0..periods.
+    """
+    a, b = dynamics.free_motion(period_s)
+    maps_p, maps_q = [], []
+    for k in stiffness_npm:
+        m = a - np.outer(b, [k, damping_nspm])
+        p = np.empty((periods + 1, 2, 2))
+        q = np.empty((periods + 1, 2))
+        p[0], q[0] = np.eye(2), 0.0
+        for j in range(periods):
+            p[j + 1] = m @ p[j]
+            q[j + 1] = m @ q[j] + b
+        maps_p.append(p)
+        maps_q.append(q)
+    out_p, out_q = np.stack(maps_p), np.stack(maps_q)
+    out_p.flags.writeable = out_q.flags.writeable = False
+    return out_p, out_q
+
 
 class SimulatedOmega7(HapticDevice):
     """A handle of mass mass_kg in a box workspace, pushed by hand_force_n.
 
-    Integrates its own dynamics whenever the haptic loop reads or writes it,
-    so the node's loop timing is the simulation's timing, as with a real device.
+    Integrates its own dynamics whenever the haptic loop reads or writes it
+    (exactly, under the force held since the last command), so the node's loop
+    timing is the simulation's timing, as with a real device. run_spring runs
+    the spring loop on the handle's own time instead, for simulations that
+    keep their own clock (guide_sim's world).
     """
 
     def __init__(self, mass_kg: float = 0.3, damping_nspm: float = 3.0,
@@ -54,9 +166,7 @@ class SimulatedOmega7(HapticDevice):
                  clock=None):
         import time
 
-        self.mass_kg = mass_kg
-        self.damping_nspm = damping_nspm
-        self.workspace_m = workspace_m
+        self.dynamics = HandleDynamics(mass_kg, damping_nspm, workspace_m)
         self.max_force_n = max_force_n
         self._clock = clock or time.monotonic
         self._lock = threading.Lock()
@@ -66,25 +176,34 @@ class SimulatedOmega7(HapticDevice):
         self.hand_force_n = np.zeros(3)
         self.gripped = True
         self._t = None
+        self._held_time = False
         self.is_open = False
+
+    @property
+    def mass_kg(self) -> float:
+        return self.dynamics.mass_kg
+
+    @property
+    def damping_nspm(self) -> float:
+        return self.dynamics.damping_nspm
+
+    @property
+    def workspace_m(self) -> float:
+        return self.dynamics.workspace_m
 
     def open(self):
         self.is_open = True
         self._t = self._clock()
 
     def _advance(self):
+        if self._held_time:
+            return
         now = self._clock()
         dt = min(now - self._t, 0.01) if self._t is not None else 0.0
         self._t = now
-        steps = max(1, int(np.ceil(dt / 0.0005)))
-        h = dt / steps
-        for _ in range(steps):
-            f = self._device_force + self.hand_force_n - self.damping_nspm * self._v
-            self._v += h * f / self.mass_kg
-            self._p += h * self._v
-            over = np.abs(self._p) > self.workspace_m
-            self._p = np.clip(self._p, -self.workspace_m, self.workspace_m)
-            self._v[over] = 0.0
+        if dt > 0.0:
+            self._p, self._v = self.dynamics.advance(
+                self._p, self._v, self._device_force + self.hand_force_n, dt)
 
     def set_hand(self, force_n, gripped: bool = True):
         """Set what the simulated hand does: its force on the handle (N), whether it holds it."""
@@ -110,6 +229,52 @@ class SimulatedOmega7(HapticDevice):
         with self._lock:
             self._advance()
             self._device_force = f
+
+    def run_spring(self, spring, duration_s: float, period_s: float) -> HapticSample:
+        """Run the spring loop for duration_s at period_s on the handle's own time.
+
+        The same as calling haptic_step(spring) once per period while a clock moves
+        on by period_s before each call (the loop of omega7_spring, and the old
+        world's), computed in closed form: the loop is linear while no period
+        saturates the force and the handle stays inside the workspace, so the
+        states at every period boundary are one product of precomputed maps; from
+        the first period that leaves that regime on, it steps period by period.
+        The clock is not read: the caller moves it on by duration_s. Returns the
+        last period's sample (what the loop commanded at the end).
+        """
+        periods = max(1, round(duration_s / period_s))
+        k = (spring.k_npm, spring.k_npm, spring.k_z_npm)
+        with self._lock:
+            maps_p, maps_q = _spring_loop_maps(self.dynamics, k, spring.damping_nspm,
+                                               period_s, periods)
+            x0 = np.stack([self._p, self._v], axis=1)  # (axes, 2)
+            states = (np.einsum('ajbc,ac->jab', maps_p, x0)
+                      + maps_q.transpose(1, 0, 2) * self.hand_force_n[None, :, None])
+            pos, vel = states[..., 0], states[..., 1]  # (periods + 1, axes)
+            force = -np.asarray(k) * pos - spring.damping_nspm * vel
+            limit = min(self.max_force_n, spring.max_force_n)
+            saturated = np.einsum('ja,ja->j', force, force) > limit * limit
+            wall = (np.abs(pos) > self.dynamics.workspace_m).any(axis=1)
+            # Period j (from state j to j + 1) is linear if the force rendered at
+            # state j is not saturated and state j + 1 lies inside the workspace.
+            linear = ~saturated[:-1] & ~wall[1:]
+            exact = periods if linear.all() else int(np.argmin(linear))
+            self._p, self._v = pos[exact].copy(), vel[exact].copy()
+            hand = self.hand_force_n
+        # Time is driven here, not by the clock: haptic_step only reads and commands.
+        self._held_time = True
+        try:
+            sample = self.haptic_step(spring)
+            for _ in range(periods - exact):
+                with self._lock:
+                    self._p, self._v = self.dynamics.advance(
+                        self._p, self._v, self._device_force + hand, period_s)
+                sample = self.haptic_step(spring)
+        finally:
+            self._held_time = False
+        if self._t is not None:
+            self._t += periods * period_s
+        return sample
 
     def button(self):
         return self.gripped
