@@ -8,26 +8,52 @@ is assembled and handed on at its STOP event; depth frames are decoded, and
 optionally reduced (e.g. to a VAE latent), one at a time.
 
 Bad input never passes silently: a bag that cannot be read raises
-DatasetError naming the bag; an episode with a missing stream, steps out of
-order or non-finite values is skipped and recorded in the Report with the
-bag, topic and time.
+DatasetError naming the bag; an episode is skipped, and recorded in the
+Report with a reason naming the bag, topic and time, when it has:
+- a missing stream, a stream that drops out, or messages out of order;
+- non-finite values;
+- a wheel command the B2 driver would refuse (a non-finite value, a stop
+  degree outside [0, 1], a wheel speed above ReadLimits.max_wheel_radps) or a
+  stop command followed by motion inside the episode (a step would be lost);
+- depth that is not what the camera records: a format string other than
+  COMPRESSED_DEPTH_FORMAT, a corrupt compressedDepth header, a PNG that is
+  not single-channel 16-bit, or an image size outside ReadLimits.depth_shapes
+  (or differing inside the episode);
+- no STOP: a START follows it, the bag ends, or it runs longer than
+  ReadLimits.max_episode_s (its buffers are released as soon as it does).
 """
 
 from dataclasses import dataclass, field
 import json
+import math
 import pathlib
+import struct
 
 import numpy as np
 from rosbags.rosbag2 import Reader
 
 from guide_common import bag_layout as layout
-from guide_common.depth_codec import DepthCodecError, decode_png
+from guide_common import paper
+from guide_common.depth_codec import COMPRESSED_DEPTH_FORMAT, DepthCodecError, decode_png
 from guide_common.geometry import Pose2D, yaw_of_quaternion
 
 SAMPLE_TOLERANCE_NS = 60_000_000
 """A stream's sample at a boundary may arrive this late (DDS delivery, timer jitter)."""
 MAX_STALENESS_NS = 600_000_000
 """A sample older than this at a boundary means the stream dropped out."""
+MAX_WHEEL_RADPS = 5.0
+"""The B2 driver's wheel-speed limit, rad/s at the wheel (guide_drivers.limits.MAX_WHEEL_RADPS;
+guide_common cannot import the drivers, a test checks the two agree)."""
+MAX_EPISODE_S = 2.0 * paper.COLLECT_EPISODE_MAX_S
+"""An episode without STOP for longer than this is dropped and its buffers released, s."""
+DEPTH_SHAPES = ((paper.DEPTH_HEIGHT_PX, paper.DEPTH_WIDTH_PX),
+                (paper.DEPTH_HEIGHT_PX // 8, paper.DEPTH_WIDTH_PX // 8))
+"""Accepted (height, width) of recorded depth: the camera's 640 x 480, and the 80 x 60 that the
+offline collector renders with depth_step=8 (bags/sample, the tests' datasets)."""
+
+_DEPTH_HEADER = struct.Struct('<iff')
+_DEPTH_HEADER_PNG = 1
+_PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 
 
 class DatasetError(RuntimeError):
@@ -65,6 +91,30 @@ class Episode:
         return len(self.action)
 
 
+@dataclass(frozen=True)
+class ReadLimits:
+    """What the reader accepts; an episode outside these is skipped with a reason."""
+
+    max_wheel_radps: float = MAX_WHEEL_RADPS
+    """Largest |wheel speed| of a command, rad/s (default: the B2 driver's limit)."""
+    depth_shapes: tuple = DEPTH_SHAPES
+    """Accepted (height, width) of the depth images."""
+    max_episode_s: float = MAX_EPISODE_S
+    """Longest episode, START to STOP, s."""
+
+    def __post_init__(self):
+        if not (math.isfinite(self.max_wheel_radps) and self.max_wheel_radps > 0):
+            raise ValueError(f'max_wheel_radps must be finite and > 0, not '
+                             f'{self.max_wheel_radps}')
+        if not (math.isfinite(self.max_episode_s) and self.max_episode_s > 0):
+            raise ValueError(f'max_episode_s must be finite and > 0, not {self.max_episode_s}')
+        shapes = tuple(tuple(int(v) for v in shape) for shape in self.depth_shapes)
+        if not shapes or any(len(sh) != 2 or min(sh) <= 0 for sh in shapes):
+            raise ValueError(f'depth_shapes must be (height, width) pairs, not '
+                             f'{self.depth_shapes}')
+        object.__setattr__(self, 'depth_shapes', shapes)
+
+
 @dataclass
 class Report:
     episodes: int = 0
@@ -94,6 +144,7 @@ def _stamp_text(ns):
 class _EpisodeBuffer:
     def __init__(self, bag, event, t_ns, latest):
         self.bag = bag
+        self.start_ns = t_ns
         self.episode_id = int(event.episode_id)
         self.participant_id = event.participant_id
         # A sensor's last message before START is its state when the episode begins.
@@ -107,9 +158,13 @@ class _EpisodeBuffer:
             self.problem = self.problem or f'{topic} out of order at {_stamp_text(t_ns)}'
         stream.append((t_ns, value))
 
+    def release(self):
+        """Drop every buffered message (the episode is not kept)."""
+        self.streams = {topic: [] for topic in self.streams}
 
-def _sample(stream, times_ns, topic):
-    """Latest value at or before each boundary (+ tolerance), with its age."""
+
+def _sample_indices(stream, times_ns, topic):
+    """Index of the latest message at or before each boundary (+ tolerance)."""
     stamps = np.array([t for t, _ in stream], dtype=np.int64)
     idx = np.searchsorted(stamps, np.asarray(times_ns) + SAMPLE_TOLERANCE_NS, side='right') - 1
     if idx[0] < 0:
@@ -119,10 +174,71 @@ def _sample(stream, times_ns, topic):
         k = int(ages.argmax())
         raise ValueError(f'{topic} dropped out: {ages[k] / 1e9:.2f} s without a message at '
                          f'{_stamp_text(times_ns[k])}')
-    return [stream[i][1] for i in idx]
+    return idx
 
 
-def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform):
+def _sample(stream, times_ns, topic):
+    """Latest value at or before each boundary (+ tolerance)."""
+    return [stream[i][1] for i in _sample_indices(stream, times_ns, topic)]
+
+
+def _check_commands(stream, limits: ReadLimits):
+    """Refuse what the B2 driver would refuse, and a stop inside the episode."""
+    stopped_at = None
+    for t_ns, (left, right, stop_degree, _) in stream:
+        where = f'{layout.WHEEL_CMD} at {_stamp_text(t_ns)}'
+        if not all(math.isfinite(v) for v in (left, right, stop_degree)):
+            raise ValueError(f'{where}: non-finite command (left={left}, right={right}, '
+                             f'stop_degree={stop_degree})')
+        if not 0.0 <= stop_degree <= 1.0:
+            raise ValueError(f'{where}: stop_degree {stop_degree} outside [0, 1]')
+        if max(abs(left), abs(right)) > limits.max_wheel_radps:
+            raise ValueError(f'{where}: wheel speed ({left:.3f}, {right:.3f}) rad/s beyond the '
+                             f"driver's {limits.max_wheel_radps} rad/s")
+        if stop_degree > paper.STOP_THRESHOLD:
+            stopped_at = stopped_at if stopped_at is not None else t_ns
+        elif stopped_at is not None:
+            raise ValueError(f'{where}: motion after a stop command at {_stamp_text(stopped_at)} '
+                             'inside the episode (a step would span the stop)')
+
+
+def _check_depth(t_ns, value, limits: ReadLimits):
+    """Check a compressedDepth message's format and header; return its bytes."""
+    fmt, data = value
+    where = f'{layout.DEPTH} at {_stamp_text(t_ns)}'
+    if fmt != COMPRESSED_DEPTH_FORMAT:
+        raise ValueError(f'{where}: format {fmt!r}, expected {COMPRESSED_DEPTH_FORMAT!r}')
+    if len(data) < _DEPTH_HEADER.size + len(_PNG_SIGNATURE):
+        raise ValueError(f'{where}: compressedDepth data too short ({len(data)} bytes)')
+    kind, p0, p1 = _DEPTH_HEADER.unpack_from(data)
+    if kind != _DEPTH_HEADER_PNG or not (math.isfinite(p0) and math.isfinite(p1)):
+        raise ValueError(f'{where}: corrupt compressedDepth header (format {kind}, '
+                         f'parameters {p0}, {p1})')
+    if data[_DEPTH_HEADER.size:_DEPTH_HEADER.size + len(_PNG_SIGNATURE)] != _PNG_SIGNATURE:
+        raise ValueError(f'{where}: corrupt compressedDepth header (no PNG after it)')
+    return data
+
+
+def _decode_depth(t_ns, data, limits: ReadLimits, shape):
+    where = f'{layout.DEPTH} at {_stamp_text(t_ns)}'
+    try:
+        image = decode_png(data)
+    except DepthCodecError as err:
+        raise ValueError(f'{where}: {err}') from None
+    if image.ndim != 2:
+        raise ValueError(f'{where}: a {image.shape[2]}-channel image, expected one channel '
+                         '(16UC1)')
+    if image.shape not in limits.depth_shapes:
+        accepted = ', '.join(f'{w} x {h}' for h, w in limits.depth_shapes)
+        raise ValueError(f'{where}: image {image.shape[1]} x {image.shape[0]}, expected '
+                         f'{accepted}')
+    if shape is not None and image.shape != shape:
+        raise ValueError(f'{where}: image {image.shape[1]} x {image.shape[0]} inside an '
+                         f'episode of {shape[1]} x {shape[0]}')
+    return image
+
+
+def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform, limits: ReadLimits):
     if buf.problem:
         raise ValueError(buf.problem)
     for topic in layout.REQUIRED:
@@ -130,7 +246,8 @@ def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform):
             continue
         if not buf.streams[topic]:
             raise ValueError(f'no {topic} messages in the episode')
-    cmds = [(t, v) for t, v in buf.streams[layout.WHEEL_CMD] if v[2] <= 0.5]
+    _check_commands(buf.streams[layout.WHEEL_CMD], limits)
+    cmds = [(t, v) for t, v in buf.streams[layout.WHEEL_CMD] if v[2] <= paper.STOP_THRESHOLD]
     if len(cmds) < 2:
         raise ValueError(f'{layout.WHEEL_CMD}: fewer than two moving commands')
     stamps = np.array([v[3] for _, v in cmds], dtype=np.int64)
@@ -147,21 +264,21 @@ def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform):
     rel = np.array([Pose2D(*r).relative(Pose2D(*h)) for r, h in zip(robot, human)])
     motion = np.array([Pose2D(*robot[k]).relative(Pose2D(*robot[k + 1]))
                        for k in range(len(action))])
-    for name, arr in (('action', action), ('mocap', robot), ('mocap', human),
-                      (layout.HANDLE_FORCE, force)):
+    for name, arr in ((layout.WHEEL_CMD, action), (layout.MOCAP_ROBOT, robot),
+                      (layout.MOCAP_HUMAN, human), (layout.HANDLE_FORCE, force)):
         if not np.all(np.isfinite(arr)):
             k = int(np.argwhere(~np.isfinite(arr))[0][0])
             raise ValueError(f'non-finite {name} value at {_stamp_text(int(times[k]))}')
     depth = None
     if depth_transform is not False:
-        depth_msgs = _sample(buf.streams[layout.DEPTH], times, layout.DEPTH)
-        frames = []
-        for k, data in enumerate(depth_msgs):
-            try:
-                image = decode_png(data)
-            except DepthCodecError as err:
-                where = _stamp_text(int(times[k]))
-                raise ValueError(f'{layout.DEPTH} at {where}: {err}') from None
+        for t_ns, value in buf.streams[layout.DEPTH]:
+            _check_depth(t_ns, value, limits)
+        stream = buf.streams[layout.DEPTH]
+        frames, shape = [], None
+        for i in _sample_indices(stream, times, layout.DEPTH):
+            t_ns, (_, data) = stream[i]
+            image = _decode_depth(t_ns, data, limits, shape)
+            shape = image.shape
             frames.append(depth_transform(image) if depth_transform else image)
         depth = np.stack(frames)
     return Episode(bag=str(buf.bag), participant_id=buf.participant_id,
@@ -180,18 +297,21 @@ def _decode(store, topic, raw, msgtype):
         stamp = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
         return (msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree, stamp)
     if topic == layout.DEPTH:
-        return bytes(msg.data)
+        return (msg.format, bytes(msg.data))
     return msg
 
 
-def read_bag(path, depth_transform=None, report: Report | None = None):
+def read_bag(path, depth_transform=None, report: Report | None = None,
+             limits: ReadLimits = ReadLimits()):
     """Yield the good episodes of one bag; skipped ones go to report.
 
     depth_transform: None keeps uint16 images, False skips depth, or a function
     applied to each decoded image (e.g. downsampling, a VAE encoder).
+    limits: what a kept episode must satisfy (ReadLimits).
     """
     path = pathlib.Path(path)
     report = report if report is not None else Report()
+    max_episode_ns = int(limits.max_episode_s * 1e9)
     store = layout.typestore()
     wanted = set(layout.TOPICS)
     if depth_transform is False:
@@ -216,19 +336,30 @@ def read_bag(path, depth_transform=None, report: Report | None = None):
                 except Exception as err:
                     raise DatasetError(f'{path}: cannot decode {conn.topic} at '
                                        f'{_stamp_text(t_ns)}: {err}') from err
+                if buf is not None and t_ns - buf.start_ns > max_episode_ns:
+                    report.skip(path, buf.episode_id,
+                                f'{path}: {conn.topic} at {_stamp_text(t_ns)}: no STOP '
+                                f'{limits.max_episode_s:.0f} s after START at '
+                                f'{_stamp_text(buf.start_ns)} (episode dropped)')
+                    buf.release()
+                    buf = None
                 if conn.topic == layout.EPISODE:
                     if value.event == value.START:
                         if buf is not None:
                             report.skip(path, buf.episode_id,
-                                        f'no STOP before the next START at {_stamp_text(t_ns)}')
+                                        f'{path}: {layout.EPISODE} at {_stamp_text(t_ns)}: no '
+                                        'STOP before the next START')
+                            buf.release()
                         buf = _EpisodeBuffer(path, value, t_ns, latest)
                     elif buf is not None:
                         done, buf = buf, None
                         if value.event == value.ABORT:
-                            report.skip(path, done.episode_id, f'aborted: {value.reason}')
+                            report.skip(path, done.episode_id,
+                                        f'{path}: {layout.EPISODE} at {_stamp_text(t_ns)}: '
+                                        f'aborted: {value.reason}')
                             continue
                         try:
-                            episode = _assemble(done, t_ns, depth_transform)
+                            episode = _assemble(done, t_ns, depth_transform, limits)
                         except ValueError as err:
                             report.skip(path, done.episode_id, f'{path}: {err}')
                             continue
@@ -246,8 +377,9 @@ def read_bag(path, depth_transform=None, report: Report | None = None):
             raise DatasetError(f'{path}: the bag is truncated or corrupted{where} '
                                f'({type(err).__name__}: {err})') from err
         if buf is not None:
-            report.skip(path, buf.episode_id, f'{path}: the episode never stopped '
-                        '(recording cut short?)')
+            report.skip(path, buf.episode_id, f'{path}: {layout.EPISODE} after START at '
+                        f'{_stamp_text(buf.start_ns)}: the episode never stopped (recording '
+                        'cut short?)')
     finally:
         reader.close()
 
@@ -261,7 +393,7 @@ def find_bags(root):
 
 
 def read_dataset(roots, depth_transform=None, report: Report | None = None,
-                 participants=None):
+                 participants=None, limits: ReadLimits = ReadLimits()):
     """Yield episodes from every bag under roots; participants filters by id."""
     if isinstance(roots, (str, pathlib.Path)):
         roots = [roots]
@@ -269,7 +401,7 @@ def read_dataset(roots, depth_transform=None, report: Report | None = None,
     if not bags:
         raise DatasetError(f'no rosbag2 bags under {", ".join(map(str, roots))}')
     for bag in bags:
-        for episode in read_bag(bag, depth_transform, report):
+        for episode in read_bag(bag, depth_transform, report, limits):
             if participants is None or episode.participant_id in participants:
                 yield episode
 
