@@ -1,0 +1,273 @@
+"""Goal paths: where the person should walk, and the policy's immediate goal path.
+
+A goal path is a dense polyline (N, 2), metres, in its own frame: it starts at
+(0, 0) heading +x, which place() puts at the person's start position and
+heading. Paths are built from a curvature profile kappa(s), 1/m, integrated
+along the arc length, so every one is exactly GOAL_PATH_LENGTH_M long and its
+points are evenly spaced. A bend is a raised-cosine bump of curvature
+(kappa = A sin^2), so curvature, and with it the person's turning rate, never
+jumps.
+
+The immediate goal path is the policy's view of the goal (the paper's 16
+points in the predicted human frame, re-sliced every step); see
+immediate_goal().
+"""
+
+import numpy as np
+
+from guide_common import paper
+from guide_common.geometry import compose_poses, points_in_frame
+from guide_policy.metrics import arc_length, resample
+
+GOAL_SPACING_M = 0.02
+"""Point spacing of the goal paths built here, m: 201 points for 4 m, chords 0.06 mm off arcs."""
+LEAD_IN_M = 0.4
+"""Straight start of the user-test paths, m: the person starts walking before the first bend."""
+TRAIN_MAX_CURVATURE_PER_M = 1.2
+"""Largest curvature of a random training path, 1/m (radius 0.83 m, inside the robot's 0.43 m)."""
+IMMEDIATE_SPACING_M = 0.1
+"""Spacing of the immediate goal path's points, m; see immediate_goal()."""
+MAX_ADVANCE_M = 0.5
+"""The furthest progress may move along the goal in one step, m (a walker covers <= 0.13 m)."""
+END_TOLERANCE_M = 0.1
+"""Progress within this of the goal's end counts as having reached it, m."""
+
+# The user test (the paper's Fig. 7): 0 to 3 bends; the heading goes 0 -> +t (one bend),
+# 0 -> +t -> 0 (two: an S, a lateral shift), 0 -> +t -> -t -> 0 (three: a full wave).
+# Bend lengths are proportional to their turn, so each path has one peak curvature:
+# 0.87 1/m (radius 1.15 m) for one and two bends, 1.16 1/m (0.86 m) for three.
+_USER_TEST_TURNS_RAD = {
+    'straight': (),
+    'curve1': (np.pi / 2,),
+    'curve2': (np.pi / 4, -np.pi / 4),
+    'curve3': (np.pi / 6, -np.pi / 3, np.pi / 6),
+}
+
+
+def path_from_curvature(kappa_per_m, spacing_m=GOAL_SPACING_M):
+    """Integrate curvature samples (..., N - 1), 1/m, one per segment, into paths (..., N, 2).
+
+    Each segment is a chord of length spacing_m at the mean heading of its arc,
+    so the path starts at (0, 0) heading +x and its length is (N - 1) spacing_m.
+    """
+    kappa = np.asarray(kappa_per_m, dtype=np.float64)
+    heading_end = np.cumsum(kappa * spacing_m, axis=-1)
+    heading_mid = heading_end - 0.5 * kappa * spacing_m
+    step = spacing_m * np.stack([np.cos(heading_mid), np.sin(heading_mid)], axis=-1)
+    out = np.zeros(kappa.shape[:-1] + (kappa.shape[-1] + 1, 2))
+    np.cumsum(step, axis=-2, out=out[..., 1:, :])
+    return out
+
+
+def _segment_midpoints(length_m, spacing_m):
+    n = int(round(length_m / spacing_m))
+    return (np.arange(n) + 0.5) * (length_m / n), length_m / n
+
+
+def bends_curvature(s_m, turns_rad, start_m, end_m):
+    """Return the curvature (B, S), 1/m, at arc lengths s_m (S,) of bends in [start_m, end_m].
+
+    turns_rad (B, K): each bend's heading change, rad (0 for no bend); start_m
+    (B,) or a float, end_m a float. Bend k spans a share of [start, end]
+    proportional to |turn k|, with curvature A sin^2 over it and A = 2 turn /
+    span, so it turns by exactly turn and every bend of a path peaks at the
+    same curvature.
+    """
+    turns = np.atleast_2d(np.asarray(turns_rad, dtype=np.float64))
+    s = np.asarray(s_m, dtype=np.float64)
+    start = np.broadcast_to(np.asarray(start_m, dtype=np.float64), turns.shape[:1])
+    weight = np.abs(turns)
+    total = weight.sum(axis=-1, keepdims=True)
+    span = weight / np.where(total > 0, total, 1.0) * (end_m - start)[:, None]
+    left = start[:, None] + np.cumsum(span, axis=-1) - span
+    u = (s[None, None, :] - left[..., None]) / np.where(span > 0, span, 1.0)[..., None]
+    inside = (u >= 0) & (u < 1) & (span[..., None] > 0)
+    amp = 2.0 * turns / np.where(span > 0, span, 1.0)
+    return np.sum(np.where(inside, amp[..., None] * np.sin(np.pi * u) ** 2, 0.0), axis=1)
+
+
+def user_test_paths(length_m=paper.GOAL_PATH_LENGTH_M, spacing_m=GOAL_SPACING_M):
+    """Return the user test's seven goal paths: name -> (N, 2), m, in their own frame.
+
+    'straight', 'curve1', 'curve1_mirror', 'curve2', 'curve2_mirror', 'curve3',
+    'curve3_mirror'; a mirror turns the other way (y -> -y). Each is
+    LEAD_IN_M straight and then its bends (see _USER_TEST_TURNS_RAD).
+    """
+    s, ds = _segment_midpoints(length_m, spacing_m)
+    out = {}
+    for name, turns in _USER_TEST_TURNS_RAD.items():
+        path = path_from_curvature(bends_curvature(s, [turns or (0.0,)], LEAD_IN_M, length_m)[0],
+                                   ds)
+        out[name] = path
+        if turns:
+            out[name + '_mirror'] = path * np.array([1.0, -1.0])
+    return out
+
+
+def random_goal_paths(rng, count, length_m=paper.GOAL_PATH_LENGTH_M, spacing_m=GOAL_SPACING_M,
+                      max_curvature_per_m=TRAIN_MAX_CURVATURE_PER_M):
+    """Return count random training goal paths (count, N, 2), m, in their own frame.
+
+    rng: a numpy Generator (the seed stream). Each path has 0 to 3 bends, as
+    the user test (drawn evenly), each turning either way by an angle drawn so
+    that the path's peak curvature is uniform in [0, max_curvature_per_m]; the
+    bends start after a random straight lead-in of 0 to 1 m. So the training
+    set brackets the user test's paths without containing them.
+    """
+    s, ds = _segment_midpoints(length_m, spacing_m)
+    n_bends = rng.integers(0, 4, size=count)
+    sign = rng.choice([-1.0, 1.0], size=(count, 3))
+    weight = rng.uniform(0.3, 1.0, size=(count, 3))
+    weight = np.where(np.arange(3)[None, :] < n_bends[:, None], weight, 0.0)
+    lead_in = rng.uniform(0.0, 1.0, size=count)
+    peak = rng.uniform(0.0, max_curvature_per_m, size=count)
+    # Peak curvature A = 2 |turn| / span and span = share * (length - lead-in), the same
+    # for every bend of a path: |turn| = peak * share * (length - lead-in) / 2.
+    total = weight.sum(axis=1, keepdims=True)
+    share = weight / np.where(total > 0, total, 1.0)
+    turns = sign * share * (peak * (length_m - lead_in) / 2.0)[:, None]
+    return path_from_curvature(bends_curvature(s, turns, lead_in, length_m), ds)
+
+
+def place(path_xy, start_pose):
+    """Put goal paths (..., N, 2) given in their own frame at start poses (..., 3); world, m.
+
+    The path's origin goes to the pose's position and its +x to the pose's heading.
+    """
+    path_xy = np.asarray(path_xy)
+    start_pose = np.asarray(start_pose)
+    motion = np.concatenate([path_xy, np.zeros(path_xy.shape[:-1] + (1,), path_xy.dtype)],
+                            axis=-1)
+    return compose_poses(start_pose[..., None, :], motion)[..., :2]
+
+
+def uniform_goal(goal_xy, spacing_m=GOAL_SPACING_M, lengths=None):
+    """Resample goal paths (B, N, 2), m, to points spacing_m apart along the path (B, K, 2).
+
+    What immediate_goal() needs of a goal given any other way (a nav_msgs/Path):
+    points at s = 0, spacing_m, 2 spacing_m, ... and the end, the shorter goals
+    padded by repeating their end. lengths (B,) counts each goal's valid points.
+    The paths of random_goal_paths and user_test_paths are already so spaced.
+    """
+    return resample(np.asarray(goal_xy), spacing_m, lengths)
+
+
+def goal_length(goal_xy):
+    """Return the length (B,), m, of goal paths (B, N, 2)."""
+    return arc_length(goal_xy)[..., -1]
+
+
+class _Uniform:
+    """Index arithmetic on goals (B, N, 2) whose points lie spacing_m apart along the path."""
+
+    def __init__(self, goal_xy, length_m, spacing_m):
+        self.batch, self.n = goal_xy.shape[:2]
+        self.flat = goal_xy.reshape(-1, 2)
+        self.length = length_m
+        self.spacing = length_m.dtype.type(spacing_m)
+        # The last real segment of each goal (after it, a padded goal repeats its end).
+        last = np.ceil(length_m / spacing_m - 1e-6).astype(np.int64) - 1
+        self.last = np.clip(last, 0, max(self.n - 2, 0))
+        self.base = np.arange(self.batch) * self.n
+
+    def segment(self, s):
+        """Return the segment index, its start (arc length, m) and length, m, for s (B, ...)."""
+        shape = (self.batch,) + (1,) * (s.ndim - 1)
+        k = np.minimum((s / self.spacing).astype(np.int64), self.last.reshape(shape))
+        s0 = k.astype(self.length.dtype) * self.spacing
+        seg_len = np.clip(self.length.reshape(shape) - s0, 0.0, self.spacing)
+        return k, s0, seg_len
+
+    def ends(self, k):
+        """Return the start and end points (B, ..., 2) of segments k (B, ...)."""
+        idx = k + self.base.reshape((self.batch,) + (1,) * (k.ndim - 1))
+        return np.take(self.flat, idx, axis=0), np.take(self.flat, idx + 1, axis=0)
+
+    def along(self, s):
+        """Return the points (B, ..., 2) at arc lengths s (B, ...), m, clipped to the goal."""
+        shape = (self.batch,) + (1,) * (s.ndim - 1)
+        s = np.clip(s, 0.0, self.length.reshape(shape))
+        k, s0, seg_len = self.segment(s)
+        p0, p1 = self.ends(k)
+        frac = np.clip((s - s0) / np.where(seg_len > 0, seg_len, 1.0), 0.0, 1.0)
+        return p0 + frac[..., None] * (p1 - p0)
+
+
+def project_progress(goal_xy, position_xy, progress_m, goal_length_m=None,
+                     spacing_m=GOAL_SPACING_M, max_advance_m=MAX_ADVANCE_M, iterations=3):
+    """Return the new progress (B,), m: the arc length of the goal point nearest the person.
+
+    goal_xy (B, N, 2) uniformly spaced goals (see uniform_goal); position_xy
+    (B, 2). Starting from the old progress, a few Newton steps along the local
+    tangent find the nearest point of the goal's stretch [progress, progress +
+    max_advance_m]: progress is monotone and follows the path, never skipping
+    to a later part of it that comes back near the person.
+    """
+    goal_xy = np.asarray(goal_xy)
+    length = goal_length(goal_xy) if goal_length_m is None else np.asarray(goal_length_m)
+    length = length.astype(np.result_type(goal_xy.dtype, np.float32), copy=False)
+    return _project(_Uniform(goal_xy, length, spacing_m), np.asarray(position_xy),
+                    np.asarray(progress_m, dtype=length.dtype), max_advance_m, iterations)
+
+
+def _project(goal, position_xy, progress, max_advance_m, iterations):
+    if goal.n < 2:
+        return np.zeros(goal.batch, goal.length.dtype)
+    progress = np.minimum(progress, goal.length)
+    reach = np.minimum(progress + max_advance_m, goal.length)
+    s = progress
+    for _ in range(iterations):
+        k, s0, seg_len = goal.segment(s)
+        p0, p1 = goal.ends(k)
+        d = p1 - p0
+        frac = np.clip((s - s0) / np.where(seg_len > 0, seg_len, 1.0), 0.0, 1.0)
+        gap = position_xy - (p0 + frac[:, None] * d)
+        norm = np.hypot(d[:, 0], d[:, 1])
+        step = (gap[:, 0] * d[:, 0] + gap[:, 1] * d[:, 1]) / np.where(norm > 0, norm, 1.0)
+        s = np.clip(s + step, progress, reach)
+    return s.astype(goal.length.dtype)
+
+
+def immediate_goal(goal_xy, human_pose, progress_m, goal_length_m=None,
+                   goal_spacing_m=GOAL_SPACING_M, spacing_m=IMMEDIATE_SPACING_M,
+                   points=paper.GOAL_POINTS, max_advance_m=MAX_ADVANCE_M):
+    """Return the immediate goal path (B, points, 2), m, in the human frame, and the new progress.
+
+    goal_xy (B, N, 2): world goal paths, their points goal_spacing_m apart
+    along the path (random_goal_paths and user_test_paths after place(), or
+    uniform_goal() of any other; a shorter goal padded with its end);
+    human_pose (B, 3): the predicted human pose (x, y m, heading rad) in the
+    same frame; progress_m (B,): how far along its goal each person has come,
+    m (0 at the start; pass back what this returns); goal_length_m (B,):
+    goal_length(goal_xy), computed once per goal rather than every step.
+
+    The progress is the nearest goal point within max_advance_m ahead of the
+    old progress (see project_progress), never less than it, so the slice never
+    jumps back. The
+    points are at progress + spacing_m, + 2 spacing_m, ...; past the goal's end
+    they repeat the end, so the policy sees the end coming and then stay put.
+
+    Spacing, 0.1 m: about what a person covers in one 250 ms step (0.075 m at
+    0.3 m/s, 0.09 m at the 0.36 m/s of the paper's baseline), so the slice
+    moves about one point per step; 16 points then look 1.6 m (about 5 s, 21
+    steps at 0.3 m/s) ahead, beyond the robot leading the person, across most
+    of a bend of 1 m radius, and further than the 12-14 steps over which the
+    paper's G + H policy slows down before stopping, so the end is in view
+    before it is needed.
+    """
+    goal_xy = np.asarray(goal_xy)
+    human_pose = np.asarray(human_pose)
+    length = goal_length(goal_xy) if goal_length_m is None else np.asarray(goal_length_m)
+    length = length.astype(np.result_type(goal_xy.dtype, np.float32), copy=False)
+    goal = _Uniform(goal_xy, length, goal_spacing_m)
+    progress = _project(goal, human_pose[:, :2], np.asarray(progress_m, dtype=length.dtype),
+                        max_advance_m, iterations=3)
+    query = progress[:, None] + spacing_m * np.arange(1, points + 1, dtype=length.dtype)
+    world = goal.along(query)
+    local = points_in_frame(human_pose, world).astype(np.result_type(goal_xy.dtype, np.float32))
+    return local, progress
+
+
+def reached_end(progress_m, goal_length_m, tolerance_m=END_TOLERANCE_M):
+    """Return whether each progress (B,), m, is within tolerance_m of its goal's length (B,)."""
+    return np.asarray(progress_m) >= np.asarray(goal_length_m) - tolerance_m

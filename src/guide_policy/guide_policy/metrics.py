@@ -1,0 +1,276 @@
+"""The user test's metrics: Fréchet distance of two paths and SPARC of a speed profile.
+
+Plain functions on arrays, batched over a leading axis where the CMA-ES trainer
+needs it (512 episodes a generation). Paths are 2-D polylines in metres, speeds
+in m/s, sampling rates in Hz.
+
+Fréchet distance
+----------------
+A discrete Fréchet distance on the polylines' own vertices depends on how
+densely they happen to be sampled (a 4 Hz person path against a 1 cm goal path
+reads up to half a step too high). So both polylines are first resampled at one
+fixed arc-length spacing delta from their start (points at s = 0, delta,
+2 delta, ..., and the end point) plus every vertex where the polyline turns by
+more than FRECHET_CORNER_RAD, and the discrete Fréchet distance (Eiter and
+Mannila 1994) of those samples is taken by dynamic programming over the
+anti-diagonals of the coupling table, all episodes at once. Subdividing an
+edge or padding a path by repeating its end therefore changes nothing. With
+d_F the exact (continuous) Fréchet distance of the two original polylines,
+
+    d_F - 2 e  <=  result  <=  d_F + delta + 2 e,   e = (delta / 2) sin(phi),
+
+where phi is the most either polyline turns within one spacing without a kept
+vertex: each chord through the samples then stays within e of its polyline
+(e <= 0.1 delta for phi <= 0.2 rad; about delta phi / 8 on an arc), and delta
+is Eiter and Mannila's bound for samples at most delta apart. On smooth paths
+the error is far smaller: zero where the distance is attained at a pair of
+samples (the ends, equal arc lengths) and about delta**2 / (8 d_F) elsewhere. frechet_distance uses
+delta = 5 mm; frechet_distance_batch 5 cm (the CMA-ES reward, where speed
+matters), and bench/bench_metrics.py measures how far it reads from the 5 mm
+form on reward-like paths.
+
+SPARC
+-----
+The spectral arc length of Balasubramanian et al. (2015), their reference code
+with the cut-off clipped to the Nyquist frequency: at the paper's 4 Hz only
+0-2 Hz exists, and without the clip the FFT's mirror image above fs / 2 would be
+counted as movement.
+"""
+
+import numpy as np
+
+FRECHET_SPACING_M = 0.005
+"""Arc-length resampling of frechet_distance, m: 800 samples for a 4 m path."""
+FRECHET_BATCH_SPACING_M = 0.05
+"""Arc-length resampling of frechet_distance_batch (the CMA-ES reward), m.
+
+81 samples for a 4 m goal, about 40 ms for a generation's 512 episodes on two
+cores; on the training paths it agrees with the 5 mm scalar form to a few mm.
+"""
+FRECHET_CORNER_RAD = 0.2
+"""Vertices turning more than this, rad, are kept among the samples: corners are not cut."""
+SPARC_PAD_LEVEL = 4
+SPARC_FC_HZ = 10.0
+SPARC_AMP_THRESHOLD = 0.05
+SPARC_STILL_MPS = 1e-9
+"""Below this mean speed, m/s, a profile counts as no movement at all (SPARC 0)."""
+
+
+def arc_length(path_xy):
+    """Return the cumulative arc length (..., N), m, of polylines (..., N, 2); 0 at the start."""
+    path_xy = np.asarray(path_xy)
+    seg = np.hypot(*np.moveaxis(np.diff(path_xy, axis=-2), -1, 0))
+    out = np.zeros(path_xy.shape[:-1], dtype=np.result_type(path_xy.dtype, np.float32))
+    np.cumsum(seg, axis=-1, out=out[..., 1:])
+    return out
+
+
+def turning_rad(path_xy):
+    """Return how much polylines (B, M, 2) turn at each vertex (B, M), rad; 0 at the ends."""
+    d = np.diff(path_xy, axis=-2)
+    heading = np.arctan2(d[..., 1], d[..., 0])
+    turn = np.abs((np.diff(heading, axis=-1) + np.pi) % (2 * np.pi) - np.pi)
+    # A zero-length segment has no heading: no turn there.
+    still = np.hypot(d[..., 0], d[..., 1]) == 0
+    turn = np.where(still[..., 1:] | still[..., :-1], 0.0, turn)
+    pad = np.zeros(turn.shape[:-1] + (1,), turn.dtype)
+    return np.concatenate([pad, turn, pad], axis=-1)
+
+
+def resample(path_xy, spacing_m, lengths=None, corner_rad=None):
+    """Resample polylines (B, M, 2) at a fixed arc-length spacing from their start.
+
+    Returns (B, K, 2): points at s = 0, spacing, 2 spacing, ... to the end,
+    the shorter paths padded by repeating their end. With corner_rad, every
+    vertex turning more than that is kept as well (in arc-length order), so no
+    corner is cut; a vertex inside a straight run is not, so subdividing an edge
+    changes nothing. lengths (B,) counts the valid points of each path (the rest
+    is ignored); a path of one point, or one that never moves, becomes that
+    point repeated.
+    """
+    path_xy = np.asarray(path_xy)
+    batch, m = path_xy.shape[:2]
+    if lengths is None:
+        lengths = np.full(batch, m)
+    lengths = np.asarray(lengths, dtype=np.int64)
+    if m == 0 or np.any(lengths < 1) or np.any(lengths > m):
+        raise ValueError('every path needs at least one and at most M valid points')
+    # Points past a path's length repeat its last valid point: zero-length segments.
+    valid = np.arange(m)[None, :] < lengths[:, None]
+    last = path_xy[np.arange(batch), lengths - 1]
+    path_xy = np.where(valid[..., None], path_xy, last[:, None, :])
+    s = arc_length(path_xy)
+    total = s[:, -1]
+    count = int(np.ceil(np.max(total) / spacing_m + 1e-6)) + 1
+    target = np.minimum(np.arange(count, dtype=s.dtype)[None, :] * spacing_m, total[:, None])
+    if corner_rad is not None and m > 2:
+        # Corners join the grid; other vertices become end repeats, then cut off.
+        corner = turning_rad(path_xy) > corner_rad
+        target = np.sort(np.concatenate([target, np.where(corner, s, total[:, None])], axis=1),
+                         axis=1)
+        target = target[:, :count + int(corner.sum(axis=1).max())]
+    if m == 1:
+        return np.repeat(path_xy[:, :1], target.shape[1], axis=1)
+    # One searchsorted for all rows: offset each row's arc lengths past the previous row's.
+    offset = (np.arange(batch, dtype=s.dtype) * (np.max(total, initial=0.0) + 1.0))[:, None]
+    seg = np.searchsorted((s + offset).ravel(), (target + offset).ravel(), side='right') - 1
+    seg = seg.reshape(target.shape) - (np.arange(batch) * m)[:, None]
+    seg = np.clip(seg, 0, m - 2)
+    rows = np.arange(batch)[:, None]
+    s0, s1 = s[rows, seg], s[rows, seg + 1]
+    ds = s1 - s0
+    frac = np.where(ds > 0, (target - s0) / np.where(ds > 0, ds, 1.0), 0.0)
+    frac = np.clip(frac, 0.0, 1.0)[..., None]
+    p0, p1 = path_xy[rows, seg], path_xy[rows, seg + 1]
+    return p0 + frac * (p1 - p0)
+
+
+def _discrete_frechet_sq(a, b):
+    """Return the squared discrete Fréchet distance (B,) of sequences a (B, N, 2), b (B, M, 2).
+
+    Anti-diagonal k of the coupling table holds the cells (i, k - i); each depends
+    only on diagonals k - 1 and k - 2, so one numpy step fills a diagonal of every
+    episode. Squared distances keep the max/min order and save a sqrt per cell.
+    """
+    n, m = a.shape[1], b.shape[1]
+    if n > m:  # Let the diagonals run along the shorter axis.
+        a, b, n, m = b, a, m, n
+    dtype = np.result_type(a.dtype, b.dtype)
+    inf = np.array(np.inf, dtype)
+    batch = max(a.shape[0], b.shape[0])
+    prev2 = np.full((batch, n), inf)
+    prev1 = np.full((batch, n), inf)
+    d0 = a[:, 0] - b[:, 0]
+    prev1[:, 0] = np.einsum('bi,bi->b', d0, d0)
+    step = np.empty((batch, n), dtype)
+    for k in range(1, n + m - 1):
+        lo, hi = max(0, k - m + 1), min(k, n - 1)
+        i = np.arange(lo, hi + 1)
+        diff = a[:, i] - b[:, k - i]
+        cost = np.einsum('bij,bij->bi', diff, diff)
+        step.fill(inf)
+        # Predecessors: (i, j-1) = prev1[i]; (i-1, j) = prev1[i-1]; (i-1, j-1) = prev2[i-1].
+        best = prev1[:, lo:hi + 1].copy()
+        if lo == 0:
+            np.minimum(best[:, 1:], prev1[:, 0:hi], out=best[:, 1:])
+            np.minimum(best[:, 1:], prev2[:, 0:hi], out=best[:, 1:])
+        else:
+            np.minimum(best, prev1[:, lo - 1:hi], out=best)
+            np.minimum(best, prev2[:, lo - 1:hi], out=best)
+        step[:, lo:hi + 1] = np.maximum(cost, best)
+        prev2, prev1, step = prev1, step, prev2
+    return prev1[:, n - 1]
+
+
+def frechet_distance(goal_xy, path_xy, spacing_m=FRECHET_SPACING_M,
+                     corner_rad=FRECHET_CORNER_RAD):
+    """Return the Fréchet distance, m, between two polylines (N, 2) and (M, 2).
+
+    Independent of either polyline's sampling density to within the bounds in
+    the module docstring (spacing_m = 5 mm; on smooth paths well under 1 mm).
+    An empty polyline raises ValueError.
+    """
+    goal_xy = np.asarray(goal_xy, dtype=np.float64)
+    path_xy = np.asarray(path_xy, dtype=np.float64)
+    if goal_xy.ndim != 2 or path_xy.ndim != 2 or goal_xy.shape[-1] != 2 \
+            or path_xy.shape[-1] != 2:
+        raise ValueError('polylines must be (N, 2)')
+    return float(frechet_distance_batch(goal_xy, path_xy[None], spacing_m=spacing_m,
+                                        corner_rad=corner_rad)[0])
+
+
+def frechet_distance_batch(goal_xy, paths_xy, lengths=None, spacing_m=FRECHET_BATCH_SPACING_M,
+                           corner_rad=FRECHET_CORNER_RAD):
+    """Return the Fréchet distances (B,), m, of B paths against their goals.
+
+    goal_xy: one goal (N, 2) for all or one per path (B, N, 2); paths_xy
+    (B, M, 2), of which lengths (B,) points are valid (all if None; the rest,
+    e.g. after an episode stopped, is ignored). Result dtype follows the inputs
+    (float32 in, float32 out). Vertices turning more than corner_rad are kept
+    among the samples (None: the grid alone).
+    """
+    goal_xy, paths_xy = np.asarray(goal_xy), np.asarray(paths_xy)
+    if paths_xy.ndim != 3 or paths_xy.shape[-1] != 2:
+        raise ValueError('paths must be (B, M, 2)')
+    dtype = np.result_type(goal_xy.dtype, paths_xy.dtype, np.float32)
+    batch = paths_xy.shape[0]
+    if batch == 0:
+        return np.zeros(0, dtype)
+    if goal_xy.ndim == 2:
+        goal_xy = goal_xy[None]
+    elif goal_xy.ndim != 3 or goal_xy.shape[0] != batch:
+        raise ValueError('goal must be (N, 2) or (B, N, 2)')
+    goal = resample(goal_xy.astype(dtype), spacing_m, corner_rad=corner_rad)
+    path = resample(paths_xy.astype(dtype), spacing_m, lengths, corner_rad=corner_rad)
+    return np.sqrt(_discrete_frechet_sq(goal, path)).astype(dtype)
+
+
+def path_speed(path_xy, step_s):
+    """Return the speeds (..., N - 1), m/s, of a path (..., N, 2) sampled every step_s seconds."""
+    return np.diff(arc_length(path_xy), axis=-1) / step_s
+
+
+def _nfft(n, pad_level):
+    return int(2 ** (int(np.ceil(np.log2(max(n, 1)))) + pad_level))
+
+
+def spectral_arc_length(speed, fs, pad_level=SPARC_PAD_LEVEL, fc_hz=SPARC_FC_HZ,
+                        amp_threshold=SPARC_AMP_THRESHOLD):
+    """Return SPARC (dimensionless, <= 0; closer to 0 is smoother) of a speed profile.
+
+    speed (T,) in any unit sampled at fs Hz. The FFT is zero-padded to
+    2 ** (ceil(log2 T) + pad_level) points, its magnitude normalised by the DC
+    value, kept up to min(fc_hz, fs / 2) and then only up to the last frequency
+    whose normalised magnitude is >= amp_threshold; the result is minus the
+    length of that curve with frequency normalised by its own cut-off.
+
+    A profile with no movement (empty, or mean speed below SPARC_STILL_MPS: a
+    person who never walked) has no spectrum to measure and scores 0; the
+    reward's time and Fréchet terms and the timeout penalty are what punish not
+    moving. Non-finite speeds raise ValueError.
+    """
+    speed = np.asarray(speed, dtype=np.float64)
+    if speed.ndim != 1:
+        raise ValueError('speed must be (T,)')
+    return float(spectral_arc_length_batch(speed[None], fs, None, pad_level, fc_hz,
+                                           amp_threshold)[0])
+
+
+def spectral_arc_length_batch(speeds, fs, lengths=None, pad_level=SPARC_PAD_LEVEL,
+                              fc_hz=SPARC_FC_HZ, amp_threshold=SPARC_AMP_THRESHOLD):
+    """Return SPARC (B,) of speed profiles (B, T), of which lengths (B,) samples are valid.
+
+    The same as spectral_arc_length row by row; rows with the same padded FFT
+    length are transformed together.
+    """
+    speeds = np.asarray(speeds, dtype=np.float64)
+    if speeds.ndim != 2:
+        raise ValueError('speeds must be (B, T)')
+    batch, t = speeds.shape
+    lengths = np.full(batch, t) if lengths is None else np.asarray(lengths, dtype=np.int64)
+    if np.any(lengths < 0) or np.any(lengths > t):
+        raise ValueError('lengths must be within 0..T')
+    valid = np.arange(t)[None, :] < lengths[:, None]
+    speeds = np.where(valid, speeds, 0.0)
+    if not np.all(np.isfinite(speeds)):
+        raise ValueError('speeds must be finite')
+    out = np.zeros(batch)
+    moving = np.abs(speeds.sum(axis=1)) > SPARC_STILL_MPS * np.maximum(lengths, 1)
+    nffts = np.array([_nfft(n, pad_level) for n in lengths])
+    f_top = min(fc_hz, fs / 2.0)
+    for nfft in np.unique(nffts[moving]):
+        rows = np.flatnonzero(moving & (nffts == nfft))
+        f = np.arange(nfft // 2 + 1) * (fs / nfft)
+        keep = f <= f_top + 1e-12 * fs
+        mag = np.abs(np.fft.rfft(speeds[rows], n=nfft, axis=1))[:, keep]
+        mag /= mag[:, :1]
+        f = f[keep]
+        # The cut-off: the last frequency whose normalised magnitude reaches the threshold.
+        above = mag >= amp_threshold
+        last = f.size - 1 - np.argmax(above[:, ::-1], axis=1)
+        f_cut = f[last]
+        df = np.diff(f)[None, :] / np.where(f_cut > 0, f_cut, 1.0)[:, None]
+        seg = np.sqrt(df * df + np.diff(mag, axis=1) ** 2)
+        seg[np.arange(f.size - 1)[None, :] >= last[:, None]] = 0.0
+        out[rows] = -seg.sum(axis=1)
+    return out
