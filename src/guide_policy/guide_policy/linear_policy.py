@@ -1,0 +1,110 @@
+"""The paper's linear policy: action = W . feature + b, and its one action mapping.
+
+feature (176) = the HPPN's 144 LSTM hidden values (in guide_hppn's order) then
+the immediate goal path's 16 points (x0, y0, x1, y1, ..., m, in the predicted
+human frame); raw action (3) = left wheel, right wheel, stop. The CMA-ES vector
+(531) is W (3 x 176) row by row, then b (3).
+
+map_action() is the only way a raw action becomes a command, in training and on
+the robot: each wheel speed mid + half x tanh(raw) over the range the HPPN was
+trained on (COLLECT_WHEEL_MIN_RADPS..COLLECT_WHEEL_MAX_RADPS, 2.5-5 rad/s at the
+wheel; the simulator is not to be trusted outside it, and its top is the
+driver's limit), and the stop degree the logistic sigmoid of raw, in [0, 1].
+The episode stops when the degree exceeds STOP_THRESHOLD (0.5), i.e. raw > 0 (to
+rounding: a zero policy never stops).
+"""
+
+import numpy as np
+
+from guide_common import paper
+
+FEATURE_SIZE = paper.FEATURE_SIZE
+ACTION_SIZE = paper.POLICY_ACTION_SIZE
+PARAMS = paper.POLICY_PARAMS
+WHEEL_MID_RADPS = 0.5 * (paper.COLLECT_WHEEL_MIN_RADPS + paper.COLLECT_WHEEL_MAX_RADPS)
+WHEEL_HALF_RADPS = 0.5 * (paper.COLLECT_WHEEL_MAX_RADPS - paper.COLLECT_WHEEL_MIN_RADPS)
+
+
+def unflatten(params):
+    """Return W (..., 3, 176) and b (..., 3) of CMA-ES vectors (..., 531)."""
+    params = np.asarray(params)
+    if params.shape[-1] != PARAMS:
+        raise ValueError(f'a policy has {PARAMS} parameters, not {params.shape[-1]}')
+    n = ACTION_SIZE * FEATURE_SIZE
+    w = params[..., :n].reshape(params.shape[:-1] + (ACTION_SIZE, FEATURE_SIZE))
+    return w, params[..., n:]
+
+
+def flatten(w, b):
+    """Return the CMA-ES vectors (..., 531) of W (..., 3, 176) and b (..., 3)."""
+    w, b = np.asarray(w), np.asarray(b)
+    if w.shape[-2:] != (ACTION_SIZE, FEATURE_SIZE) or b.shape[-1] != ACTION_SIZE:
+        raise ValueError('W must be (..., 3, 176) and b (..., 3)')
+    return np.concatenate([w.reshape(w.shape[:-2] + (-1,)), b], axis=-1)
+
+
+def features(hidden, goal_points, out=None):
+    """Return the features (..., 176) of hidden values (..., 144) and goal points (..., 16, 2)."""
+    hidden, goal_points = np.asarray(hidden), np.asarray(goal_points)
+    if hidden.shape[-1] != paper.HIDDEN_SIZE or goal_points.shape[-2:] != (paper.GOAL_POINTS, 2):
+        raise ValueError('hidden must be (..., 144) and goal points (..., 16, 2)')
+    if out is None:
+        dtype = np.result_type(hidden.dtype, goal_points.dtype)
+        out = np.empty(hidden.shape[:-1] + (FEATURE_SIZE,), dtype)
+    out[..., :paper.HIDDEN_SIZE] = hidden
+    out[..., paper.HIDDEN_SIZE:] = goal_points.reshape(goal_points.shape[:-2] + (-1,))
+    return out
+
+
+def stack(params, dtype=np.float32):
+    """Return (W^T (P, 176, 3), b (P, 1, 3)) of candidates (P, 531), contiguous, for apply_stacked.
+
+    Done once a generation, so every step's matmul reads pre-transposed weights.
+    """
+    w, b = unflatten(np.atleast_2d(params))
+    return (np.ascontiguousarray(np.swapaxes(w, -1, -2), dtype=dtype),
+            np.ascontiguousarray(b[:, None, :], dtype=dtype))
+
+
+def apply_stacked(w_t, b, feature, out=None):
+    """Return the raw actions (P, E, 3) of P candidates on their E episodes' features (P, E, 176).
+
+    One batched matmul for all candidates: every candidate's own W on its own episodes.
+    """
+    out = np.matmul(feature, w_t, out=out)
+    out += b
+    return out
+
+
+def apply(params, feature):
+    """Return the raw actions (P, E, 3) of candidates params (P, 531) on features (P, E, 176)."""
+    feature = np.asarray(feature)
+    w_t, b = stack(params, dtype=np.result_type(feature.dtype, np.float32))
+    return apply_stacked(w_t, b, feature)
+
+
+def map_action(raw):
+    """Return wheel speeds (..., 2), rad/s (left, right), and stop degrees (...) of raw (..., 3).
+
+    Wheels: WHEEL_MID_RADPS + WHEEL_HALF_RADPS x tanh(raw), clipped to the
+    collection range for rounding; never outside 2.5-5 rad/s. Stop degree:
+    1 / (1 + exp(-raw)). A non-finite raw action maps to the slowest wheel
+    speeds and stop degree 1: a broken policy stops.
+    """
+    raw = np.asarray(raw)
+    dtype = np.result_type(raw.dtype, np.float32)
+    raw = raw.astype(dtype, copy=False)
+    bad = ~np.all(np.isfinite(raw), axis=-1)
+    wheels = WHEEL_MID_RADPS + WHEEL_HALF_RADPS * np.tanh(raw[..., :2])
+    wheels = np.clip(wheels, paper.COLLECT_WHEEL_MIN_RADPS, paper.COLLECT_WHEEL_MAX_RADPS)
+    # exp(-x) overflows to inf for very negative x, which gives the right 0.
+    with np.errstate(over='ignore'):
+        stop = 1.0 / (1.0 + np.exp(-raw[..., 2]))
+    wheels = np.where(bad[..., None], dtype.type(paper.COLLECT_WHEEL_MIN_RADPS), wheels)
+    stop = np.where(bad, dtype.type(1.0), stop)
+    return wheels.astype(dtype, copy=False), stop.astype(dtype, copy=False)
+
+
+def should_stop(stop_degree):
+    """Return whether each stop degree ends the episode: strictly over STOP_THRESHOLD."""
+    return np.asarray(stop_degree) > paper.STOP_THRESHOLD
