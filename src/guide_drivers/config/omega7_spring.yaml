@@ -10,5 +10,8 @@ omega7_spring:
     publish_rate_hz: 4.0           # handle/force and handle/position rate (the 4 Hz sample)
     fast_rate_hz: 50.0             # handle/force_fast rate, Hz (0: off)
     frame_id: handle               # frame of the force and position
-    grip_check: false              # publish handle/grip from the device's button (deadman)
+    # The deadman is on by default: a blind person holds this guide, and the wheel driver moves
+    # only while these heartbeats say "gripped"; silence (this node dead) reads as let go.
+    grip_check: true               # publish handle/grip heartbeats from the device's button
+    grip_rate_hz: 20.0             # handle/grip heartbeat rate, Hz (driver's timeout: 0.5 s)
     device_index: -1               # DHD device index (-1: the first found)

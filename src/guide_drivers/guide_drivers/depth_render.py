@@ -1,14 +1,21 @@
 """Depth images of a person behind the robot, as the backward Xtion sees them.
 
-The camera looks backward from the robot; the person is a torso (an elliptic
-cylinder, ~0.23 x 0.125 m semi-axes for a median man), a head, two arms (one
-of which reaches forward to the handle) and the floor. The sensor model adds
-the structured-light noise sigma = 1.425e-6 * Z^2 (Z in mm; Khoshelham &
-Elberink 2012), holes at depth edges (projector shadow) and random dropouts,
-and reports 0 outside the 0.4-4.5 m range. Images are uint16 millimetres.
+The camera looks backward from the robot and sees a scene of simple solids
+over the floor: a vertical elliptic cylinder (a torso) and spheres (a head,
+arms as chains of spheres). figure_scene builds the person-shaped scene of a
+Body at a pose (the person model, guide_sim.participant, gives each simulated
+person's own); render_scene renders any scene. The sensor model adds the
+structured-light noise sigma = 1.425e-6 * Z^2 (Z in mm; Khoshelham & Elberink
+2012), holes at depth edges (projector shadow) and random dropouts, and
+reports 0 outside the 0.4-4.5 m range. Images are uint16 millimetres.
+
+Only the pixels that can hold depth cost anything: each solid is intersected
+within its own image-space bounding box, and the sensor model runs on the
+floor rows within range and the person's box (everything else is out of range
+before any noise, so it reads 0).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import functools
 import math
 
@@ -44,6 +51,8 @@ class CameraModel:
 
 @dataclass(frozen=True)
 class Body:
+    """A standing figure's dimensions, m (defaults: a median man)."""
+
     half_width_m: float = 0.23
     half_depth_m: float = 0.125
     hip_z_m: float = 0.85
@@ -59,17 +68,222 @@ class SensorNoise:
     shadow_px: int = 3
 
 
+@dataclass(frozen=True)
+class Cylinder:
+    """A vertical elliptic cylinder in the robot frame (x forward, y left, z up), m, rad."""
+
+    x_m: float
+    y_m: float
+    heading_rad: float
+    """Direction of the half_depth_m axis."""
+    half_width_m: float
+    half_depth_m: float
+    bottom_z_m: float
+    top_z_m: float
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Solids in the robot frame in front of the floor: cylinders, and spheres (x, y, z, r), m."""
+
+    cylinders: tuple = ()
+    spheres: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+
+
+ARM_SPHERES = 9
+"""Spheres along each arm, shoulder to hand."""
+
+
+def figure_scene(person_x_m: float, person_y_m: float, person_theta_rad: float,
+                 body: Body = Body(), handle_xy_m=(-0.25, 0.0), handle_z_m: float = 0.85,
+                 hand_side: float = 1.0, sway_m: float = 0.0) -> Scene:
+    """Build the scene of a standing person at a pose in the robot frame.
+
+    person_*: torso centre and heading in the robot frame (x forward, so a
+    follower has x < 0). The hand on hand_side (+1: right) holds the handle at
+    handle_xy_m, handle_z_m; the other arm hangs. sway_m moves the body to its
+    left.
+    """
+    lat = np.array([-math.sin(person_theta_rad), math.cos(person_theta_rad)])
+    centre = np.array([person_x_m, person_y_m]) + lat * sway_m
+    torso = Cylinder(float(centre[0]), float(centre[1]), person_theta_rad, body.half_width_m,
+                     body.half_depth_m, body.hip_z_m, body.shoulder_z_m)
+    spheres = [(*centre, body.shoulder_z_m + 0.05 + body.head_radius_m, body.head_radius_m)]
+    for side in (-1.0, 1.0):
+        shoulder = np.array([*(centre - side * lat * (body.half_width_m - 0.03)),
+                             body.shoulder_z_m - 0.05])
+        if side == hand_side:
+            hand = np.array([handle_xy_m[0], handle_xy_m[1], handle_z_m])
+        else:
+            hand = np.array([*(centre - side * lat * (body.half_width_m + 0.02)), 0.85])
+        for s in np.linspace(0.0, 1.0, ARM_SPHERES):
+            spheres.append((*(shoulder + s * (hand - shoulder)), body.arm_radius_m))
+    return Scene((torso,), np.array(spheres))
+
+
 @functools.lru_cache(maxsize=8)
 def _rays(cam: CameraModel, step: int):
-    """Per-column and per-row ray slopes, and the per-pixel ray directions (X, Y, 1)."""
+    """Per-column and per-row ray slopes (X/Z, Y/Z), and the floor's depth per row, m."""
     u = np.arange(0, cam.width_px, step, dtype=np.float64)
     v = np.arange(0, cam.height_px, step, dtype=np.float64)
     ax, ay = (u - cam.cx) / cam.focal_px, (v - cam.cy) / cam.focal_px
-    dirs = np.stack(np.broadcast_arrays(ax[None, :], ay[:, None], np.ones((ay.size, 1))),
-                    axis=-1)
-    for a in (ax, ay, dirs):
+    with np.errstate(divide='ignore'):
+        floor_z = np.where(ay > 1e-6, cam.z_m / ay, np.inf)
+    for a in (ax, ay, floor_z):
         a.flags.writeable = False
-    return ax, ay, dirs
+    return ax, ay, floor_z
+
+
+@functools.lru_cache(maxsize=8)
+def _ray_sq(cam: CameraModel, step: int):
+    """Squared length of each pixel's ray (ax, ay, 1)."""
+    ax, ay, _ = _rays(cam, step)
+    out = (ay * ay + 1.0)[:, None] + (ax * ax)[None, :]
+    out.flags.writeable = False
+    return out
+
+
+class _Box:
+    """The union of image rectangles [r0, r1) x [c0, c1) that solids touched."""
+
+    def __init__(self):
+        self.r0 = self.c0 = 1 << 30
+        self.r1 = self.c1 = -1
+
+    def add(self, r0, r1, c0, c1):
+        self.r0, self.r1 = min(self.r0, r0), max(self.r1, r1)
+        self.c0, self.c1 = min(self.c0, c0), max(self.c1, c1)
+
+    @property
+    def empty(self):
+        return self.r1 <= self.r0 or self.c1 <= self.c0
+
+
+def _slope_range(values, lo, hi):
+    """Index range [i0, i1) of the sorted values with lo < value < hi."""
+    return int(np.searchsorted(values, lo, 'right')), int(np.searchsorted(values, hi, 'left'))
+
+
+def _render_cylinder(depth, box, cyl: Cylinder, cam, ax, ay):
+    # Camera frame: Z forward (robot -x), X right (robot +y), Y down. In the
+    # horizontal plane a ray is (X, Z) = t * (ax, 1), t being the depth Z.
+    c_cam = np.array([cyl.y_m, cam.x_m - cyl.x_m])
+    lat_cam = np.array([math.cos(cyl.heading_rad), math.sin(cyl.heading_rad)])
+    fwd_cam = np.array([math.sin(cyl.heading_rad), -math.cos(cyl.heading_rad)])
+    d = np.stack([ax, np.ones_like(ax)], axis=1)
+    rel = -c_cam
+    du, dv = d @ lat_cam / cyl.half_width_m, d @ fwd_cam / cyl.half_depth_m
+    ou, ov = rel @ lat_cam / cyl.half_width_m, rel @ fwd_cam / cyl.half_depth_m
+    a = du * du + dv * dv
+    b = 2.0 * (du * ou + dv * ov)
+    c = ou * ou + ov * ov - 1.0
+    disc = b * b - 4.0 * a * c
+    with np.errstate(invalid='ignore'):
+        t_hit = np.where(disc >= 0, (-b - np.sqrt(np.maximum(disc, 0))) / (2 * a), np.inf)
+    hit = np.nonzero(np.isfinite(t_hit) & (t_hit > 0))[0]
+    if hit.size == 0:
+        return
+    c0, c1 = int(hit[0]), int(hit[-1]) + 1
+    t = t_hit[c0:c1]
+    t = np.where(t > 0, t, np.inf)
+    # Each column sees the cylinder on the rows where its height z - t * ay lies
+    # within [bottom, top]: one run of rows, as the height falls with the row.
+    r_lo = _first_row(ay, t, cam.z_m, lambda h: h <= cyl.top_z_m)
+    r_hi = _first_row(ay, t, cam.z_m, lambda h: h < cyl.bottom_z_m)
+    r0, r1 = int(r_lo.min()), int(r_hi.max())
+    if r1 <= r0:
+        return
+    rows = np.arange(r0, r1, dtype=np.int32)[:, None]
+    inside = (rows >= r_lo[None, :]) & (rows < r_hi[None, :])
+    block = depth[r0:r1, c0:c1]
+    np.minimum(block, t.astype(np.float32)[None, :], out=block, where=inside)
+    box.add(r0, r1, c0, c1)
+
+
+def _first_row(ay, t, z_m, below):
+    """Return, per column of depths t, the first row whose height z_m - t * ay is `below`.
+
+    ay is sorted, so the height falls with the row and the rows that pass the
+    threshold test `below` are a tail; a bisection over the row index,
+    vectorised over columns, finds where it starts with the very expression
+    the test is about (rows.size where no row passes, or t is not finite).
+    """
+    n = ay.size
+    lo = np.zeros(t.size, dtype=np.int64)
+    hi = np.where(np.isfinite(t), n, 0)
+    lo[hi == 0] = n
+    hi[hi == 0] = n
+    while True:
+        active = lo < hi
+        if not active.any():
+            return lo
+        mid = np.minimum((lo + hi) // 2, n - 1)
+        passes = below(z_m - t * ay[mid])
+        hi = np.where(active & passes, mid, hi)
+        lo = np.where(active & ~passes, mid + 1, lo)
+
+
+def _render_spheres(depth, box, spheres, cam, ax, ay, ray_sq):
+    for x, y, z, radius in spheres:
+        sc = np.array([y, cam.z_m - z, cam.x_m - x])
+        if sc[2] <= 0.05:
+            continue
+        # The sphere lies within its bounding cube; its slopes within the cube's,
+        # and within the 1.5 r / Z square around its centre's projection.
+        proj_u, proj_v = sc[0] / sc[2], sc[1] / sc[2]
+        ang = radius / sc[2] * 1.5
+        near, far = sc[2] - radius, sc[2] + radius
+        lo_u, hi_u, lo_v, hi_v = proj_u - ang, proj_u + ang, proj_v - ang, proj_v + ang
+        if near > 0:
+            lo_u = max(lo_u, min((sc[0] - radius) / near, (sc[0] - radius) / far))
+            hi_u = min(hi_u, max((sc[0] + radius) / near, (sc[0] + radius) / far))
+            lo_v = max(lo_v, min((sc[1] - radius) / near, (sc[1] - radius) / far))
+            hi_v = min(hi_v, max((sc[1] + radius) / near, (sc[1] + radius) / far))
+        c0, c1 = _slope_range(ax, lo_u, hi_u)
+        r0, r1 = _slope_range(ay, lo_v, hi_v)
+        if c1 <= c0 or r1 <= r0:
+            continue
+        bx, by = ax[c0:c1], ay[r0:r1]
+        # Ray (ax, ay, 1) * t meets the sphere where aq t^2 - 2 bq t + cq = 0;
+        # where it misses, the root is NaN and fmin keeps what was there.
+        bq = (by * sc[1] + sc[2])[:, None] + (bx * sc[0])[None, :]
+        aq = ray_sq[r0:r1, c0:c1]
+        cq = sc @ sc - radius * radius
+        dq = bq * bq
+        dq -= aq * cq
+        with np.errstate(invalid='ignore'):
+            np.sqrt(dq, out=dq)
+        bq -= dq
+        bq /= aq
+        block = depth[r0:r1, c0:c1]
+        np.fmin(block, bq, out=block, casting='unsafe')
+        box.add(r0, r1, c0, c1)
+
+
+def scene_depth(scene: Scene, cam: CameraModel = CameraModel(), step: int = 1):
+    """Noiseless depth (m, float32, inf where a ray meets nothing) and the solids' box.
+
+    The box is (r0, r1, c0, c1), the rows and columns outside which only floor
+    and sky show, or None when no solid is in view.
+    """
+    ax, ay, floor_z = _rays(cam, step)
+    depth = np.empty((ay.size, ax.size), dtype=np.float32)
+    depth[:] = floor_z[:, None]
+    box = _Box()
+    # Solids are intersected in float64 and kept as float32 (0.5 um at 4.5 m).
+    for cyl in scene.cylinders:
+        _render_cylinder(depth, box, cyl, cam, ax, ay)
+    _render_spheres(depth, box, scene.spheres, cam, ax, ay, _ray_sq(cam, step))
+    return depth, (None if box.empty else (box.r0, box.r1, box.c0, box.c1))
+
+
+def render_scene(scene: Scene, cam: CameraModel = CameraModel(),
+                 noise: SensorNoise | None = SensorNoise(), rng=None, step: int = 1):
+    """Render a uint16 depth image (mm) of a scene; step > 1 renders every step-th pixel."""
+    rng = rng if rng is not None else np.random.default_rng()
+    depth, box = scene_depth(scene, cam, step)
+    shadow_px = max(1, noise.shadow_px // step) if noise else 0
+    return sense(depth, box, cam, noise, rng, shadow_px, _rays(cam, step)[2])
 
 
 def render_depth(person_x_m: float, person_y_m: float, person_theta_rad: float,
@@ -83,99 +297,72 @@ def render_depth(person_x_m: float, person_y_m: float, person_theta_rad: float,
     follower has x < 0). hand_side +1: the right hand holds the handle.
     step > 1 renders every step-th pixel (for fast tests and training).
     """
-    rng = rng if rng is not None else np.random.default_rng()
-    ax, ay, ray_dirs = _rays(cam, step)
-    rows, cols = ay.size, ax.size
-    # Camera frame: Z forward (robot -x), X right (robot +y), Y down.
-    depth = np.full((rows, cols), np.inf)
-    # Floor: Y = cam.z_m at Z = cam.z_m / ay for rays that look down.
-    with np.errstate(divide='ignore'):
-        floor_z = np.where(ay > 1e-6, cam.z_m / ay, np.inf)
-    depth = np.minimum(depth, np.broadcast_to(floor_z[:, None], depth.shape))
+    scene = figure_scene(person_x_m, person_y_m, person_theta_rad, body, handle_xy_m,
+                         handle_z_m, hand_side, sway_m)
+    return render_scene(scene, cam, noise, rng, step)
 
-    # Person centre in the camera frame.
-    heading = person_theta_rad
-    # The person's lateral axis (their left) in the robot frame, mapped to the camera plane.
-    lat = np.array([-math.sin(heading), math.cos(heading)])
-    fwd = np.array([math.cos(heading), math.sin(heading)])
 
-    def to_cam(robot_xy):
-        return np.array([robot_xy[1], cam.x_m - robot_xy[0]])  # (X, Z)
+def sense(depth_m, box, cam: CameraModel, noise: SensorNoise | None, rng, shadow_px: int,
+          floor_z_m):
+    """Apply the sensor model to a noiseless depth image (m): noise, shadows, dropouts, range.
 
-    centre = np.array([person_x_m, person_y_m]) + lat * sway_m
-    c_cam = to_cam(centre)
-    lat_cam = np.array([lat[1], -lat[0]])
-    fwd_cam = np.array([fwd[1], -fwd[0]])
-
-    # Torso: elliptic cylinder, vertical. Ray (X, Z) = t * (ax, 1) in the horizontal plane.
-    d = np.stack([ax, np.ones_like(ax)], axis=1)
-    rel = -c_cam
-    du, dv = d @ lat_cam / body.half_width_m, d @ fwd_cam / body.half_depth_m
-    ou, ov = rel @ lat_cam / body.half_width_m, rel @ fwd_cam / body.half_depth_m
-    a = du * du + dv * dv
-    b = 2.0 * (du * ou + dv * ov)
-    c = ou * ou + ov * ov - 1.0
-    disc = b * b - 4.0 * a * c
-    with np.errstate(invalid='ignore'):
-        t_hit = np.where(disc >= 0, (-b - np.sqrt(np.maximum(disc, 0))) / (2 * a), np.inf)
-    t_hit = np.where(t_hit > 0, t_hit, np.inf)
-    y_world = cam.z_m - t_hit[None, :] * ay[:, None]
-    torso = (y_world >= body.hip_z_m) & (y_world <= body.shoulder_z_m)
-    depth = np.where(torso, np.minimum(depth, t_hit[None, :]), depth)
-
-    # Spheres: head and arm segments.
-    spheres = []
-    head_c = np.array([*centre, body.shoulder_z_m + 0.05 + body.head_radius_m])
-    spheres.append((head_c, body.head_radius_m))
-    for side in (-1.0, 1.0):
-        shoulder = np.array([*(centre - side * lat * (body.half_width_m - 0.03)),
-                             body.shoulder_z_m - 0.05])
-        if side == hand_side:
-            hand = np.array([handle_xy_m[0], handle_xy_m[1], handle_z_m])
-        else:
-            hand = np.array([*(centre - side * lat * (body.half_width_m + 0.02)), 0.85])
-        for s in np.linspace(0.0, 1.0, 9):
-            spheres.append((shoulder + s * (hand - shoulder), body.arm_radius_m))
-    for centre3, radius in spheres:
-        sc = np.array([centre3[1], cam.z_m - centre3[2], cam.x_m - centre3[0]])
-        if sc[2] <= 0.05:
+    box (r0, r1, c0, c1) bounds every pixel that is not floor or sky, floor_z_m is
+    the floor's depth per row; pixels outside the range before noise read 0,
+    so only the floor rows within range and the box are computed. Random draws,
+    in order: normals for the floor rows, normals for the box above them, then
+    the dropout positions.
+    """
+    rows, cols = depth_m.shape
+    out = np.zeros((rows, cols), dtype=np.uint16)
+    lo_m, hi_m = cam.min_range_m, cam.max_range_m
+    # Floor depth falls with the row (the bottom row is the nearest floor).
+    in_range = np.nonzero(floor_z_m <= hi_m)[0]
+    first_floor = int(in_range[0]) if in_range.size else rows
+    regions = [(slice(first_floor, rows), slice(0, cols))]
+    if box is not None and box[0] < first_floor:
+        regions.append((slice(box[0], min(box[1], first_floor)), slice(box[2], box[3])))
+    lo_mm, hi_mm = np.float32(lo_m * 1000.0), np.float32(hi_m * 1000.0)
+    for region in regions:
+        d = depth_m[region]
+        if d.size == 0:
             continue
-        # Bounding test in image space keeps this cheap.
-        proj_u, proj_v = sc[0] / sc[2], sc[1] / sc[2]
-        ang = radius / sc[2] * 1.5
-        cols_in = np.nonzero(np.abs(ax - proj_u) < ang)[0]
-        rows_in = np.nonzero(np.abs(ay - proj_v) < ang)[0]
-        if cols_in.size == 0 or rows_in.size == 0:
-            continue
-        sub = ray_dirs[rows_in[0]:rows_in[-1] + 1, cols_in[0]:cols_in[-1] + 1]
-        bq = sub @ sc
-        aq = np.einsum('ijk,ijk->ij', sub, sub)
-        cq = sc @ sc - radius * radius
-        dq = bq * bq - aq * cq
-        with np.errstate(invalid='ignore'):
-            tq = np.where(dq >= 0, (bq - np.sqrt(np.maximum(dq, 0))) / aq, np.inf)
-        block = depth[rows_in[0]:rows_in[-1] + 1, cols_in[0]:cols_in[-1] + 1]
-        np.minimum(block, tq, out=block)
-
-    return _sense(depth, cam, noise, rng, max(1, noise.shadow_px // step) if noise else 0)
-
-
-def _sense(depth_m, cam: CameraModel, noise, rng, shadow_px):
-    depth_m = np.where(np.isfinite(depth_m), depth_m, 99.0)
-    z_mm = depth_m * 1000.0
-    valid = (depth_m >= cam.min_range_m) & (depth_m <= cam.max_range_m)
-    if noise is not None:
-        z_mm = z_mm + (rng.standard_normal(z_mm.shape, dtype=np.float32)
-                       * noise.sigma_coeff_per_mm * z_mm ** 2)
+        valid = (d >= lo_m) & (d <= hi_m)
+        z = d * np.float32(1000.0)
+        if noise is not None:
+            n = rng.standard_normal(d.shape, dtype=np.float32)
+            n *= np.float32(noise.sigma_coeff_per_mm)
+            n *= z
+            n *= z
+            z += n
+        valid &= (z >= lo_mm) & (z <= hi_mm)
+        np.rint(z, out=z)
+        z[~valid] = 0.0
+        out[region] = z
+    if noise is None:
+        return out
+    if shadow_px and box is not None:
         # Projector shadow: pixels just right of a jump to a farther surface lose depth.
-        if shadow_px:
-            jump = np.zeros_like(valid)
-            jump[:, 1:] = (depth_m[:, 1:] - depth_m[:, :-1]) > 0.15
-            shadow = jump.copy()
-            for k in range(1, shadow_px):
-                shadow[:, k:] |= jump[:, :-k]
-            valid &= ~shadow
-        valid &= rng.random(z_mm.shape, dtype=np.float32) >= noise.dropout
-    valid &= (z_mm >= cam.min_range_m * 1000.0) & (z_mm <= cam.max_range_m * 1000.0)
-    out = np.where(valid, np.clip(np.round(z_mm), 1, 65535), 0)
-    return out.astype(np.uint16)
+        # Rows outside the box are floor or sky, constant along the row: no jumps.
+        c0, c1 = max(0, box[2] - 1), min(cols, box[3] + shadow_px)
+        d = depth_m[box[0]:box[1], c0:c1]
+        d = np.where(np.isfinite(d), d, np.float32(99.0))
+        jump = np.zeros(d.shape, dtype=bool)
+        jump[:, 1:] = (d[:, 1:] - d[:, :-1]) > 0.15
+        shadow = jump.copy()
+        for k in range(1, shadow_px):
+            shadow[:, k:] |= jump[:, :-k]
+        out[box[0]:box[1], c0:c1][shadow] = 0
+    if noise.dropout > 0:
+        out.reshape(-1)[_bernoulli_positions(rng, out.size, noise.dropout)] = 0
+    return out
+
+
+def _bernoulli_positions(rng, n: int, p: float) -> np.ndarray:
+    """Return the indices in [0, n) where Bernoulli(p) trials succeed (geometric gaps)."""
+    expected = n * p
+    batch = int(expected + 6.0 * math.sqrt(expected) + 16)
+    positions = np.cumsum(rng.geometric(p, size=batch)) - 1
+    while positions[-1] < n:
+        more = np.cumsum(rng.geometric(p, size=batch)) + positions[-1]
+        positions = np.concatenate([positions, more])
+    return positions[positions < n]

@@ -4,79 +4,30 @@ A haptic thread runs the spring at haptic_rate_hz (about 1 kHz); the node
 publishes handle/force (geometry_msgs/WrenchStamped, the force the user
 applies, N, frame `handle`) and handle/position (geometry_msgs/PointStamped, m)
 at the 4 Hz sample rate, handle/force_fast at fast_rate_hz, handle/grip
-(std_msgs/Bool, latched) when grip_check is on, and /diagnostics. With backend
+(std_msgs/Bool, a heartbeat at grip_rate_hz) when grip_check is on, and
+/diagnostics. If the haptic loop ends for any reason the node stays up: forces
+off, an ERROR diagnostic, no more force samples, and grip false. With backend
 'sim' a SimulatedOmega7 is pushed by sim/hand_force (WrenchStamped) and held
-while sim/hand_grip (Bool) is true.
+while sim/hand_grip (Bool) is true; sim/haptic_fault (std_msgs/String) raises
+its text inside the haptic loop, to test that path.
 """
 
 import sys
-import threading
-import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, WrenchStamped
-import numpy as np
 from rclpy.node import Node
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, String
 
 from guide_common import paper, ros_util
 from guide_drivers import limits
-from guide_drivers.omega7.device import ForceDimensionOmega7, HapticDeviceError, SimulatedOmega7
+from guide_drivers.omega7.device import ForceDimensionOmega7, SimulatedOmega7
+from guide_drivers.omega7.haptic_loop import HapticLoop
 from guide_drivers.spring import Spring2D
 
 
-class HapticLoop:
-    """The spring law at a fixed rate in its own thread; the latest sample under a lock."""
-
-    def __init__(self, device, spring: Spring2D, rate_hz: float):
-        self.device = device
-        self.spring = spring
-        self.period_s = 1.0 / rate_hz
-        self._lock = threading.Lock()
-        self._sample = (np.zeros(3), np.zeros(2), False, True)
-        self.error = None
-        self.loops = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name='haptic', daemon=True)
-
-    def start(self):
-        self._thread.start()
-        return self
-
-    def sample(self):
-        """(position m, user force N, saturated, gripped) of the latest loop."""
-        with self._lock:
-            return self._sample
-
-    def _run(self):
-        next_t = time.monotonic()
-        try:
-            while not self._stop.is_set():
-                p = self.device.position_m()
-                v = self.device.velocity_mps()
-                force, saturated = self.spring.rendered_force(p, v)
-                self.device.set_force(force)
-                gripped = self.device.button()
-                with self._lock:
-                    self._sample = (p, self.spring.user_force(p), saturated, gripped)
-                    self.loops += 1
-                next_t += self.period_s
-                delay = next_t - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
-                else:
-                    next_t = time.monotonic()
-        except HapticDeviceError as err:
-            self.error = err
-            try:
-                self.device.set_force([0.0, 0.0, 0.0])
-            except Exception:
-                pass
-
-    def stop(self):
-        self._stop.set()
-        if self._thread.is_alive():
-            self._thread.join(1.0)
+class HapticFault(RuntimeError):
+    """Raised inside the haptic loop on request (sim/haptic_fault)."""
 
 
 class Omega7Node(Node):
@@ -94,7 +45,9 @@ class Omega7Node(Node):
         publish_hz = d(self, 'publish_rate_hz', 1.0 / paper.STEP_S, 'handle/force rate, Hz')
         fast_hz = d(self, 'fast_rate_hz', 50.0, 'handle/force_fast rate, Hz (0: off)')
         self.frame_id = d(self, 'frame_id', 'handle', 'frame of the force and position')
-        self.grip_check = d(self, 'grip_check', False, 'publish handle/grip from the button')
+        self.grip_check = d(self, 'grip_check', True, 'publish handle/grip heartbeats from the '
+                            'button')
+        grip_hz = d(self, 'grip_rate_hz', 20.0, 'handle/grip heartbeat rate, Hz')
         device_index = d(self, 'device_index', -1, 'DHD device index (-1: first found)')
 
         if backend == 'sim':
@@ -102,6 +55,8 @@ class Omega7Node(Node):
             self.create_subscription(WrenchStamped, 'sim/hand_force', self._on_hand,
                                      ros_util.COMMAND_QOS)
             self.create_subscription(Bool, 'sim/hand_grip', self._on_grip, ros_util.COMMAND_QOS)
+            self.create_subscription(String, 'sim/haptic_fault', self._on_fault,
+                                     ros_util.COMMAND_QOS)
             self._hand_gripped = True
         elif backend == 'dhd':
             self.device = ForceDimensionOmega7(device_index, self.spring.max_force_n)
@@ -116,9 +71,15 @@ class Omega7Node(Node):
         self.force_pub = self.create_publisher(WrenchStamped, 'handle/force', ros_util.COMMAND_QOS)
         self.position_pub = self.create_publisher(PointStamped, 'handle/position',
                                                   ros_util.COMMAND_QOS)
-        self.grip_pub = self.create_publisher(Bool, 'handle/grip', ros_util.LATCHED_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._last_grip = None
+        self._loop_reported = False
+        if self.grip_check:
+            if not grip_hz > 0:
+                raise ValueError(f'grip_rate_hz must be > 0 (got {grip_hz!r})')
+            # Volatile, at a fixed rate: the driver reads silence as "let go".
+            self.grip_pub = self.create_publisher(Bool, 'handle/grip', ros_util.COMMAND_QOS)
+            self.create_timer(1.0 / grip_hz, self._publish_grip)
         self.create_timer(1.0 / publish_hz, self._publish)
         if fast_hz > 0:
             self.fast_pub = self.create_publisher(WrenchStamped, 'handle/force_fast',
@@ -135,10 +96,19 @@ class Omega7Node(Node):
         if not msg.data:
             self.device.set_hand([0.0, 0.0, 0.0], False)
 
-    def _check(self):
-        if self.loop.error is not None:
+    def _on_fault(self, msg: String):
+        self.loop.inject = HapticFault(msg.data or 'injected haptic fault')
+
+    def _loop_dead(self) -> bool:
+        """Return True once the haptic loop ended; report that at once, then at 1 Hz."""
+        if self.loop.alive:
+            return False
+        if not self._loop_reported:
+            self._loop_reported = True
+            self.get_logger().error(f'haptic loop stopped: {self.loop.describe_error()}; '
+                                    f'forces off, grip released')
             self._publish_diagnostics()
-            raise HapticDeviceError(f'haptic loop stopped, forces off: {self.loop.error}')
+        return True
 
     def _wrench(self, force):
         msg = WrenchStamped()
@@ -148,33 +118,42 @@ class Omega7Node(Node):
         return msg
 
     def _publish(self):
-        self._check()
-        p, force, _, gripped = self.loop.sample()
+        if self._loop_dead():
+            return  # a frozen sample is not a measurement: subscribers see the force go stale
+        p, force, _, _ = self.loop.sample()
         self.force_pub.publish(self._wrench(force))
         point = PointStamped()
         point.header = self._wrench(force).header
         point.point.x, point.point.y, point.point.z = (float(v) for v in p)
         self.position_pub.publish(point)
-        if self.grip_check and gripped != self._last_grip:
+
+    def _publish_grip(self):
+        gripped = bool(self.loop.sample()[3]) and not self._loop_dead()
+        self.grip_pub.publish(Bool(data=gripped))
+        if gripped != self._last_grip:
             self._last_grip = gripped
-            self.grip_pub.publish(Bool(data=bool(gripped)))
             if not gripped:
-                self.get_logger().warning('grip lost: the user let go of the handle')
+                self.get_logger().warning('grip lost: the user let go of the handle'
+                                          if self.loop.alive else 'grip released: haptic '
+                                          'loop stopped')
 
     def _publish_fast(self):
-        self.fast_pub.publish(self._wrench(self.loop.sample()[1]))
+        if not self._loop_dead():
+            self.fast_pub.publish(self._wrench(self.loop.sample()[1]))
 
     def _publish_diagnostics(self):
         p, force, saturated, gripped = self.loop.sample()
-        if self.loop.error is not None:
-            level, message = ros_util.ERROR, f'device error: {self.loop.error}'
+        if not self.loop.alive:
+            level, message = ros_util.ERROR, (f'haptic loop stopped, forces off: '
+                                              f'{self.loop.describe_error() or "thread ended"}')
         elif saturated:
             level, message = ros_util.WARN, 'force saturated'
         else:
             level, message = ros_util.OK, 'spring on'
         self.diag_pub.publish(ros_util.diagnostic(self, 'handle', level, message, {
             'user_force_x_n': float(force[0]), 'user_force_y_n': float(force[1]),
-            'saturated': saturated, 'gripped': gripped, 'haptic_loops': self.loop.loops}))
+            'saturated': saturated, 'gripped': gripped, 'haptic_loops': self.loop.loops,
+            'loop_alive': self.loop.alive}))
 
     def shutdown(self):
         self.loop.stop()

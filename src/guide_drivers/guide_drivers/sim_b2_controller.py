@@ -9,7 +9,7 @@ The wheel driver opens its slave side with pyserial, exactly as it opens
 """
 
 import argparse
-import math
+from collections import deque
 import os
 import select
 import signal
@@ -18,52 +18,9 @@ import time
 import tty
 
 from guide_common import paper
+from guide_drivers.b2_motors import MotorPair
 from guide_drivers.stella_b2 import protocol
-from guide_drivers.stella_b2.protocol import BaseState, FrameDecoder, StopMode
-
-
-class MotorPair:
-    """The B2's two motors: first-order lag toward the target speed, encoder counting.
-
-    Speeds are in CV units (motor-shaft rad/s), right wheel first, as on the wire.
-    The offline simulator in guide_sim drives the same model without a pty.
-    """
-
-    def __init__(self, motor_tau_s: float = 0.08, decel_tau_s: float = 0.25,
-                 counts_per_motor_rev: int = paper.ENCODER_COUNTS_PER_MOTOR_REV):
-        self.motor_tau_s = motor_tau_s
-        self.decel_tau_s = decel_tau_s
-        self.counts_per_rad = counts_per_motor_rev / (2.0 * math.pi)
-        self.target_cv = [0.0, 0.0]
-        self.speed_cv = [0.0, 0.0]
-        self.counts = [0.0, 0.0]
-        self.tau_s = motor_tau_s
-
-    def drive(self, right_cv: float, left_cv: float):
-        self.target_cv = [float(right_cv), float(left_cv)]
-        self.tau_s = self.motor_tau_s
-
-    def stop(self, mode: StopMode):
-        self.target_cv = [0.0, 0.0]
-        if mode == StopMode.HOLD:
-            self.speed_cv = [0.0, 0.0]
-        self.tau_s = self.decel_tau_s if mode == StopMode.FREE else self.motor_tau_s
-
-    def reset(self):
-        self.target_cv = [0.0, 0.0]
-        self.speed_cv = [0.0, 0.0]
-        self.counts = [0.0, 0.0]
-
-    def integrate(self, dt_s: float):
-        """Advance dt_s; return each motor's rotation over it (right, left), rad."""
-        alpha = 1.0 - math.exp(-dt_s / self.tau_s) if dt_s > 0 else 0.0
-        turned = [0.0, 0.0]
-        for i in range(2):
-            before = self.speed_cv[i]
-            self.speed_cv[i] += (self.target_cv[i] - before) * alpha
-            turned[i] = 0.5 * (before + self.speed_cv[i]) * dt_s
-            self.counts[i] += turned[i] * self.counts_per_rad
-        return turned
+from guide_drivers.stella_b2.protocol import BaseState, FrameDecoder
 
 
 class SimB2Controller:
@@ -73,20 +30,30 @@ class SimB2Controller:
     ENCODER_COUNTS_PER_MOTOR_REV per motor revolution.
     """
 
+    FRAMES_KEPT = 20000
+    """Frames kept for inspection: about 8 minutes of a 20 Hz driver, ~2 MB."""
+
     def __init__(self, link_path: str | None = None, motor_tau_s: float = 0.08,
                  decel_tau_s: float = 0.25, counts_per_motor_rev: int =
-                 paper.ENCODER_COUNTS_PER_MOTOR_REV, tick_s: float = 0.002):
+                 paper.ENCODER_COUNTS_PER_MOTOR_REV, tick_s: float = 0.002,
+                 frames_kept: int = FRAMES_KEPT):
         self.link_path = link_path
         self.motors = MotorPair(motor_tau_s, decel_tau_s, counts_per_motor_rev)
         self.tick_s = tick_s
         self._lock = threading.Lock()
-        self.frames = []
-        """(monotonic s, payload) of every frame received, in order."""
-        self.garbage_received = 0
+        self.frames = deque(maxlen=frames_kept)
+        """(monotonic s, payload) of the latest frames received, in order (bounded)."""
+        self.frame_count = 0
+        """Frames received since start, including those no longer kept."""
         self.fault_state: BaseState | None = None
         self.fault_garbage = False
         self.fault_truncate = False
         self.fault_no_reply = False
+        self.fault_every = 0
+        """n > 0: every n-th reply is garbage (an intermittent link)."""
+        self.fault_drop_stops = 0
+        """Stop frames still to ignore (a lost stop)."""
+        self._replies = 0
         self._master = None
         self._slave = None
         self.slave_name = None
@@ -153,18 +120,22 @@ class SimB2Controller:
         with self._lock:
             return tuple(self.motors.speed_cv)
 
-    def encoder_counts(self):
-        with self._lock:
-            return tuple(int(c) for c in self.motors.counts)
-
     def is_stopped(self, tolerance_cv: float = 0.5) -> bool:
+        """Return True when the motors are told to stop and have come to rest."""
         with self._lock:
             return (self.motors.target_cv == [0.0, 0.0]
                     and all(abs(s) < tolerance_cv for s in self.motors.speed_cv))
 
-    def received(self):
+    def stop_commanded(self) -> bool:
+        """Return True when the motors are told to stop (they may still decelerate)."""
         with self._lock:
-            return list(self.frames)
+            return self.motors.target_cv == [0.0, 0.0]
+
+    def received(self, since: int = 0):
+        """Return the kept frames numbered since or later (compare with frame_count)."""
+        with self._lock:
+            first = self.frame_count - len(self.frames)
+            return list(self.frames)[max(0, since - first):]
 
     def state(self) -> BaseState:
         if self.fault_state is not None:
@@ -194,12 +165,15 @@ class SimB2Controller:
                 if data and self._master is not None:
                     for payload in self._decoder.feed(data):
                         self.frames.append((now, payload))
+                        self.frame_count += 1
                         self._handle(payload)
-                    self.garbage_received = self._decoder.garbage_bytes
 
     def _reply(self, data: bytes):
         if self.fault_no_reply or self._master is None:
             return
+        self._replies += 1
+        if self.fault_every and self._replies % self.fault_every == 0:
+            data = b'\xff#\x17garbage' + data[1:-1]
         if self.fault_truncate:
             data = data[:len(data) // 2]
         if self.fault_garbage:
@@ -220,6 +194,9 @@ class SimB2Controller:
                 r, left = (int(c) for c in self.motors.counts)
                 self._reply(protocol.encoder_reply(r, left, self.state()))
         elif cmd.name == 'CSTOP':
+            if self.fault_drop_stops > 0:
+                self.fault_drop_stops -= 1
+                return
             self.motors.stop(cmd.stop_mode)
         elif cmd.name == 'GENC':
             r, left = (int(c) for c in self.motors.counts)

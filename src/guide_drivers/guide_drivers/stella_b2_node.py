@@ -1,20 +1,25 @@
 """stella_b2_driver: the Stella B2 wheel driver node.
 
-Subscribes wheel_cmd (guide_msgs/WheelCommand); sends every command to the
-base at once and keeps a control exchange going at control_rate_hz; publishes
-odom (nav_msgs/Odometry), robot_motion (guide_msgs/RobotMotion, once per
-250 ms step) and /diagnostics. backend 'serial' opens `port` with pyserial;
-backend 'sim' starts a simulated controller on a pseudo-terminal first and
-opens that, so the same node runs on the robot, in tests and in the demo.
+Subscribes wheel_cmd (guide_msgs/WheelCommand, refused when its stamp is stale)
+and handle/grip (std_msgs/Bool heartbeat, with grip_check); sends every command
+to the base at once and keeps a control exchange going at control_rate_hz;
+publishes odom (nav_msgs/Odometry), robot_motion (guide_msgs/RobotMotion, once
+per 250 ms step) and /diagnostics (every 1 s, and on every fault with the
+fault's level). backend 'serial' opens `port` with pyserial; backend 'sim'
+starts a simulated controller on a pseudo-terminal first and opens that, so the
+same node runs on the robot, in tests and in the demo. A supervisor process
+holds the port and stops the base if this process freezes or dies.
 """
 
 import math
+import signal
 import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rclpy.time import Time
 from std_msgs.msg import Bool
 
 from guide_common import paper, ros_util
@@ -22,10 +27,15 @@ from guide_common.diff_drive import DiffDriveGeometry
 from guide_common.geometry import Pose2D
 from guide_drivers import limits as driver_limits
 from guide_drivers.sim_b2_controller import SimB2Controller
-from guide_drivers.stella_b2.driver import DriverConfig, Level, StellaB2Driver
+from guide_drivers.stella_b2.causes import Level
+from guide_drivers.stella_b2.driver import ConfigError, DriverConfig, StellaB2Driver
+from guide_drivers.stella_b2.health import HealthConfig
 from guide_drivers.stella_b2.protocol import STATE_TEXT, StopMode
 from guide_drivers.stella_b2.safety import SafetyLimits
 from guide_msgs.msg import RobotMotion, WheelCommand
+
+DIAGNOSTIC_LEVEL = {Level.OK: ros_util.OK, Level.WARN: ros_util.WARN,
+                    Level.ERROR: ros_util.ERROR}
 
 
 class StellaB2Node(Node):
@@ -52,7 +62,10 @@ class StellaB2Node(Node):
             command_timeout_s=d(self, 'command_timeout_s', 2.0 * paper.STEP_S,
                                 'watchdog: stop when no command arrived for this long, s'),
             stop_threshold=d(self, 'stop_threshold', paper.STOP_THRESHOLD,
-                             'stop_degree above this stops the base'))
+                             'stop_degree above this stops the base'),
+            stamp_tolerance_s=d(self, 'stamp_tolerance_s', 0.1,
+                                'clock offset allowed on command stamps, s'))
+        rate_hz = d(self, 'control_rate_hz', 20.0, 'control exchanges per second')
         self.config = DriverConfig(
             port=port, baud=baud, geometry=geometry, limits=limits,
             left_sign=d(self, 'left_sign', 1, '+1 if positive CV on the left motor is forward'),
@@ -63,33 +76,61 @@ class StellaB2Node(Node):
                            'port is reopened'),
             reconnect_min_s=d(self, 'reconnect_min_s', 0.5, 'first reconnect back-off, s'),
             reconnect_max_s=d(self, 'reconnect_max_s', 5.0, 'longest reconnect back-off, s'),
-            stop_mode=StopMode(d(self, 'stop_mode', 3, 'CSTOP mode: 1 free, 2 hold, '
-                                 '3 decelerate then hold')))
-        rate_hz = d(self, 'control_rate_hz', 20.0, 'control exchanges per second')
+            stop_mode=d(self, 'stop_mode', 3, 'CSTOP mode: 1 free, 2 hold, '
+                        '3 decelerate then hold'),
+            health=HealthConfig(
+                recover_exchanges=d(self, 'recover_exchanges', 10, 'good exchanges in a row '
+                                    'before a link-fault block lifts'),
+                escalate_faults=d(self, 'escalate_faults', 3, 'link fault episodes that '
+                                  'escalate within escalate_window_s'),
+                escalate_window_s=d(self, 'escalate_window_s', 10.0, 'window of the '
+                                    'escalation count, s'),
+                quiet_period_s=d(self, 'quiet_period_s', 5.0, 'an escalated link is trusted '
+                                 'again after this long without a fault, s')),
+            stop_confirm_s=d(self, 'stop_confirm_s', 0.5, 'after a stop, how long the base may '
+                             'still run before the stop is resent, s'),
+            stop_speed_tolerance_radps=d(self, 'stop_speed_tolerance_radps', 0.2, 'wheel '
+                                         'speed below which the base counts as stopped, rad/s'),
+            supervisor_timeout_s=d(self, 'supervisor_timeout_s', 0.3, 'the supervisor stops '
+                                   'the base after this long without a heartbeat, s'),
+            control_period_s=1.0 / rate_hz if rate_hz > 0 else math.nan,
+            grip_check=d(self, 'grip_check', True, 'refuse to move unless handle/grip '
+                         'heartbeats say the user holds the handle'),
+            grip_timeout_s=d(self, 'grip_timeout_s', 0.5, 'grip heartbeat silence after which '
+                             'the grip counts as lost, s'))
         self.step_s = d(self, 'step_s', paper.STEP_S, 'robot_motion period, s')
         self.odom_frame = d(self, 'odom_frame', 'odom', 'frame of the odometry pose')
         self.base_frame = d(self, 'base_frame', 'base_link', 'frame of the robot')
-        grip_check = d(self, 'grip_check', False, 'stop while handle/grip reports the user '
-                       'let go')
+        if self.config.stop_mode not in tuple(StopMode):
+            raise ConfigError(f'invalid stella_b2_driver parameters: stop_mode must be 1, 2 '
+                              f'or 3 (got {self.config.stop_mode!r})')
+        self.config.stop_mode = StopMode(self.config.stop_mode)
+        if not (isinstance(self.step_s, float) and 0 < self.step_s < math.inf):
+            raise ConfigError(f'invalid stella_b2_driver parameters: step_s must be a '
+                              f'finite number > 0 (got {self.step_s!r})')
+        if backend not in ('serial', 'sim'):
+            raise ValueError(f"backend must be 'serial' or 'sim', not {backend!r}")
+        # Validates every parameter before any port or pty is opened.
+        self.driver = StellaB2Driver(self.config, self._log)
 
-        self._grip_lost = False
+        self._stopping = False
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
         self.sim = None
         if backend == 'sim':
             self.sim = SimB2Controller().start()
             self.config.port = self.sim.port
             self.get_logger().info(f'simulated B2 controller on {self.sim.port}')
-        elif backend != 'serial':
-            raise ValueError(f"backend must be 'serial' or 'sim', not {backend!r}")
 
-        self.driver = StellaB2Driver(self.config, self._log)
         self.odom_pub = self.create_publisher(Odometry, 'odom', ros_util.COMMAND_QOS)
         self.motion_pub = self.create_publisher(RobotMotion, 'robot_motion',
                                                 ros_util.COMMAND_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(WheelCommand, 'wheel_cmd', self._on_command,
                                  ros_util.COMMAND_QOS)
-        if grip_check:
-            self.create_subscription(Bool, 'handle/grip', self._on_grip, ros_util.LATCHED_QOS)
+        if self.config.grip_check:
+            # Volatile on purpose: a dead handle node's last "gripped" must not stand.
+            self.create_subscription(Bool, 'handle/grip', self._on_grip, ros_util.COMMAND_QOS)
         self._step_start = Pose2D()
         self._step_time = time.monotonic()
         self.driver.connect(time.monotonic())
@@ -97,7 +138,16 @@ class StellaB2Node(Node):
         self.create_timer(self.step_s, self._publish_step)
         self.create_timer(1.0, self._publish_diagnostics)
 
-    def _log(self, level, text):
+    def _on_signal(self, signum, frame):
+        """Leave spin on the first SIGINT/SIGTERM; ignore later ones, so the shutdown completes."""
+        name = signal.Signals(signum).name
+        if not self._stopping:
+            self._stopping = True
+            raise ros_util.StopRequested(name)
+        print(f'stella_b2_driver: {name} during shutdown ignored; the stop is still sent',
+              file=sys.stderr, flush=True)
+
+    def _log(self, level, text, cause):
         # rclpy fixes one severity per call site, hence three calls.
         if level == Level.ERROR:
             self.get_logger().error(text)
@@ -105,22 +155,18 @@ class StellaB2Node(Node):
             self.get_logger().warning(text)
         else:
             self.get_logger().info(text)
-        if level >= Level.WARN:
-            self._publish_diagnostics()
+        if level >= Level.WARN and hasattr(self, 'diag_pub'):
+            self._publish_diagnostics(level, text, cause)
 
     def _on_command(self, msg: WheelCommand):
-        if self._grip_lost:
-            self.driver.block('grip', 'grip lost: the user let go of the handle')
+        now = self.get_clock().now()
+        stamp = Time.from_msg(msg.header.stamp, clock_type=now.clock_type)
+        age_s = (now - stamp).nanoseconds * 1e-9
         self.driver.command(msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree,
-                            time.monotonic())
+                            time.monotonic(), age_s)
 
     def _on_grip(self, msg: Bool):
-        self._grip_lost = not msg.data
-        if not msg.data:
-            self.driver.block('grip', 'grip lost: the user let go of the handle')
-            self.driver.tick(time.monotonic())
-        else:
-            self.driver.unblock('grip', 'grip back; waiting for a fresh command')
+        self.driver.grip(bool(msg.data), time.monotonic())
 
     def _tick(self):
         self.driver.tick(time.monotonic())
@@ -152,34 +198,33 @@ class StellaB2Node(Node):
         self.motion_pub.publish(msg)
         self._step_start, self._step_time = pose, now
 
-    def _publish_diagnostics(self):
+    def _publish_diagnostics(self, level=None, message=None, cause=None):
+        """Publish the base's state; or, from _log, one event with its own level and text."""
         s = self.driver.status
         gate = self.driver.gate
-        now = time.monotonic()
-        if not s.connected:
-            level, message = ros_util.ERROR, 'not connected'
-        elif s.base_state is not None and s.base_state.is_fault:
-            level, message = ros_util.ERROR, f'base fault: {STATE_TEXT[s.base_state]}'
-        elif gate.blocked_reason:
-            level, message = ros_util.WARN, f'blocked: {gate.blocked_reason}'
-        elif not gate.target.move and gate.target.reason:
-            level, message = ros_util.WARN if 'watchdog' in gate.target.reason or \
-                'failed' in gate.target.reason else ros_util.OK, gate.target.reason
-        else:
-            level, message = ros_util.OK, 'moving' if gate.target.move else 'stopped'
+        if level is None:
+            cause, message = self.driver.condition()
+            level = cause.level
         values = {
-            'hardware_id': self.config.port, 'connected': s.connected,
+            'hardware_id': self.config.port, 'cause': cause.key, 'connected': s.connected,
             'base_state': '' if s.base_state is None else int(s.base_state),
             'base_state_text': '' if s.base_state is None else STATE_TEXT[s.base_state],
-            'moving': gate.target.move, 'last_command_age_s': gate.command_age_s(now),
+            'moving': gate.target.move, 'last_command_age_s': gate.command_age_s(time.monotonic()),
             'refusals': s.refusals, 'clamps': s.clamps, 'failed_exchanges': s.total_failures,
-            'reconnect_attempts': s.reconnect_attempts, 'last_event': s.last_reason}
-        self.diag_pub.publish(ros_util.diagnostic(self, 'base', level, message, values))
+            'reconnect_attempts': s.reconnect_attempts, 'stop_resends': s.stop_resends,
+            'stalls': s.stalls, 'last_event': s.last_reason}
+        self.diag_pub.publish(ros_util.diagnostic(self, 'base', DIAGNOSTIC_LEVEL[level],
+                                                  message, values))
 
     def shutdown(self):
-        self.driver.shutdown()
-        if self.sim is not None:
-            self.sim.close()
+        """Stop the base and close everything; safe to call twice, and signals are ignored."""
+        self._stopping = True
+        try:
+            self.driver.shutdown()
+        finally:
+            if self.sim is not None:
+                self.sim.close()
+                self.sim = None
 
 
 def main(args=None):

@@ -7,11 +7,11 @@ controller on a pty), so an offline session matches a live one step by step.
 
 from guide_common.diff_drive import DiffDriveGeometry, wheel_motion
 from guide_common.geometry import Pose2D
+from guide_drivers.b2_motors import MotorPair
 from guide_drivers.kinematics import EncoderOdometry
-from guide_drivers.sim_b2_controller import MotorPair
-from guide_drivers.stella_b2 import protocol
 from guide_drivers.stella_b2.protocol import StopMode
 from guide_drivers.stella_b2.safety import CommandGate, SafetyLimits
+from guide_drivers.stella_b2.units import cv_limit, wheel_to_cv
 
 
 class SimRobot:
@@ -19,6 +19,7 @@ class SimRobot:
                  limits: SafetyLimits = SafetyLimits()):
         self.geometry = geometry
         self.gate = CommandGate(limits)
+        self._limit_cv = cv_limit(limits.max_wheel_radps, geometry.gear_ratio)
         self.motors = MotorPair(counts_per_motor_rev=geometry.encoder_counts_per_motor_rev)
         self.odometry = EncoderOdometry(geometry)
         self.odometry.update(0, 0, 0.0)
@@ -30,15 +31,11 @@ class SimRobot:
         decision = self.gate.on_command(left_radps, right_radps, stop_degree, self.time_s)
         if decision.move:
             g = self.geometry.gear_ratio
-            self.motors.drive(self._cv(decision.right_radps * g),
-                              self._cv(decision.left_radps * g))
+            self.motors.drive(wheel_to_cv(decision.right_radps, g, 1, self._limit_cv),
+                              wheel_to_cv(decision.left_radps, g, 1, self._limit_cv))
         else:
             self.motors.stop(StopMode.DECELERATE)
         return decision
-
-    @staticmethod
-    def _cv(motor_radps):
-        return max(-protocol.CV_MAX, min(protocol.CV_MAX, int(round(motor_radps))))
 
     def integrate(self, dt_s: float):
         """Advance dt_s: motors, true pose, encoder odometry."""

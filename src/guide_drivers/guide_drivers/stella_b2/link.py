@@ -34,7 +34,6 @@ class B2Link:
         self.port = port
         self.port.timeout = self.READ_SLICE_S
         self.reply_timeout_s = reply_timeout_s
-        self.frames_written = 0
 
     def _write(self, data: bytes):
         try:
@@ -42,7 +41,6 @@ class B2Link:
             self.port.flush()
         except (OSError, ValueError, TypeError) as err:  # serial.SerialException is an OSError
             raise LinkLost(f'write failed: {err}') from err
-        self.frames_written += 1
 
     def _request(self, data: bytes) -> str:
         try:

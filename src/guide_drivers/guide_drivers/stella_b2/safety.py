@@ -1,7 +1,7 @@
 """The wheel driver's safety gate: what a command may do to a base carrying a blind person.
 
 Pure logic, no I/O: the driver asks the gate what to send, and the gate answers
-with wheel speeds (clamped) or a stop and the reason for it.
+with wheel speeds (clamped) or a stop, its cause and the reason for it.
 """
 
 from dataclasses import dataclass
@@ -9,6 +9,7 @@ import math
 
 from guide_common import paper
 from guide_drivers import limits
+from guide_drivers.stella_b2.causes import Cause
 
 
 @dataclass(frozen=True)
@@ -21,6 +22,9 @@ class SafetyLimits:
     """The watchdog stops the base when no command arrived for this long."""
     stop_threshold: float = paper.STOP_THRESHOLD
     """stop_degree above this stops the base."""
+    stamp_tolerance_s: float = 0.1
+    """Clock offset allowed between sender and driver: a command stamped more than
+    command_timeout_s + this in the past, or more than this in the future, is stale."""
 
 
 @dataclass(frozen=True)
@@ -33,8 +37,9 @@ class Decision:
     reason: str = ''
     """Why the base stops or why the command changed; empty when it passed as is."""
     refused: bool = False
-    """True when a command was refused (a fault of the sender, logged as an error)."""
+    """True when a command was refused (the base stops)."""
     clamped: bool = False
+    cause: Cause = Cause.NONE
 
 
 STOPPED = Decision(move=False)
@@ -44,56 +49,79 @@ class CommandGate:
     """Validates wheel commands, clamps them, and runs the command watchdog.
 
     After any stop the gate holds the base stopped until a fresh command arrives;
-    after a block (a base fault, a lost link) it refuses every command until
-    unblocked, so motion never resumes on its own.
+    while any block is raised (a base fault, a lost link, a released grip) it
+    refuses every command, so motion never resumes on its own.
     """
 
     def __init__(self, limits: SafetyLimits = SafetyLimits()):
         self.limits = limits
         self._target = STOPPED
         self._last_command_s = None
-        self._blocked_reason = ''
+        self._blocks = {}
+        """group -> (cause, reason) of every raised block, oldest first."""
 
     @property
     def target(self) -> Decision:
         return self._target
 
     @property
+    def block_cause(self) -> Cause | None:
+        """The most severe raised block's cause, None when commands are accepted."""
+        if not self._blocks:
+            return None
+        return max((c for c, _ in self._blocks.values()), key=lambda c: c.level)
+
+    @property
     def blocked_reason(self) -> str:
-        return self._blocked_reason
+        cause = self.block_cause
+        return '' if cause is None else self._blocks[cause.group][1]
+
+    def blocked(self, group: str) -> Cause | None:
+        entry = self._blocks.get(group)
+        return None if entry is None else entry[0]
 
     def command_age_s(self, now_s: float) -> float:
         return math.inf if self._last_command_s is None else now_s - self._last_command_s
 
     def on_command(self, left_radps: float, right_radps: float, stop_degree: float,
-                   now_s: float) -> Decision:
-        """Judge one wheel command received at now_s (monotonic seconds)."""
+                   now_s: float, stamp_age_s: float | None = None) -> Decision:
+        """Judge one wheel command received at now_s (monotonic s), stamped stamp_age_s ago."""
         self._last_command_s = now_s
-        self._target = self._judge(left_radps, right_radps, stop_degree)
+        self._target = self._judge(left_radps, right_radps, stop_degree, stamp_age_s)
         return self._target
 
-    def _judge(self, left, right, stop_degree) -> Decision:
+    def _judge(self, left, right, stop_degree, stamp_age_s) -> Decision:
         lim = self.limits
         values = (left, right, stop_degree)
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
             return Decision(False, reason=f'refused non-finite command (left={left}, '
-                            f'right={right}, stop_degree={stop_degree})', refused=True)
+                            f'right={right}, stop_degree={stop_degree})', refused=True,
+                            cause=Cause.NON_FINITE)
         if not 0.0 <= stop_degree <= 1.0:
             return Decision(False, reason=f'refused stop_degree {stop_degree} outside [0, 1]',
-                            refused=True)
+                            refused=True, cause=Cause.BAD_STOP_DEGREE)
         if max(abs(left), abs(right)) > lim.reject_wheel_radps:
             return Decision(False, reason=f'refused out-of-range command (left={left:.3f}, '
                             f'right={right:.3f} rad/s; limit {lim.reject_wheel_radps} rad/s)',
-                            refused=True)
-        if self._blocked_reason:
-            return Decision(False, reason=f'refused command: {self._blocked_reason}',
-                            refused=True)
+                            refused=True, cause=Cause.OUT_OF_RANGE)
+        if stamp_age_s is not None:
+            oldest = lim.command_timeout_s + lim.stamp_tolerance_s
+            if not math.isfinite(stamp_age_s) or stamp_age_s > oldest \
+                    or stamp_age_s < -lim.stamp_tolerance_s:
+                return Decision(False, reason=f'refused stale command (stamped '
+                                f'{stamp_age_s:.2f} s ago; accepted -{lim.stamp_tolerance_s:.2f}'
+                                f' to {oldest:.2f} s)', refused=True, cause=Cause.STALE_COMMAND)
+        cause = self.block_cause
+        if cause is not None:
+            return Decision(False, reason=f'refused command: {self.blocked_reason}',
+                            refused=True, cause=cause)
         if stop_degree > lim.stop_threshold:
-            return Decision(False, reason=f'stop requested (stop_degree {stop_degree:.2f})')
+            return Decision(False, reason=f'stop requested (stop_degree {stop_degree:.2f})',
+                            cause=Cause.STOP_REQUESTED)
         cap = lim.max_wheel_radps
         cl, cr = max(-cap, min(cap, left)), max(-cap, min(cap, right))
         if (cl, cr) != (left, right):
-            return Decision(True, cl, cr, clamped=True,
+            return Decision(True, cl, cr, clamped=True, cause=Cause.CLAMPED,
                             reason=f'clamped ({left:.3f}, {right:.3f}) to ({cl:.3f}, {cr:.3f})'
                             f' rad/s')
         return Decision(True, left, right)
@@ -101,21 +129,23 @@ class CommandGate:
     def tick(self, now_s: float) -> Decision:
         """Run the watchdog; return the decision for now."""
         if self._target.move and self.command_age_s(now_s) > self.limits.command_timeout_s:
-            self._target = Decision(False, reason=f'watchdog: no command for '
-                                    f'{self.command_age_s(now_s):.2f} s '
+            self._target = Decision(False, cause=Cause.WATCHDOG, reason=f'watchdog: no command '
+                                    f'for {self.command_age_s(now_s):.2f} s '
                                     f'(limit {self.limits.command_timeout_s:.2f} s)')
         return self._target
 
-    def stop(self, reason: str) -> Decision:
+    def stop(self, cause: Cause, reason: str) -> Decision:
         """Stop now; a fresh command may move the base again."""
-        self._target = Decision(False, reason=reason)
+        self._target = Decision(False, reason=reason, cause=cause)
         return self._target
 
-    def block(self, reason: str) -> Decision:
-        """Stop and refuse every command until unblock()."""
-        self._blocked_reason = reason
-        return self.stop(reason)
+    def block(self, cause: Cause, reason: str) -> Decision:
+        """Stop and refuse every command until unblock(cause.group)."""
+        assert cause.group, f'{cause} does not block'
+        self._blocks[cause.group] = (cause, reason)
+        return self.stop(cause, reason)
 
-    def unblock(self):
-        """Allow commands again; the base stays stopped until a fresh one arrives."""
-        self._blocked_reason = ''
+    def unblock(self, group: str) -> bool:
+        """Lift one group's block; True if that left no block (the base stays stopped)."""
+        self._blocks.pop(group, None)
+        return not self._blocks
