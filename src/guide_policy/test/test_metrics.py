@@ -1,0 +1,213 @@
+"""Fréchet distance and SPARC against values computed by hand."""
+
+import numpy as np
+import pytest
+
+from guide_policy.goal_paths import user_test_paths
+from guide_policy.metrics import (
+    _discrete_frechet_sq,
+    frechet_distance,
+    frechet_distance_batch,
+    path_speed,
+    resample,
+    spectral_arc_length,
+    spectral_arc_length_batch,
+)
+
+
+def straight(length_m=4.0, n=401):
+    x = np.linspace(0.0, length_m, n)
+    return np.stack([x, np.zeros_like(x)], axis=1)
+
+
+def arc(radius_m, n, angle_rad=np.pi / 2):
+    th = np.linspace(0.0, angle_rad, n)
+    return np.stack([radius_m * np.sin(th), radius_m * (1 - np.cos(th))], axis=1)
+
+
+def brute_discrete_frechet(a, b):
+    d = np.linalg.norm(a[:, None] - b[None], axis=-1)
+    table = np.full(d.shape, np.inf)
+    for i in range(len(a)):
+        for j in range(len(b)):
+            prev = 0.0 if i == j == 0 else min(
+                table[i - 1, j] if i else np.inf, table[i, j - 1] if j else np.inf,
+                table[i - 1, j - 1] if i and j else np.inf)
+            table[i, j] = max(prev, d[i, j])
+    return table[-1, -1]
+
+
+def test_identical_paths_are_zero():
+    for path in (straight(), user_test_paths()['curve3']):
+        assert frechet_distance(path, path) == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize('d', [0.05, 0.3, 1.0])
+def test_constant_lateral_offset_is_the_offset(d):
+    goal = straight()
+    assert frechet_distance(goal, goal + [0.0, d]) == pytest.approx(d, abs=1e-9)
+    # Concentric arcs: matched angle by angle, d apart everywhere, the ends included. Their
+    # samples lie at equal arc lengths, so at slightly different angles: about delta^2 / 8d.
+    inner, outer = arc(2.0, 200), arc(2.0 + d, 700) - [0.0, d]
+    assert frechet_distance(inner, outer) == pytest.approx(d, abs=1e-4)
+
+
+def test_hand_computed_values():
+    seg = [[0.0, 0.0], [1.0, 0.0]]
+    # A tent of apex height 0.5 over the segment: the apex meets the segment's middle.
+    assert frechet_distance(seg, [[0, 0], [0.5, 0.5], [1, 0]]) == pytest.approx(0.5, abs=1e-9)
+    # Walking it backwards: the starts must meet (not the Hausdorff distance, 0).
+    assert frechet_distance(seg, seg[::-1]) == pytest.approx(1.0, abs=1e-9)
+    # A person who stopped half way along a 4 m straight goal: the ends are 2 m apart.
+    assert frechet_distance(straight(), straight(2.0, 9)) == pytest.approx(2.0, abs=1e-9)
+    # A person who never moved: the whole goal must be matched to one point.
+    assert frechet_distance(seg, [[0.0, 0.0]] * 5) == pytest.approx(1.0, abs=1e-9)
+    # An L against its diagonal shortcut: the corner meets the shortcut's middle, which is
+    # no sample (the diagonal's grid misses it by < delta / 2): about delta^2 / 8d too.
+    assert frechet_distance([[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1]]) == pytest.approx(
+        np.sqrt(0.5), abs=1e-4)
+
+
+def test_sampling_density_does_not_matter():
+    goal = user_test_paths()['curve2']
+    s = np.linspace(0, 1, 4000)
+    walked = goal[np.minimum((s * 200).astype(int), 200)] + np.stack(
+        [0.02 * np.sin(9 * s), 0.15 * np.sin(3 * s) + 0.05], axis=1)
+    ref = frechet_distance(goal, walked)
+    assert ref > 0.1
+    for n_goal, n_path in [(201, 41), (41, 101), (151, 4000), (101, 17)]:
+        g = goal[np.round(np.linspace(0, 200, n_goal)).astype(int)]
+        p = walked[np.round(np.linspace(0, 3999, n_path)).astype(int)]
+        # Re-sampling a polyline changes its shape by chord sag only; the distance does not move.
+        dense = frechet_distance(goal, p)
+        assert frechet_distance(g, p) == pytest.approx(dense, abs=1e-3)
+    # Subdividing the edges of a polyline leaves it exactly the same polyline.
+    p = walked[::100]
+    fine = np.concatenate([np.linspace(a, b, 7, endpoint=False) for a, b in zip(p[:-1], p[1:])]
+                          + [p[-1:]])
+    assert frechet_distance(goal, fine) == pytest.approx(frechet_distance(goal, p), abs=1e-6)
+
+
+def test_dp_is_the_discrete_frechet_distance():
+    rng = np.random.default_rng(0)
+    for n, m in [(1, 1), (1, 6), (6, 1), (7, 3), (3, 9), (10, 10)]:
+        a, b = rng.normal(size=(4, n, 2)), rng.normal(size=(4, m, 2))
+        want = [brute_discrete_frechet(a[k], b[k]) for k in range(4)]
+        assert np.sqrt(_discrete_frechet_sq(a, b)) == pytest.approx(want, abs=1e-12)
+
+
+def test_batch_matches_scalar_and_ignores_padding():
+    rng = np.random.default_rng(1)
+    goal = user_test_paths()['curve1']
+    paths = np.zeros((5, 101, 2))
+    lengths = np.array([101, 60, 30, 2, 1])
+    want = []
+    for k, n in enumerate(lengths):
+        t = np.linspace(0, 1, n)[:, None]
+        p = goal[np.round(np.linspace(0, 200 * (n / 101), n)).astype(int)] \
+            + 0.1 * rng.normal(size=(1, 2)) + 0.05 * np.sin(6 * t)
+        paths[k, :n] = p
+        paths[k, n:] = rng.normal(size=(101 - n, 2)) * 50  # garbage after the episode ended
+        want.append(frechet_distance(goal, p))
+    got = frechet_distance_batch(goal, paths, lengths)
+    # The 5 cm batch form against the 5 mm scalar one: within its 2 delta bound, far closer here.
+    assert got == pytest.approx(want, abs=0.01)
+    per_episode = frechet_distance_batch(np.repeat(goal[None], 5, axis=0), paths, lengths)
+    assert per_episode == pytest.approx(got, abs=1e-12)
+    fine = frechet_distance_batch(goal, paths, lengths, spacing_m=0.005)
+    assert fine == pytest.approx(want, abs=1e-9)
+    f32 = frechet_distance_batch(goal.astype(np.float32), paths.astype(np.float32), lengths)
+    assert f32.dtype == np.float32
+    assert f32 == pytest.approx(got, abs=1e-4)
+
+
+def test_frechet_degenerate_inputs():
+    with pytest.raises(ValueError):
+        frechet_distance(np.zeros((0, 2)), straight())
+    with pytest.raises(ValueError):
+        frechet_distance(straight(), np.zeros((3, 3)))
+    with pytest.raises(ValueError):
+        frechet_distance_batch(straight(), np.zeros((2, 5, 2)), lengths=[5, 0])
+    assert frechet_distance_batch(straight(), np.zeros((0, 5, 2))).shape == (0,)
+    # Repeated points (a person standing still for a while) are zero-length segments.
+    p = np.repeat(straight(4.0, 5), 3, axis=0)
+    assert frechet_distance(straight(), p) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_resample_spacing_and_end():
+    out = resample(straight(1.0, 3)[None], 0.3)[0]
+    assert out[:, 0] == pytest.approx([0.0, 0.3, 0.6, 0.9, 1.0])
+    two = resample(np.stack([straight(1.0, 3), straight(0.5, 3)]), 0.3)
+    assert two[1, :, 0] == pytest.approx([0.0, 0.3, 0.5, 0.5, 0.5])
+
+
+def min_jerk_speed(fs, duration_s=10.0):
+    tau = np.arange(0.0, duration_s + 1e-9, 1.0 / fs) / duration_s
+    return 30.0 * tau ** 2 * (1 - tau) ** 2, tau * duration_s
+
+
+def reference_sparc(speed, fs, padlevel=4, fc=10.0, amp_th=0.05):
+    """Balasubramanian et al.'s published code, cut-off clipped to Nyquist."""
+    nfft = int(pow(2, np.ceil(np.log2(len(speed))) + padlevel))
+    f = np.arange(0, fs, fs / nfft)
+    mf = abs(np.fft.fft(speed, nfft))
+    mf = mf / max(mf)
+    sel = (f <= min(fc, fs / 2)).nonzero()[0]
+    f_sel, mf_sel = f[sel], mf[sel]
+    inx = (mf_sel >= amp_th).nonzero()[0]
+    f_sel, mf_sel = f_sel[inx[0]:inx[-1] + 1], mf_sel[inx[0]:inx[-1] + 1]
+    return -sum(np.sqrt((np.diff(f_sel) / (f_sel[-1] - f_sel[0])) ** 2 + np.diff(mf_sel) ** 2))
+
+
+@pytest.mark.parametrize('fs', [4.0, 100.0])
+def test_min_jerk_sparc(fs):
+    speed, _ = min_jerk_speed(fs)
+    assert spectral_arc_length(speed, fs) == pytest.approx(-1.40, abs=0.01)
+    # Scale of the profile does not matter (normalised by DC).
+    assert spectral_arc_length(3.7 * speed, fs) == pytest.approx(
+        spectral_arc_length(speed, fs), abs=1e-12)
+
+
+@pytest.mark.parametrize('fs', [4.0, 100.0])
+def test_oscillation_scores_lower(fs):
+    speed, t = min_jerk_speed(fs)
+    smooth = spectral_arc_length(speed, fs)
+    rippled = [spectral_arc_length(speed + a * np.sin(2 * np.pi * 0.7 * t), fs)
+               for a in (0.3, 0.6)]
+    assert rippled[0] < smooth - 0.3
+    assert rippled[1] < rippled[0]
+
+
+def test_sparc_matches_reference_code():
+    rng = np.random.default_rng(2)
+    for fs, n in [(4.0, 41), (4.0, 100), (100.0, 300), (10.0, 17)]:
+        speed = np.abs(np.cumsum(rng.normal(size=n))) + 0.5
+        assert spectral_arc_length(speed, fs) == pytest.approx(reference_sparc(speed, fs),
+                                                               abs=1e-9)
+
+
+def test_sparc_hand_values_and_degenerate_inputs():
+    # One sample: a flat spectrum of 1 over the normalised axis, a straight line of length 1.
+    assert spectral_arc_length([0.4], 4.0) == pytest.approx(-1.0)
+    assert spectral_arc_length([], 4.0) == 0.0
+    # A stopped person: no movement, defined as 0 (nothing unsmooth happened).
+    assert spectral_arc_length(np.zeros(40), 4.0) == 0.0
+    with pytest.raises(ValueError):
+        spectral_arc_length([0.1, np.nan], 4.0)
+    with pytest.raises(ValueError):
+        spectral_arc_length(np.zeros((2, 3)), 4.0)
+
+
+def test_sparc_batch_matches_rows():
+    rng = np.random.default_rng(4)
+    speeds = np.abs(rng.normal(size=(6, 101))) + 0.1
+    lengths = np.array([101, 64, 65, 10, 1, 0])
+    speeds[3, 10:] = np.nan  # past the episode's end: ignored
+    got = spectral_arc_length_batch(speeds, 4.0, lengths)
+    want = [spectral_arc_length(speeds[k, :n], 4.0) for k, n in enumerate(lengths)]
+    assert got == pytest.approx(want, abs=1e-12)
+
+
+def test_path_speed():
+    path = np.array([[0.0, 0.0], [0.3, 0.4], [0.3, 0.4], [0.3, 0.6]])
+    assert path_speed(path, 0.25) == pytest.approx([2.0, 0.0, 0.8])
