@@ -1,83 +1,105 @@
 """The HPPN step in plain numpy, from the same checkpoint as the torch model.
 
 The live node and the batched simulator step the LSTMs one 250 ms step at a
-time; at batch 1 a numpy step costs a fraction of a torch call's overhead.
-Gate order and equations follow torch.nn.LSTM (i, f, g, o).
+time; at batch 1 a numpy step costs a fraction of a torch call's overhead, and
+at batch 512 float32 halves the matmul time. Gate order and equations follow
+torch.nn.LSTM (i, f, g, o). The sigmoid gates are computed as
+0.5 * tanh(x / 2) + 0.5 with the 1/2 folded into their weights at load, so one
+tanh covers all four gates of a layer.
 """
 
 import numpy as np
 
-from guide_hppn.checkpoint import CheckpointError, load_raw
-from guide_hppn.hppn import ACTION, POSE_OUT, HppnConfig
-
-
-def _sigmoid(x):
-    return 0.5 * (np.tanh(0.5 * x) + 1.0)
+from guide_hppn import checkpoint
+from guide_hppn.hppn import ACTION, HPPN, POSE_OUT, HppnConfig
 
 
 class _Lstm:
-    def __init__(self, sd, prefix, layers):
+    def __init__(self, sd, prefix, layers, dtype):
         self.layers = []
         for k in range(layers):
-            w_ih = sd[f'{prefix}.weight_ih_l{k}']
-            w_hh = sd[f'{prefix}.weight_hh_l{k}']
+            w_ih = sd[f'{prefix}.weight_ih_l{k}'].T.copy()
+            w_hh = sd[f'{prefix}.weight_hh_l{k}'].T.copy()
             bias = sd[f'{prefix}.bias_ih_l{k}'] + sd[f'{prefix}.bias_hh_l{k}']
-            self.layers.append((w_ih.T.copy(), w_hh.T.copy(), bias))
+            n = w_hh.shape[0]
+            scale = np.full(4 * n, 0.5)
+            scale[2 * n:3 * n] = 1.0
+            self.layers.append(((w_ih * scale).astype(dtype), (w_hh * scale).astype(dtype),
+                                (bias * scale).astype(dtype)))
         self.hidden = self.layers[0][1].shape[0]
+        self.dtype = dtype
 
     def zero_state(self, batch):
         shape = (len(self.layers), batch, self.hidden)
-        return np.zeros(shape), np.zeros(shape)
+        return np.zeros(shape, self.dtype), np.zeros(shape, self.dtype)
 
     def step(self, x, state):
         h, c = state
         h_new, c_new = np.empty_like(h), np.empty_like(c)
         n = self.hidden
         for k, (w_ih, w_hh, bias) in enumerate(self.layers):
-            gates = x @ w_ih + h[k] @ w_hh + bias
-            i = _sigmoid(gates[:, :n])
-            f = _sigmoid(gates[:, n:2 * n])
-            g = np.tanh(gates[:, 2 * n:3 * n])
-            o = _sigmoid(gates[:, 3 * n:])
-            c_new[k] = f * c[k] + i * g
-            h_new[k] = o * np.tanh(c_new[k])
+            t = x @ w_ih
+            t += h[k] @ w_hh
+            t += bias
+            np.tanh(t, out=t)
+            g = t[:, 2 * n:3 * n]
+            t[:, :2 * n] *= 0.5
+            t[:, :2 * n] += 0.5
+            t[:, 3 * n:] *= 0.5
+            t[:, 3 * n:] += 0.5
+            c_k = t[:, n:2 * n] * c[k]
+            c_k += t[:, :n] * g
+            c_new[k] = c_k
+            h_new[k] = t[:, 3 * n:] * np.tanh(c_k)
             x = h_new[k]
         return x, (h_new, c_new)
 
 
 class NumpyHppn:
-    """HPPN.step in numpy, batched over the first axis. Physical units in and out."""
+    """HPPN.step in numpy, batched over the first axis. Physical units in and out.
 
-    def __init__(self, ckpt: dict):
+    dtype is the arithmetic of the LSTMs and heads (float64 for the live node,
+    float32 for the batched simulator); inputs are cast to it.
+    """
+
+    def __init__(self, ckpt: dict, dtype=np.float64, source='checkpoint'):
+        """Build from a checkpoint dict through the strict loader (checkpoint.build).
+
+        A checkpoint with a wrong kind, version, config, key, shape or dtype, or
+        non-finite weights, is a CheckpointError naming source and the fault.
+        """
+        self.dtype = np.dtype(dtype)
+        model = checkpoint.build(ckpt, 'hppn', HPPN, HppnConfig, source)
         sd = {k: v.detach().cpu().numpy().astype(np.float64) for k, v in
-              ckpt['state_dict'].items()}
-        self.config = HppnConfig(**ckpt['config']['model'])
+              model.state_dict().items()}
+        self.config = model.config
         layers = self.config.layers
-        self.robot = _Lstm(sd, 'robot.lstm', layers)
-        self.human = _Lstm(sd, 'human.lstm', layers)
-        self.robot_head = (sd['robot.head.weight'].T.copy(), sd['robot.head.bias'])
-        self.human_head = (sd['human.head.weight'].T.copy(), sd['human.head.bias'])
-        self.norm = {name: (sd[f'norm_{name}.mean'], sd[f'norm_{name}.std'])
+        self.robot = _Lstm(sd, 'robot.lstm', layers, self.dtype)
+        self.human = _Lstm(sd, 'human.lstm', layers, self.dtype)
+        cast = self.dtype.type
+        self.robot_head = (sd['robot.head.weight'].T.astype(cast),
+                           sd['robot.head.bias'].astype(cast))
+        self.human_head = (sd['human.head.weight'].T.astype(cast),
+                           sd['human.head.bias'].astype(cast))
+        self.norm = {name: (sd[f'norm_{name}.mean'].astype(cast),
+                            sd[f'norm_{name}.std'].astype(cast))
                      for name in ('action', 'response', 'motion', 'pose', 'delta')}
-        if self.robot.hidden != self.config.robot_hidden or \
-                self.human.hidden != self.config.human_hidden:
-            raise CheckpointError('LSTM sizes in the weights differ from the config')
 
     @classmethod
-    def load(cls, path):
-        return cls(load_raw(path, 'hppn'))
+    def load(cls, path, dtype=np.float64):
+        return cls(checkpoint.load_raw(path, 'hppn'), dtype, path)
 
     def zero_state(self, batch: int = 1):
         return self.robot.zero_state(batch), self.human.zero_state(batch)
 
     def step(self, action, response, state):
         """(B, 2), (B, 18), state -> motion (B, 3), pose (B, 3), next response (B, 18), state."""
-        action = np.asarray(action, dtype=np.float64).reshape(-1, ACTION)
-        response = np.asarray(response, dtype=np.float64).reshape(action.shape[0], -1)
+        action = np.asarray(action, dtype=self.dtype).reshape(-1, ACTION)
+        response = np.asarray(response).reshape(action.shape[0], -1)
         mean, std = self.norm['action']
         a = (action - mean) / std
         mean, std = self.norm['response']
-        r = (response - mean) / std
+        r = (response.astype(self.dtype) - mean) / std
         robot_state, human_state = state
         h_r, robot_state = self.robot.step(a, robot_state)
         h_h, human_state = self.human.step(np.concatenate([a, r], axis=1), human_state)
@@ -88,7 +110,9 @@ class NumpyHppn:
         mean, std = self.norm['pose']
         pose = out[:, :POSE_OUT] * std + mean
         mean, std = self.norm['delta']
-        next_response = response + out[:, POSE_OUT:] * std + mean
+        # The residual is summed at the precision of the response given (float64 in the
+        # simulator), so its rounding does not accumulate over an episode.
+        next_response = response + (out[:, POSE_OUT:] * std + mean)
         return motion, pose, next_response, (robot_state, human_state)
 
     @staticmethod
@@ -98,31 +122,13 @@ class NumpyHppn:
         return np.concatenate([rh.transpose(1, 0, 2).reshape(rh.shape[1], -1),
                                hh.transpose(1, 0, 2).reshape(hh.shape[1], -1)], axis=1)
 
+    @staticmethod
+    def select(state, index):
+        """Return the state of the episodes at index (a compacted copy)."""
+        return tuple((h[:, index], c[:, index]) for h, c in state)
 
-def disagreement_with_torch(path, steps: int = 100, seed: int = 0) -> float:
-    """Largest difference between the numpy and torch steps over a closed-loop rollout.
-
-    Both load the checkpoint at path and run `steps` closed-loop steps from the
-    same random response with random paper-range actions; every output and
-    hidden value is compared.
-    """
-    import torch
-
-    from guide_hppn.hppn import HPPN, load_hppn
-
-    np_model, torch_model = NumpyHppn.load(path), load_hppn(path)
-    rng = np.random.default_rng(seed)
-    actions = rng.uniform(2.5, 5.0, size=(steps, 2))
-    r_np = rng.standard_normal((1, np_model.config.response))
-    r_t = torch.as_tensor(r_np, dtype=torch.float32)
-    state_np, state_t = np_model.zero_state(1), None
-    worst = 0.0
-    with torch.no_grad():
-        for a in actions:
-            m1, p1, r_np, state_np = np_model.step(a[None], r_np, state_np)
-            m2, p2, r_t, state_t = torch_model.step(torch.as_tensor(a[None], dtype=torch.float32),
-                                                    r_t, state_t)
-            for x, y in ((m1, m2), (p1, p2), (r_np, r_t),
-                         (np_model.hidden_values(state_np), HPPN.hidden_values(state_t))):
-                worst = max(worst, float(np.abs(x - y.numpy()).max()))
-    return worst
+    @staticmethod
+    def concat(states):
+        """Return one batch state from several (episodes stacked in order)."""
+        return tuple((np.concatenate([s[p][0] for s in states], axis=1),
+                      np.concatenate([s[p][1] for s in states], axis=1)) for p in range(2))

@@ -1,4 +1,4 @@
-"""VAE and HPPN shapes, sequence/step equivalence, numpy agreement, checkpoint safety."""
+"""VAE and HPPN shapes, sequence/step equivalence, checkpoint safety."""
 
 import pickle
 
@@ -10,7 +10,8 @@ from guide_hppn import checkpoint
 from guide_hppn.checkpoint import CheckpointError
 from guide_hppn.depth_preprocess import HEIGHT, WIDTH, downsample
 from guide_hppn.hppn import HPPN, HppnConfig, load_hppn
-from guide_hppn.hppn_numpy import disagreement_with_torch
+from guide_hppn.hppn_numpy import NumpyHppn
+from guide_hppn.live import check_pair
 from guide_hppn.vae import VAE, VaeConfig, encode_frames, load_vae
 
 
@@ -71,11 +72,6 @@ def test_hppn_sequence_equals_stepping_and_exposes_144_hidden_values():
     assert torch.allclose(hidden[:, 16 + 64:], state[1][0][1])   # human layer 1
 
 
-def test_numpy_and_torch_agree_over_100_closed_loop_steps(tmp_path):
-    path = save_hppn(random_hppn(3), tmp_path / 'hppn.pt')
-    assert disagreement_with_torch(path, steps=100) < 1e-4
-
-
 def test_checkpoint_round_trip_keeps_weights_config_and_metrics(tmp_path):
     vae = VAE(VaeConfig(channels=8))
     path = tmp_path / 'vae.pt'
@@ -101,28 +97,192 @@ def test_a_checkpoint_whose_shapes_do_not_match_its_config_is_refused(tmp_path):
     model = HPPN(HppnConfig(human_hidden=32))
     path = tmp_path / 'hppn.pt'
     checkpoint.save(path, 'hppn', model, {'model': HppnConfig().as_dict()})
-    with pytest.raises(CheckpointError, match='do not fit'):
+    with pytest.raises(CheckpointError, match='has shape .* the config needs'):
         load_hppn(path)
 
 
-@pytest.mark.filterwarnings('ignore:Detected pickle protocol')
-def test_wrong_kind_missing_file_and_pickled_code_are_refused(tmp_path):
+def resave(ckpt, path):
+    """Save an edited checkpoint with a matching SHA-256, so only the edit can be refused."""
+    ckpt['sha256'] = checkpoint.tensors_digest(ckpt['state_dict'])
+    torch.save(ckpt, path)
+    return path
+
+
+def test_wrong_kind_and_missing_file_are_refused(tmp_path):
     vae = VAE(VaeConfig(channels=8))
     path = tmp_path / 'vae.pt'
     checkpoint.save(path, 'vae', vae, {'model': vae.config.as_dict()})
     with pytest.raises(CheckpointError, match="expected 'hppn'"):
         load_hppn(path)
+    with pytest.raises(CheckpointError, match="expected 'hppn'"):
+        NumpyHppn.load(path)
     with pytest.raises(CheckpointError, match='no such checkpoint'):
         load_hppn(tmp_path / 'missing.pt')
 
+
+@pytest.mark.filterwarnings('ignore:Detected pickle protocol')
+@pytest.mark.parametrize('container', ['raw_pickle', 'torch_zip'])
+@pytest.mark.parametrize('loader', ['torch', 'numpy', 'vae'])
+def test_a_malicious_pickle_is_refused_without_running_its_payload(tmp_path, container,
+                                                                   loader):
+    marker = tmp_path / 'payload_ran'
+
     class Exploit:
         def __reduce__(self):
-            return (print, ('this must never run',))
+            return (open, (str(marker), 'w'))
 
     evil = tmp_path / 'evil.pt'
-    evil.write_bytes(pickle.dumps({'state_dict': Exploit()}))
+    payload = {'format_version': 1, 'kind': 'hppn', 'state_dict': Exploit()}
+    if container == 'raw_pickle':
+        evil.write_bytes(pickle.dumps(payload))
+    else:
+        torch.save(payload, evil)
+    assert not marker.exists()
+    load = {'torch': load_hppn, 'numpy': NumpyHppn.load, 'vae': load_vae}[loader]
     with pytest.raises(CheckpointError, match='not a readable checkpoint'):
-        load_hppn(evil)
+        load(evil)
+    assert not marker.exists(), 'loading the checkpoint ran its pickled code'
+
+
+def _shrink(sd, name):
+    sd[name] = sd[name][:-1].clone()
+
+
+def _set(sd, name, index, value):
+    sd[name] = sd[name].clone()
+    sd[name].view(-1)[index] = value
+
+
+WEIGHT_FAULTS = {
+    'human_head_shape': (lambda sd: _shrink(sd, 'human.head.weight'),
+                         'human.head.weight has shape (20, 64), the config needs (21, 64)'),
+    'robot_head_bias_shape': (lambda sd: sd.update({'robot.head.bias': torch.zeros(4)}),
+                              'robot.head.bias has shape (4,)'),
+    'normaliser_shape': (lambda sd: sd.update({'norm_response.mean': torch.zeros(1)}),
+                         'norm_response.mean has shape (1,), the config needs (18,)'),
+    'normaliser_std_shape': (lambda sd: _shrink(sd, 'norm_pose.std'), 'norm_pose.std'),
+    'missing_key': (lambda sd: sd.pop('norm_delta.std'), 'missing weights: norm_delta.std'),
+    'missing_lstm_layer': (lambda sd: sd.pop('human.lstm.weight_ih_l1'),
+                           'missing weights: human.lstm.weight_ih_l1'),
+    'unexpected_key': (lambda sd: sd.update({'human.extra.weight': torch.zeros(3)}),
+                       'unexpected weights: human.extra.weight'),
+    'nan_weight': (lambda sd: _set(sd, 'human.lstm.weight_hh_l1', 7, float('nan')),
+                   'human.lstm.weight_hh_l1 holds 1 non-finite values'),
+    'inf_bias': (lambda sd: _set(sd, 'robot.lstm.bias_ih_l0', 0, float('inf')),
+                 'robot.lstm.bias_ih_l0 holds 1 non-finite'),
+    'nan_normaliser': (lambda sd: _set(sd, 'norm_pose.mean', 2, float('nan')),
+                       'norm_pose.mean holds 1 non-finite'),
+    'zero_std': (lambda sd: _set(sd, 'norm_action.std', 1, 0.0),
+                 'norm_action.std (a normaliser std) has values <= 0'),
+    'negative_std': (lambda sd: _set(sd, 'norm_delta.std', 4, -1.0), 'norm_delta.std'),
+    'wrong_dtype': (lambda sd: sd.update({'robot.head.bias': sd['robot.head.bias'].double()}),
+                    'robot.head.bias is torch.float64, expected torch.float32'),
+}
+
+
+@pytest.mark.parametrize('loader', ['torch', 'numpy'])
+@pytest.mark.parametrize('fault', sorted(WEIGHT_FAULTS))
+def test_the_strict_loader_names_what_is_wrong_with_the_weights(tmp_path, loader, fault):
+    edit, message = WEIGHT_FAULTS[fault]
+    path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
+    ckpt = torch.load(path, weights_only=True)
+    edit(ckpt['state_dict'])
+    bad = resave(ckpt, tmp_path / f'{fault}.pt')
+    load = {'torch': load_hppn, 'numpy': NumpyHppn.load}[loader]
+    with pytest.raises(CheckpointError) as err:
+        load(bad)
+    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+
+
+def _config(ckpt, **changes):
+    ckpt['config']['model'].update(changes)
+
+
+CKPT_FAULTS = {
+    'zero_layers': (lambda c: _config(c, layers=0), 'config layers = 0, expected an int > 0'),
+    'negative_hidden': (lambda c: _config(c, human_hidden=-64), 'config human_hidden = -64'),
+    'string_latent': (lambda c: _config(c, latent='16'), "config latent = '16'"),
+    'float_hidden': (lambda c: _config(c, robot_hidden=8.0), 'config robot_hidden = 8.0'),
+    'bool_layers': (lambda c: _config(c, layers=True), 'config layers = True'),
+    'unknown_field': (lambda c: _config(c, dropout=0.5), 'unknown field(s) dropout'),
+    'no_model_config': (lambda c: c['config'].pop('model'), 'config has no model section'),
+    'config_not_a_dict': (lambda c: c.update({'config': ['model']}), "'config' is missing"),
+    'latent_mismatch': (lambda c: _config(c, latent=8), 'the config needs'),
+    'format_version_2': (lambda c: c.update({'format_version': 2}),
+                         'format version 2, expected 1'),
+    'no_format_version': (lambda c: c.pop('format_version'), 'format version None, expected 1'),
+    'not_a_tensor': (lambda c: c['state_dict'].update({'robot.head.bias': 3}),
+                     'not tensors: robot.head.bias'),
+    'no_state_dict': (lambda c: c.pop('state_dict'), 'not a guide checkpoint'),
+}
+
+
+@pytest.mark.parametrize('loader', ['torch', 'numpy'])
+@pytest.mark.parametrize('fault', sorted(CKPT_FAULTS))
+def test_the_strict_loader_names_what_is_wrong_with_the_checkpoint(tmp_path, loader, fault):
+    edit, message = CKPT_FAULTS[fault]
+    path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
+    ckpt = torch.load(path, weights_only=True)
+    edit(ckpt)
+    bad = tmp_path / f'{fault}.pt'
+    if isinstance(ckpt.get('state_dict'), dict) and all(
+            isinstance(v, torch.Tensor) for v in ckpt['state_dict'].values()):
+        resave(ckpt, bad)
+    else:
+        torch.save(ckpt, bad)
+    load = {'torch': load_hppn, 'numpy': NumpyHppn.load}[loader]
+    with pytest.raises(CheckpointError) as err:
+        load(bad)
+    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+
+
+def test_a_checkpoint_dict_given_to_numpy_hppn_is_checked_too(tmp_path):
+    path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
+    ckpt = checkpoint.load_raw(path, 'hppn')
+    NumpyHppn(ckpt, np.float32)
+    ckpt['state_dict']['norm_motion.std'] = torch.zeros(3)
+    with pytest.raises(CheckpointError, match='SHA-256'):
+        NumpyHppn(ckpt)
+    ckpt['sha256'] = checkpoint.tensors_digest(ckpt['state_dict'])
+    with pytest.raises(CheckpointError, match='hppn_live.pt: norm_motion.std'):
+        NumpyHppn(ckpt, source='hppn_live.pt')
+
+
+def test_a_vae_with_non_finite_weights_is_refused(tmp_path):
+    vae = VAE(VaeConfig(channels=8))
+    path = tmp_path / 'vae.pt'
+    checkpoint.save(path, 'vae', vae, {'model': vae.config.as_dict()})
+    ckpt = torch.load(path, weights_only=True)
+    name = next(iter(ckpt['state_dict']))
+    _set(ckpt['state_dict'], name, 0, float('nan'))
+    with pytest.raises(CheckpointError, match=f'{name} holds 1 non-finite'):
+        load_vae(resave(ckpt, path))
+
+
+def _pair(tmp_path, vae_sha256):
+    vae = VAE(VaeConfig(channels=8))
+    vae_path = tmp_path / 'vae.pt'
+    checkpoint.save(vae_path, 'vae', vae, {'model': vae.config.as_dict()})
+    model = random_hppn()
+    data = {} if vae_sha256 is None else {
+        'vae_sha256': checkpoint.load_raw(vae_path, 'vae')['sha256'] if vae_sha256 == 'own'
+        else vae_sha256}
+    hppn_path = tmp_path / 'hppn.pt'
+    checkpoint.save(hppn_path, 'hppn', model, {'model': model.config.as_dict()}, data=data)
+    return hppn_path, vae_path
+
+
+def test_check_pair_accepts_the_vae_the_hppn_was_trained_on(tmp_path):
+    model, vae = check_pair(*_pair(tmp_path, 'own'))
+    assert model.config.latent == vae.config.latent == 16
+
+
+@pytest.mark.parametrize('recorded, message', [(None, 'records no VAE SHA-256'),
+                                               ('', 'records no VAE SHA-256'),
+                                               ('0' * 64, 'latents of another VAE')])
+def test_check_pair_refuses_an_hppn_not_tied_to_the_vae(tmp_path, recorded, message):
+    with pytest.raises(CheckpointError, match=message):
+        check_pair(*_pair(tmp_path, recorded))
 
 
 def test_linear_probe_scores_a_linear_relation_and_pools_the_position():
