@@ -2,46 +2,94 @@
 
 The controller runs in the test process on the master side of a real
 pseudo-terminal; the driver opens the slave with pyserial. Commands go over
-DDS. Every fault test ends by asserting the base is stopped.
+DDS. Every fault test ends by asserting the base is stopped: the simulated
+controller's motors, not the driver's belief. More faults: test_b2_faults.py.
 """
 
 import math
 import signal
+import threading
+import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
 import pytest
+from rclpy.duration import Duration
+from std_msgs.msg import Bool
 
 from guide_common import paper
 from guide_drivers import limits
 from guide_drivers.sim_b2_controller import SimB2Controller
 from guide_drivers.stella_b2.protocol import BaseState
+from guide_drivers.stella_b2.units import cv_limit
 from guide_msgs.msg import RobotMotion, WheelCommand
 from helpers.procs import wait_for
 
 R, B, GEAR = paper.WHEEL_RADIUS_M, paper.WHEELBASE_M, paper.GEAR_RATIO
+DECEL_S = 0.5
+"""Bound on the simulated motors' deceleration from 4 rad/s to rest (tau 0.08 s: ~0.4 s)."""
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
 class Commander:
-    """Publishes one wheel command at 10 Hz from the probe until told to stop."""
+    """Publishes one stamped wheel command at 10 Hz from the probe until told to stop."""
 
     def __init__(self, probe):
         self.pub = probe.publisher(WheelCommand, 'wheel_cmd')
         self.probe = probe
         self.value = None
+        self.stamp_offset_s = 0.0
+        self.last_sent_s = None
+        """Monotonic time of the last command published."""
+        self._lock = threading.Lock()
         self.timer = probe.node.create_timer(0.1, self._publish)
 
-    def set(self, left, right, stop_degree=0.0):
-        self.value = (left, right, stop_degree)
+    def set(self, left, right, stop_degree=0.0, stamp_offset_s=0.0):
+        with self._lock:
+            self.value = (left, right, stop_degree)
+            self.stamp_offset_s = stamp_offset_s
 
     def silence(self):
-        self.value = None
+        """Stop publishing; return the time of the last command sent."""
+        with self._lock:
+            self.value = None
+            return self.last_sent_s
 
     def _publish(self):
-        if self.value is not None:
+        with self._lock:
+            if self.value is None:
+                return
             left, right, stop_degree = self.value
-            self.pub.publish(WheelCommand(left_wheel_radps=float(left),
-                                          right_wheel_radps=float(right),
-                                          stop_degree=float(stop_degree)))
+            msg = WheelCommand(left_wheel_radps=float(left), right_wheel_radps=float(right),
+                               stop_degree=float(stop_degree))
+            stamp = self.probe.node.get_clock().now() + \
+                Duration(nanoseconds=int(self.stamp_offset_s * 1e9))
+            msg.header.stamp = stamp.to_msg()
+            self.pub.publish(msg)
+            self.last_sent_s = time.monotonic()
+
+
+def diagnostic(diagnostics, level, needle, after=0):
+    """Return the driver's first status (index >= after) of this level whose text has needle."""
+    for array in list(diagnostics)[after:]:
+        for status in array.status:
+            if status.name.startswith('stella_b2_driver') and status.level == level \
+                    and needle in status.message:
+                return status
+    return None
+
+
+def wait_diagnostic(diagnostics, level, needle, after=0):
+    names = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR'}
+    return wait_for(lambda: diagnostic(diagnostics, level, needle, after),
+                    what=f'a {names[level]} diagnostic naming {needle!r}')
+
+
+def seconds_until(condition, deadline_s=60.0):
+    """Poll condition every 5 ms; return how long it took to hold."""
+    start = time.monotonic()
+    wait_for(condition, deadline_s, interval_s=0.005, what='the condition')
+    return time.monotonic() - start
 
 
 @pytest.fixture
@@ -50,12 +98,22 @@ def b2(tmp_path):
         yield controller
 
 
-@pytest.fixture
-def driver(launcher, b2):
+def start_driver(launcher, b2, **params):
     proc = launcher.run_node('guide_drivers', 'stella_b2_driver', params={
-        'port': b2.port, 'reconnect_min_s': 0.2, 'reconnect_max_s': 0.5})
+        'port': b2.port, 'reconnect_min_s': 0.2, 'reconnect_max_s': 0.5, 'grip_check': False,
+        **params})
     proc.wait_line('connected to the B2')
     return proc
+
+
+@pytest.fixture
+def driver(launcher, b2):
+    return start_driver(launcher, b2)
+
+
+@pytest.fixture
+def diagnostics(probe):
+    return probe.record(DiagnosticArray, '/diagnostics')
 
 
 @pytest.fixture
@@ -76,6 +134,11 @@ def drive_until_moving(cmd, b2, left=4.0, right=4.0):
 
 def assert_ends_stopped(b2):
     wait_for(b2.is_stopped, what='the base to stop')
+
+
+def moved_since(b2, n):
+    """CV frames since frame number n that drive a wheel."""
+    return [p for _, p in b2.received(n) if p.startswith('CV') and p[:9] != 'CVF000F00']
 
 
 def test_odometry_matches_the_commanded_motion(probe, cmd, b2):
@@ -104,43 +167,53 @@ def test_odometry_matches_the_commanded_motion(probe, cmd, b2):
     assert_ends_stopped(b2)
 
 
-def test_watchdog_stops_the_base_when_commands_stop(cmd, b2, driver):
+def test_watchdog_stops_the_base_within_bounds_of_the_last_command(cmd, b2, driver,
+                                                                    diagnostics):
     drive_until_moving(cmd, b2)
-    cmd.silence()
-    assert_ends_stopped(b2)
+    wait_for(lambda: cmd.last_sent_s, what='a command sent')
+    last = cmd.silence()
+    wait_for(b2.stop_commanded, interval_s=0.005, what='the stop frame')
+    assert time.monotonic() - last < 0.7, 'stop within 0.7 s of the last command'
+    wait_for(b2.is_stopped, interval_s=0.005, what='the base at rest')
+    assert time.monotonic() - last < 0.7 + DECEL_S
     driver.wait_line('watchdog: no command for')
+    wait_diagnostic(diagnostics, WARN, 'watchdog')
 
 
-def test_nan_command_stops_the_base_and_is_logged(cmd, b2, driver):
+@pytest.mark.parametrize('command, needle', [((math.nan, 4.0, 0.0), 'non-finite'),
+                                             ((40.0, 4.0, 0.0), 'out-of-range'),
+                                             ((4.0, 4.0, 1.5), 'outside [0, 1]')])
+def test_a_malformed_command_stops_the_base_with_an_error(cmd, b2, driver, diagnostics,
+                                                          command, needle):
     drive_until_moving(cmd, b2)
-    cmd.set(math.nan, 4.0)
-    assert_ends_stopped(b2)
-    driver.wait_line('refused non-finite command')
+    cmd.set(*command)
+    assert seconds_until(b2.is_stopped) < 0.3 + DECEL_S
+    driver.wait_line(needle)
+    wait_diagnostic(diagnostics, ERROR, needle)
 
 
-def test_out_of_range_command_is_refused(cmd, b2, driver):
-    drive_until_moving(cmd, b2)
-    cmd.set(40.0, 4.0)
-    assert_ends_stopped(b2)
-    driver.wait_line('refused out-of-range command')
-
-
-def test_over_limit_command_is_clamped_and_logged(cmd, b2, driver):
+def test_over_limit_command_is_clamped_on_the_wire_value_and_logged(cmd, b2, driver,
+                                                                    diagnostics):
     cmd.set(7.0, 7.0)
-    cap_cv = limits.MAX_WHEEL_RADPS * GEAR
+    cap_cv = cv_limit(limits.MAX_WHEEL_RADPS, GEAR)
     wait_for(lambda: b2.wheel_speeds_cv()[0] == pytest.approx(cap_cv, rel=0.03),
              what='the base to run at the clamped speed')
-    assert max(b2.wheel_speeds_cv()) < cap_cv + 1.0
+    assert max(b2.wheel_speeds_cv()) < cap_cv + 0.5
+    assert {p for _, p in b2.received(b2.frame_count - 5) if p.startswith('CV')} == \
+        {'CVF068F068E'}
     driver.wait_line('clamped')
+    wait_diagnostic(diagnostics, WARN, 'clamped')
     cmd.silence()
     assert_ends_stopped(b2)
 
 
-def test_stop_degree_above_half_stops(cmd, b2, driver):
+def test_stop_degree_above_half_stops_as_a_normal_stop(cmd, b2, driver, diagnostics):
     drive_until_moving(cmd, b2)
     cmd.set(4.0, 4.0, stop_degree=0.8)
-    assert_ends_stopped(b2)
+    assert seconds_until(b2.is_stopped) < 0.3 + DECEL_S
     driver.wait_line('stop requested')
+    wait_for(lambda: diagnostic(diagnostics, OK, 'stop requested'),
+             what='an OK diagnostic: the guidance asked for the stop')
 
 
 @pytest.mark.parametrize('fault', ['fault_garbage', 'fault_truncate'])
@@ -149,8 +222,8 @@ def test_garbage_or_truncated_replies_stop_the_base(cmd, b2, driver, fault):
     setattr(b2, fault, True)
     assert_ends_stopped(b2)
     driver.wait_line('link fault')
-    n = len(b2.received())
-    wait_for(lambda: len(b2.received()) > n + 10, what='more exchanges under the fault')
+    n = b2.frame_count
+    wait_for(lambda: b2.frame_count > n + 10, what='more exchanges under the fault')
     assert b2.is_stopped(), 'commands kept coming but the faulty link must keep the base stopped'
     setattr(b2, fault, False)
     wait_for(lambda: moving(b2), what='motion to resume on fresh commands once the link heals')
@@ -169,17 +242,12 @@ def test_no_reply_stops_the_base_and_reconnects(cmd, b2, driver):
     assert_ends_stopped(b2)
 
 
-def test_overload_code_stops_the_base_and_refuses_commands(probe, cmd, b2, driver):
-    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-
-    diagnostics = probe.record(DiagnosticArray, '/diagnostics')
+def test_overload_code_stops_the_base_and_refuses_commands(cmd, b2, driver, diagnostics):
     drive_until_moving(cmd, b2)
     b2.fault_state = BaseState.OVERLOAD_BOTH
-    assert_ends_stopped(b2)
+    assert seconds_until(b2.is_stopped) < 0.3 + DECEL_S
     driver.wait_line('overload on both motors')
-    wait_for(lambda: any(s.level == DiagnosticStatus.ERROR and 'overload' in s.message
-                         for a in diagnostics for s in a.status),
-             what='an ERROR diagnostic naming the overload')
+    wait_diagnostic(diagnostics, ERROR, 'overload')
     b2.fault_state = None
     driver.wait_line('base fault cleared')
     cmd.silence()
@@ -198,9 +266,9 @@ def test_pty_closed_mid_run_is_reported_retried_and_stays_stopped(cmd, b2, drive
     wait_for(lambda: any(p.startswith('CSTOP') for _, p in b2.received()),
              what='a stop frame after the reconnect')
     assert_ends_stopped(b2)
-    n = len(b2.received())
-    wait_for(lambda: len(b2.received()) > n + 20, what='the driver to keep polling')
-    moves = [p for _, p in b2.received()[n:] if p.startswith('CV') and p != 'CVF000F000E']
+    n = b2.frame_count
+    wait_for(lambda: b2.frame_count > n + 20, what='the driver to keep polling')
+    moves = moved_since(b2, n)
     assert not moves, f'motion resumed without a fresh command: {moves[:3]}'
     assert b2.is_stopped()
 
@@ -213,27 +281,34 @@ def test_sigterm_sends_a_stop_as_the_last_frame(cmd, b2, driver):
     assert_ends_stopped(b2)
 
 
-def test_grip_check_stops_the_base_when_the_user_lets_go(launcher, probe, b2):
-    from std_msgs.msg import Bool
+class GripBeat:
+    """Publishes handle/grip at 20 Hz from the probe, as omega7_spring does."""
 
-    from guide_common.ros_util import LATCHED_QOS
+    def __init__(self, probe, gripped=True):
+        self.pub = probe.publisher(Bool, 'handle/grip')
+        self.gripped = gripped
+        probe.node.create_timer(0.05, self._publish)
 
-    driver = launcher.run_node('guide_drivers', 'stella_b2_driver', params={
-        'port': b2.port, 'grip_check': True})
-    driver.wait_line('connected to the B2')
+    def _publish(self):
+        if self.gripped is not None:
+            self.pub.publish(Bool(data=bool(self.gripped)))
+
+
+def test_grip_check_stops_the_base_when_the_user_lets_go(launcher, probe, b2, diagnostics):
+    driver = start_driver(launcher, b2, grip_check=True)
     cmd = Commander(probe)
-    grip = probe.publisher(Bool, 'handle/grip', LATCHED_QOS)
+    grip = GripBeat(probe)
     probe.wait_subscribers(cmd.pub)
-    probe.wait_subscribers(grip)
-    grip.publish(Bool(data=True))
+    probe.wait_subscribers(grip.pub)
     drive_until_moving(cmd, b2)
-    grip.publish(Bool(data=False))
-    assert_ends_stopped(b2)
-    driver.wait_line('grip lost')
-    n = len(b2.received())
-    wait_for(lambda: len(b2.received()) > n + 10, what='commands to keep coming while let go')
-    assert b2.is_stopped()
-    grip.publish(Bool(data=True))
+    grip.gripped = False
+    assert seconds_until(b2.is_stopped) < 0.3 + DECEL_S
+    driver.wait_line('grip released')
+    wait_diagnostic(diagnostics, WARN, 'grip released')
+    n = b2.frame_count
+    wait_for(lambda: b2.frame_count > n + 10, what='commands to keep coming while let go')
+    assert b2.is_stopped() and not moved_since(b2, n)
+    grip.gripped = True
     wait_for(lambda: moving(b2), what='fresh commands to move the base once the grip is back')
     cmd.silence()
     assert_ends_stopped(b2)
