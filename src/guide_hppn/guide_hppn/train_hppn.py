@@ -1,13 +1,27 @@
-"""train_hppn: fit the HPPN's two parts on 20-step windows of session bags.
+"""train_hppn: fit the HPPN's two parts on windows of session bags.
 
 `ros2 run guide_hppn train_hppn --data bags/sim --vae runs/vae.pt --out runs/hppn.pt`
-(the paper: Adam, lr 0.01, robot part 500 epochs, human part 80 epochs, ~100K windows).
-The depth of every step is encoded by the trained VAE first; the parts are
-trained independently, teacher-forced on recorded inputs.
+(the paper: Adam, lr 0.01, robot part 500 epochs, human part 80 epochs, ~100K
+20-step windows). The depth of every step is encoded by the trained VAE first;
+the two parts are trained independently.
+
+Two ways to train the human part (`--training`):
+- `teacher_forced` (the paper): every step is fed the recorded response, and
+  the loss is the next step's error;
+- `closed_loop` (the default, a departure from the paper): the teacher-forced
+  stage first, then the human part is fine-tuned as the simulator it is used
+  as. Each longer window is warmed up on `warmup` recorded steps, then runs free
+  for `horizon` steps on its own predicted responses (fed back in torch, so the
+  gradient flows back through the feedback), and the loss is the pose and
+  response error over the whole free run (a multi-step loss, as in Venkatraman
+  et al. 2015 and Lambert et al. 2021 on compounding one-step errors). Its
+  learning rate decays to zero (cosine), so the result does not hinge on how
+  many batches an epoch holds.
 """
 
 import argparse
 from dataclasses import asdict, dataclass, field
+import math
 import time
 
 import torch
@@ -20,25 +34,52 @@ from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.training import batches, device_of, progress, seed_everything
 from guide_hppn.vae import encode_frames, load_vae
 
+TRAININGS = ('closed_loop', 'teacher_forced')
+
 
 @dataclass
 class TrainHppnConfig:
     data: list
+    """Bag folders (datasets or single bags)."""
     vae: str
     """VAE checkpoint that encodes the depth frames."""
     out: str
+    """Checkpoint to write."""
     robot_epochs: int = paper.HPPN_ROBOT_EPOCHS
+    """Epochs of the robot part over the teacher-forced windows."""
     human_epochs: int = paper.HPPN_HUMAN_EPOCHS
+    """Epochs of the human part's teacher-forced stage (the paper's whole training)."""
     lr: float = paper.HPPN_LR
+    """Adam learning rate of the robot part and the teacher-forced stage."""
     batch: int = 256
+    """Windows per batch."""
     window: int = paper.HPPN_WINDOW_STEPS
+    """Steps of a teacher-forced window (the paper: 20 = 5 s)."""
     stride: int = 1
-    """Steps between window starts (1: every window, as in the paper)."""
+    """Steps between teacher-forced window starts (1: every window, as in the paper)."""
     response_noise: float = 0.0
     """Std of noise added to the normalised response inputs while training (0: the paper)."""
+    training: str = 'closed_loop'
+    """How the human part is trained: 'closed_loop' (default) or 'teacher_forced' (paper)."""
+    closed_loop_epochs: int = 20
+    """Epochs of the closed-loop stage (closed_loop only)."""
+    closed_loop_lr: float = 1e-3
+    """Adam learning rate at the start of the closed-loop stage; it decays to 0 (cosine)."""
+    warmup: int = 8
+    """Recorded (teacher-forced) steps at the start of a closed-loop window, steps."""
+    horizon: int = 40
+    """Free-running steps after the warm-up of a closed-loop window (40 = 10 s)."""
+    closed_loop_stride: int = 2
+    """Steps between closed-loop window starts."""
+    response_weight: float = 0.5
+    """Weight of the free-run response error beside the pose error (normalised units)."""
     seed: int = 0
     device: str = 'cpu'
     held_out: list = field(default_factory=list)
+    """Participants never trained on (the evaluation's)."""
+    validation: list = field(default_factory=list)
+    """Training participants set aside to score the closed-loop error after each epoch
+    (for choosing hyper-parameters; not trained on; empty: none)."""
     model: dict = field(default_factory=lambda: HppnConfig().as_dict())
     show_progress: bool = True
 
@@ -48,8 +89,13 @@ def latents_of(vae, episodes):
     return [encode_frames(vae, e.depth[:, None]) for e in episodes]
 
 
-def _fit(module_params, loss_fn, n, cfg, epochs, gen, desc):
-    opt = torch.optim.Adam(module_params, lr=cfg.lr)
+def _fit(module_params, loss_fn, n, cfg, epochs, gen, desc, lr=None, cosine=False,
+         after_epoch=None):
+    opt = torch.optim.Adam(module_params, lr=cfg.lr if lr is None else lr)
+    steps = epochs * math.ceil(n / cfg.batch)
+    sched = (torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda k: 0.5 * (1.0 + math.cos(math.pi * min(k, steps) / steps)))
+        if cosine else None)
     history = []
     for _ in progress(range(epochs), epochs, desc, cfg.show_progress):
         total = 0.0
@@ -59,18 +105,83 @@ def _fit(module_params, loss_fn, n, cfg, epochs, gen, desc):
             loss.backward()
             torch.nn.utils.clip_grad_norm_(module_params, 1.0)
             opt.step()
+            if sched is not None:
+                sched.step()
             total += loss.item() * len(idx)
         history.append(total / n)
+        if after_epoch is not None:
+            after_epoch()
     return history
 
 
+class _Tensors:
+    """Windows as normalised tensors: actions, responses and the targets after each step."""
+
+    def __init__(self, model, w, device):
+        t = {k: torch.as_tensor(getattr(w, k)).to(device) for k in
+             ('action', 'response', 'motion', 'next_pose', 'next_response')}
+        self.a = model.norm_action(t['action'])
+        self.r = model.norm_response(t['response'])
+        self.motion = model.norm_motion(t['motion'])
+        self.pose = model.norm_pose(t['next_pose'])
+        self.delta = model.norm_delta(t['next_response'] - t['response'])
+        self.next_r = model.norm_response(t['next_response'])
+
+    def __len__(self):
+        return len(self.a)
+
+
+def free_run(model: HPPN, a_n, r_n, warmup: int):
+    """Run the human part on normalised windows: teacher-forced warm-up, then free.
+
+    a_n (B, W, 2), r_n (B, W, 18): normalised actions and recorded responses at the
+    inputs of each step. The first `warmup` steps are fed the recorded responses;
+    from step `warmup` on, the response fed is the one the model predicted (the
+    recorded one at step `warmup` starts it), as the simulator does. Returns the
+    normalised poses (B, W, 3) and next responses (B, W - warmup, 18) of the free run.
+    """
+    human = model.human
+    pose_w, _, state = human(a_n[:, :warmup], r_n[:, :warmup])
+    r = r_n[:, warmup:warmup + 1]
+    std_r = model.norm_response.std
+    poses, nexts = [pose_w], []
+    for k in range(warmup, a_n.shape[1]):
+        pose, delta, state = human(a_n[:, k:k + 1], r, state)
+        # next response = response + delta, in physical units, normalised again
+        r = r + model.norm_delta.inverse(delta) / std_r
+        poses.append(pose)
+        nexts.append(r)
+    return torch.cat(poses, 1), torch.cat(nexts, 1)
+
+
+def _closed_loop_loss(model, t, idx, cfg):
+    pose, nxt = free_run(model, t.a[idx], t.r[idx], cfg.warmup)
+    loss = functional.mse_loss(pose, t.pose[idx])
+    if cfg.response_weight > 0:
+        loss = loss + cfg.response_weight * functional.mse_loss(
+            nxt, t.next_r[idx][:, cfg.warmup:])
+    return loss
+
+
+def _validation_error(model, t, cfg):
+    """Mean free-run relative position error (m) at the end of the validation windows."""
+    with torch.no_grad():
+        pose, _ = free_run(model, t.a, t.r, cfg.warmup)
+        pred = model.norm_pose.inverse(pose[:, -1])
+        truth = model.norm_pose.inverse(t.pose[:, -1])
+        return float(torch.hypot(*(pred[:, :2] - truth[:, :2]).T).mean())
+
+
 def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
+    """Train both parts and save the checkpoint; return the metrics."""
+    if cfg.training not in TRAININGS:
+        raise ValueError(f'training must be one of {TRAININGS}, not {cfg.training!r}')
     seed_everything(cfg.seed)
     device = device_of(cfg.device)
     if episodes is None:
         episodes, _ = load_episodes(cfg.data)
     vae = load_vae(cfg.vae)
-    train_eps, _ = split_by_participant(episodes, cfg.held_out)
+    train_eps, _ = split_by_participant(episodes, list(cfg.held_out) + list(cfg.validation))
     w = make_windows(train_eps, latents_of(vae, train_eps), cfg.window, cfg.stride)
     model = HPPN(HppnConfig(**cfg.model))
     model.norm_action.fit(w.action)
@@ -79,67 +190,131 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
     model.norm_pose.fit(w.next_pose)
     model.norm_delta.fit(w.next_response - w.response)
     model.to(device)
-    t = {k: torch.as_tensor(getattr(w, k)).to(device) for k in
-         ('action', 'response', 'motion', 'next_pose', 'next_response')}
-    a_n = model.norm_action(t['action'])
-    r_n = model.norm_response(t['response'])
-    motion_n = model.norm_motion(t['motion'])
-    pose_n = model.norm_pose(t['next_pose'])
-    delta_n = model.norm_delta(t['next_response'] - t['response'])
+    t = _Tensors(model, w, device)
     gen = torch.Generator().manual_seed(cfg.seed)
     started = time.perf_counter()
 
     def robot_loss(idx):
-        pred, _ = model.robot(a_n[idx])
-        return functional.mse_loss(pred, motion_n[idx])
+        pred, _ = model.robot(t.a[idx])
+        return functional.mse_loss(pred, t.motion[idx])
 
     def human_loss(idx):
-        r_in = r_n[idx]
+        r_in = t.r[idx]
         if cfg.response_noise > 0:
             r_in = r_in + cfg.response_noise * torch.randn_like(r_in)
-        pose, delta, _ = model.human(a_n[idx], r_in)
-        return functional.mse_loss(pose, pose_n[idx]) + functional.mse_loss(delta, delta_n[idx])
+        pose, delta, _ = model.human(t.a[idx], r_in)
+        return functional.mse_loss(pose, t.pose[idx]) + functional.mse_loss(delta, t.delta[idx])
+
+    val = None
+    val_hist = []
+    if cfg.validation:
+        val_eps = [e for e in episodes if e.participant_id in set(cfg.validation)]
+        length = cfg.warmup + cfg.horizon
+        if max(e.steps for e in val_eps) < length:
+            length = max(e.steps for e in val_eps)
+        val = _Tensors(model, make_windows(val_eps, latents_of(vae, val_eps), length, 4),
+                       device)
+
+    def score():
+        if val is not None:
+            val_hist.append(_validation_error(model, val, cfg))
 
     model.train()
-    robot_hist = _fit(list(model.robot.parameters()), robot_loss, len(w), cfg,
+    robot_hist = _fit(list(model.robot.parameters()), robot_loss, len(t), cfg,
                       cfg.robot_epochs, gen, 'hppn robot epochs')
-    human_hist = _fit(list(model.human.parameters()), human_loss, len(w), cfg,
-                      cfg.human_epochs, gen, 'hppn human epochs')
+    human_hist = _fit(list(model.human.parameters()), human_loss, len(t), cfg,
+                      cfg.human_epochs, gen, 'hppn human epochs', after_epoch=score)
+    metrics = {'robot_loss': robot_hist, 'human_loss': human_hist, 'windows': len(t),
+               'training': cfg.training}
+    if cfg.training == 'closed_loop' and cfg.closed_loop_epochs > 0:
+        longest = max(e.steps for e in train_eps)
+        length = min(cfg.warmup + cfg.horizon, longest)
+        if length <= cfg.warmup:
+            raise ValueError(f'no training episode is longer than the {cfg.warmup}-step warm-up')
+        cl = _Tensors(model, make_windows(train_eps, latents_of(vae, train_eps), length,
+                                          cfg.closed_loop_stride), device)
+        run_cfg = cfg if length == cfg.warmup + cfg.horizon else _with(cfg, horizon=length
+                                                                       - cfg.warmup)
+        metrics['closed_loop_loss'] = _fit(
+            list(model.human.parameters()), lambda idx: _closed_loop_loss(model, cl, idx,
+                                                                          run_cfg),
+            len(cl), cfg, cfg.closed_loop_epochs, gen, 'hppn closed-loop epochs',
+            lr=cfg.closed_loop_lr, cosine=True, after_epoch=score)
+        metrics['closed_loop_windows'] = len(cl)
+        metrics['closed_loop_window_steps'] = length
+    if val is not None:
+        metrics['validation_position_m'] = val_hist
+    metrics['seconds'] = time.perf_counter() - started
     model.eval().cpu()
-    metrics = {'robot_loss': robot_hist, 'human_loss': human_hist, 'windows': len(w),
-               'seconds': time.perf_counter() - started}
     vae_ckpt = checkpoint.load_raw(cfg.vae, 'vae')
     data = {'bags': sorted({e.bag for e in episodes}), 'participants':
             participant_ids(train_eps), 'held_out': sorted(cfg.held_out),
-            'episodes': len(train_eps), 'vae': str(cfg.vae), 'vae_sha256': vae_ckpt['sha256']}
+            'validation': sorted(cfg.validation), 'episodes': len(train_eps),
+            'vae': str(cfg.vae), 'vae_sha256': vae_ckpt['sha256']}
     checkpoint.save(cfg.out, 'hppn', model, {'model': cfg.model, 'train': asdict(cfg)},
                     metrics, data)
     return metrics
 
 
+train = train_hppn
+
+
+def _with(cfg, **changes):
+    return TrainHppnConfig(**{**asdict(cfg), **changes})
+
+
 def main(argv=None):
+    d = TrainHppnConfig([], '', '')
     p = argparse.ArgumentParser(prog='train_hppn', description=__doc__.splitlines()[0])
-    p.add_argument('--data', nargs='+', required=True)
-    p.add_argument('--vae', required=True)
-    p.add_argument('--out', required=True)
-    p.add_argument('--robot-epochs', type=int, default=paper.HPPN_ROBOT_EPOCHS)
-    p.add_argument('--human-epochs', type=int, default=paper.HPPN_HUMAN_EPOCHS)
-    p.add_argument('--lr', type=float, default=paper.HPPN_LR)
-    p.add_argument('--batch', type=int, default=256)
-    p.add_argument('--stride', type=int, default=1)
-    p.add_argument('--response-noise', type=float, default=0.0)
-    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--data', nargs='+', required=True, help='bag folders (datasets or bags)')
+    p.add_argument('--vae', required=True, help='VAE checkpoint (train_vae)')
+    p.add_argument('--out', required=True, help='HPPN checkpoint to write')
+    p.add_argument('--training', choices=TRAININGS, default=d.training,
+                   help='closed_loop: teacher-forced stage, then free-running fine-tuning '
+                   '(default); teacher_forced: the paper')
+    p.add_argument('--robot-epochs', type=int, default=d.robot_epochs,
+                   help='robot part epochs (default %(default)s)')
+    p.add_argument('--human-epochs', type=int, default=d.human_epochs,
+                   help='human part teacher-forced epochs (default %(default)s)')
+    p.add_argument('--closed-loop-epochs', type=int, default=d.closed_loop_epochs,
+                   help='human part closed-loop epochs (default %(default)s)')
+    p.add_argument('--lr', type=float, default=d.lr,
+                   help='Adam lr, robot part and teacher-forced stage (default %(default)s)')
+    p.add_argument('--closed-loop-lr', type=float, default=d.closed_loop_lr,
+                   help='Adam lr at the start of the closed-loop stage, decaying to 0 '
+                   '(default %(default)s)')
+    p.add_argument('--warmup', type=int, default=d.warmup,
+                   help='teacher-forced steps before a free run, steps (default %(default)s)')
+    p.add_argument('--horizon', type=int, default=d.horizon,
+                   help='free-running steps of a closed-loop window, steps of 0.25 s '
+                   '(default %(default)s)')
+    p.add_argument('--closed-loop-stride', type=int, default=d.closed_loop_stride,
+                   help='steps between closed-loop window starts (default %(default)s)')
+    p.add_argument('--batch', type=int, default=d.batch, help='windows per batch')
+    p.add_argument('--stride', type=int, default=d.stride,
+                   help='steps between teacher-forced window starts (default %(default)s)')
+    p.add_argument('--response-noise', type=float, default=d.response_noise,
+                   help='std of noise on the normalised responses fed (default %(default)s)')
+    p.add_argument('--seed', type=int, default=d.seed)
     p.add_argument('--device', default='cpu', choices=['cpu', 'cuda'])
-    p.add_argument('--held-out', nargs='*', default=[])
-    p.add_argument('--no-progress', action='store_true')
+    p.add_argument('--held-out', nargs='*', default=[], help='participants never trained on')
+    p.add_argument('--validation', nargs='*', default=[],
+                   help='training participants set aside to score the closed-loop error')
+    p.add_argument('--no-progress', action='store_true', help='no progress bars')
     a = p.parse_args(argv)
     m = train_hppn(TrainHppnConfig(
         a.data, a.vae, a.out, a.robot_epochs, a.human_epochs, a.lr, a.batch,
-        stride=a.stride, response_noise=a.response_noise, seed=a.seed, device=a.device,
-        held_out=a.held_out, show_progress=not a.no_progress))
-    print(f'train_hppn: {m["windows"]} windows; robot loss {m["robot_loss"][0]:.4f} -> '
-          f'{m["robot_loss"][-1]:.4f}, human loss {m["human_loss"][0]:.4f} -> '
-          f'{m["human_loss"][-1]:.4f} in {m["seconds"]:.0f} s; wrote {a.out}')
+        stride=a.stride, response_noise=a.response_noise, training=a.training,
+        closed_loop_epochs=a.closed_loop_epochs, closed_loop_lr=a.closed_loop_lr,
+        warmup=a.warmup, horizon=a.horizon, closed_loop_stride=a.closed_loop_stride,
+        seed=a.seed, device=a.device, held_out=a.held_out, validation=a.validation,
+        show_progress=not a.no_progress))
+    cl = (f', closed-loop loss {m["closed_loop_loss"][0]:.4f} -> '
+          f'{m["closed_loop_loss"][-1]:.4f}' if 'closed_loop_loss' in m else '')
+    print(f'train_hppn ({m["training"]}): {m["windows"]} windows; robot loss '
+          f'{m["robot_loss"][0]:.4f} -> {m["robot_loss"][-1]:.4f}, human loss '
+          f'{m["human_loss"][0]:.4f} -> {m["human_loss"][-1]:.4f}{cl} in '
+          f'{m["seconds"]:.0f} s; wrote {a.out}')
 
 
 if __name__ == '__main__':
