@@ -5,7 +5,6 @@ from geometry_msgs.msg import WrenchStamped
 import pytest
 from std_msgs.msg import Bool
 
-from guide_common.ros_util import LATCHED_QOS
 from helpers.procs import wait_for
 
 
@@ -51,13 +50,17 @@ def test_a_push_beyond_12_n_saturates_and_is_reported(probe, omega7):
              what='a saturation diagnostic')
 
 
-def test_letting_go_is_reported_on_handle_grip(probe, omega7):
-    grips = probe.record(Bool, 'handle/grip', qos=LATCHED_QOS)
-    wait_for(lambda: grips and grips[-1].data, what='grip true while the hand holds')
+def test_the_grip_is_a_heartbeat_and_letting_go_is_reported_on_it(probe, omega7):
+    grips = probe.record(Bool, 'handle/grip')
+    wait_for(lambda: len(grips) >= 10 and all(g.data for g in grips),
+             what='a stream of grip-true heartbeats while the hand holds')
     pub = probe.publisher(Bool, 'sim/hand_grip')
     probe.wait_subscribers(pub)
     pub.publish(Bool(data=False))
     wait_for(lambda: not grips[-1].data, what='grip false after letting go')
+    n = len(grips)
+    wait_for(lambda: len(grips) > n + 5, what='heartbeats keep coming while let go')
+    assert not any(g.data for g in grips[n:])
     omega7.wait_line('grip lost')
 
 
