@@ -24,10 +24,12 @@ vertex: each chord through the samples then stays within e of its polyline
 (e <= 0.1 delta for phi <= 0.2 rad; about delta phi / 8 on an arc), and delta
 is Eiter and Mannila's bound for samples at most delta apart. On smooth paths
 the error is far smaller: zero where the distance is attained at a pair of
-samples (the ends, equal arc lengths) and about delta**2 / (8 d_F) elsewhere. frechet_distance uses
-delta = 5 mm; frechet_distance_batch 5 cm (the CMA-ES reward, where speed
-matters), and bench/bench_metrics.py measures how far it reads from the 5 mm
-form on reward-like paths.
+samples (the ends, equal arc lengths) and about delta**2 / (8 d_F) elsewhere.
+
+frechet_distance uses delta = 5 mm and keeps corners. frechet_distance_batch,
+the CMA-ES reward, uses delta = 5 cm and the grid alone (e <= delta / 2, so
+d_F - delta <= result <= d_F + 2 delta); bench/bench_metrics.py measures it
+against the 5 mm form on reward-like paths (a few mm at most) and its time.
 
 SPARC
 -----
@@ -42,11 +44,7 @@ import numpy as np
 FRECHET_SPACING_M = 0.005
 """Arc-length resampling of frechet_distance, m: 800 samples for a 4 m path."""
 FRECHET_BATCH_SPACING_M = 0.05
-"""Arc-length resampling of frechet_distance_batch (the CMA-ES reward), m.
-
-81 samples for a 4 m goal, about 40 ms for a generation's 512 episodes on two
-cores; on the training paths it agrees with the 5 mm scalar form to a few mm.
-"""
+"""Arc-length resampling of frechet_distance_batch (the CMA-ES reward), m: 81 samples for 4 m."""
 FRECHET_CORNER_RAD = 0.2
 """Vertices turning more than this, rad, are kept among the samples: corners are not cut."""
 SPARC_PAD_LEVEL = 4
@@ -90,39 +88,44 @@ def resample(path_xy, spacing_m, lengths=None, corner_rad=None):
     """
     path_xy = np.asarray(path_xy)
     batch, m = path_xy.shape[:2]
-    if lengths is None:
-        lengths = np.full(batch, m)
-    lengths = np.asarray(lengths, dtype=np.int64)
+    lengths = np.full(batch, m) if lengths is None else np.asarray(lengths, dtype=np.int64)
     if m == 0 or np.any(lengths < 1) or np.any(lengths > m):
         raise ValueError('every path needs at least one and at most M valid points')
-    # Points past a path's length repeat its last valid point: zero-length segments.
-    valid = np.arange(m)[None, :] < lengths[:, None]
-    last = path_xy[np.arange(batch), lengths - 1]
-    path_xy = np.where(valid[..., None], path_xy, last[:, None, :])
-    s = arc_length(path_xy)
+    dt = np.result_type(path_xy.dtype, np.float32)
+    d = np.diff(path_xy, axis=1)
+    seg_len = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2).astype(dt, copy=False)
+    # Segments past a path's last valid point have no length: the rest is ignored.
+    last_seg = np.maximum(lengths - 2, 0)
+    if np.any(lengths < m):
+        seg_len[np.arange(m - 1)[None, :] >= (lengths - 1)[:, None]] = 0.0
+    s = np.zeros((batch, m), dt)
+    np.cumsum(seg_len, axis=1, out=s[:, 1:])
     total = s[:, -1]
     count = int(np.ceil(np.max(total) / spacing_m + 1e-6)) + 1
-    target = np.minimum(np.arange(count, dtype=s.dtype)[None, :] * spacing_m, total[:, None])
+    target = np.minimum(np.arange(count, dtype=dt)[None, :] * dt.type(spacing_m),
+                        total[:, None])
     if corner_rad is not None and m > 2:
         # Corners join the grid; other vertices become end repeats, then cut off.
         corner = turning_rad(path_xy) > corner_rad
+        corner &= np.arange(m)[None, :] < (lengths - 1)[:, None]
         target = np.sort(np.concatenate([target, np.where(corner, s, total[:, None])], axis=1),
                          axis=1)
         target = target[:, :count + int(corner.sum(axis=1).max())]
     if m == 1:
-        return np.repeat(path_xy[:, :1], target.shape[1], axis=1)
-    # One searchsorted for all rows: offset each row's arc lengths past the previous row's.
-    offset = (np.arange(batch, dtype=s.dtype) * (np.max(total, initial=0.0) + 1.0))[:, None]
-    seg = np.searchsorted((s + offset).ravel(), (target + offset).ravel(), side='right') - 1
-    seg = seg.reshape(target.shape) - (np.arange(batch) * m)[:, None]
-    seg = np.clip(seg, 0, m - 2)
-    rows = np.arange(batch)[:, None]
-    s0, s1 = s[rows, seg], s[rows, seg + 1]
-    ds = s1 - s0
-    frac = np.where(ds > 0, (target - s0) / np.where(ds > 0, ds, 1.0), 0.0)
-    frac = np.clip(frac, 0.0, 1.0)[..., None]
-    p0, p1 = path_xy[rows, seg], path_xy[rows, seg + 1]
-    return p0 + frac * (p1 - p0)
+        return np.repeat(path_xy[:, :1], target.shape[1], axis=1).astype(dt, copy=False)
+    # One searchsorted for all rows: each row's arc lengths offset past the previous row's.
+    offset = (np.arange(batch) * (float(np.max(total, initial=0.0)) + 1.0))[:, None]
+    flat_s = (s + offset).ravel()
+    seg = np.searchsorted(flat_s, (target + offset).ravel(), side='right').reshape(target.shape)
+    seg = np.clip(seg - 1 - (np.arange(batch) * m)[:, None], 0, last_seg[:, None])
+    idx = seg + (np.arange(batch) * m)[:, None]
+    s_flat = s.ravel()
+    s0 = s_flat[idx]
+    ds = s_flat[idx + 1] - s0
+    frac = np.clip((target - s0) / np.where(ds > 0, ds, 1.0), 0.0, 1.0)[..., None]
+    xy = path_xy.reshape(-1, 2).astype(dt, copy=False)
+    p0 = np.take(xy, idx, axis=0)
+    return p0 + frac * (np.take(xy, idx + 1, axis=0) - p0)
 
 
 def _discrete_frechet_sq(a, b):
@@ -130,36 +133,45 @@ def _discrete_frechet_sq(a, b):
 
     Anti-diagonal k of the coupling table holds the cells (i, k - i); each depends
     only on diagonals k - 1 and k - 2, so one numpy step fills a diagonal of every
-    episode. Squared distances keep the max/min order and save a sqrt per cell.
+    episode. The batch is the last axis and b is reversed, so each diagonal's
+    points and table entries are contiguous blocks (numpy is ~10x faster on those
+    than on row slices); squared distances keep the max/min order and save a
+    sqrt per cell. Tables hold one leading inf entry, so cell i - 1 of i = 0
+    needs no special case.
     """
     n, m = a.shape[1], b.shape[1]
     if n > m:  # Let the diagonals run along the shorter axis.
         a, b, n, m = b, a, m, n
-    dtype = np.result_type(a.dtype, b.dtype)
-    inf = np.array(np.inf, dtype)
     batch = max(a.shape[0], b.shape[0])
-    prev2 = np.full((batch, n), inf)
-    prev1 = np.full((batch, n), inf)
-    d0 = a[:, 0] - b[:, 0]
-    prev1[:, 0] = np.einsum('bi,bi->b', d0, d0)
-    step = np.empty((batch, n), dtype)
+    dt = np.result_type(a.dtype, b.dtype)
+
+    def lay_out(coord):
+        return np.ascontiguousarray(np.broadcast_to(coord.T, (coord.shape[1], batch)), dtype=dt)
+
+    ax, ay = lay_out(a[..., 0]), lay_out(a[..., 1])
+    bx, by = lay_out(b[:, ::-1, 0]), lay_out(b[:, ::-1, 1])
+    r2, r1, r0 = (np.full((n + 1, batch), np.inf, dt) for _ in range(3))
+    dx, dy = np.empty((n, batch), dt), np.empty((n, batch), dt)
+    r1[1] = (ax[0] - bx[m - 1]) ** 2 + (ay[0] - by[m - 1]) ** 2
     for k in range(1, n + m - 1):
         lo, hi = max(0, k - m + 1), min(k, n - 1)
-        i = np.arange(lo, hi + 1)
-        diff = a[:, i] - b[:, k - i]
-        cost = np.einsum('bij,bij->bi', diff, diff)
-        step.fill(inf)
-        # Predecessors: (i, j-1) = prev1[i]; (i-1, j) = prev1[i-1]; (i-1, j-1) = prev2[i-1].
-        best = prev1[:, lo:hi + 1].copy()
-        if lo == 0:
-            np.minimum(best[:, 1:], prev1[:, 0:hi], out=best[:, 1:])
-            np.minimum(best[:, 1:], prev2[:, 0:hi], out=best[:, 1:])
-        else:
-            np.minimum(best, prev1[:, lo - 1:hi], out=best)
-            np.minimum(best, prev2[:, lo - 1:hi], out=best)
-        step[:, lo:hi + 1] = np.maximum(cost, best)
-        prev2, prev1, step = prev1, step, prev2
-    return prev1[:, n - 1]
+        w, j = hi - lo + 1, m - 1 - k + lo
+        cx, cy = dx[:w], dy[:w]
+        np.subtract(ax[lo:hi + 1], bx[j:j + w], out=cx)
+        np.multiply(cx, cx, out=cx)
+        np.subtract(ay[lo:hi + 1], by[j:j + w], out=cy)
+        np.multiply(cy, cy, out=cy)
+        np.add(cx, cy, out=cx)
+        # Predecessors of (i, k - i): (i, k-1-i) = r1[i], (i-1, k-i) = r1[i-1],
+        # (i-1, k-1-i) = r2[i-1]; table index = i + 1.
+        best = r0[lo + 1:hi + 2]
+        np.minimum(r1[lo + 1:hi + 2], r1[lo:hi + 1], out=best)
+        np.minimum(best, r2[lo:hi + 1], out=best)
+        np.maximum(best, cx, out=best)
+        if lo > 0:
+            r0[lo] = np.inf  # left over from diagonal k - 3; read as cell i - 1 next
+        r2, r1, r0 = r1, r0, r2
+    return r1[n]
 
 
 def frechet_distance(goal_xy, path_xy, spacing_m=FRECHET_SPACING_M,
@@ -179,15 +191,18 @@ def frechet_distance(goal_xy, path_xy, spacing_m=FRECHET_SPACING_M,
                                         corner_rad=corner_rad)[0])
 
 
-def frechet_distance_batch(goal_xy, paths_xy, lengths=None, spacing_m=FRECHET_BATCH_SPACING_M,
-                           corner_rad=FRECHET_CORNER_RAD):
+def frechet_distance_batch(goal_xy, paths_xy, lengths=None, goal_index=None,
+                           spacing_m=FRECHET_BATCH_SPACING_M, corner_rad=None):
     """Return the Fréchet distances (B,), m, of B paths against their goals.
 
-    goal_xy: one goal (N, 2) for all or one per path (B, N, 2); paths_xy
-    (B, M, 2), of which lengths (B,) points are valid (all if None; the rest,
-    e.g. after an episode stopped, is ignored). Result dtype follows the inputs
-    (float32 in, float32 out). Vertices turning more than corner_rad are kept
-    among the samples (None: the grid alone).
+    goal_xy: one goal (N, 2) for all, one per path (B, N, 2), or G goals
+    (G, N, 2) with goal_index (B,) naming each path's goal (a generation's 16
+    goals for its 512 episodes: resampled once each). paths_xy (B, M, 2), of
+    which lengths (B,) points are valid (all if None; the rest, e.g. after an
+    episode stopped, is ignored). The result's dtype follows the inputs
+    (float32 in, float32 out). corner_rad: keep vertices turning more than this
+    among the samples (None, the default here: the grid alone, which is
+    faster and does not let a noisy path's many small zigzags grow the table).
     """
     goal_xy, paths_xy = np.asarray(goal_xy), np.asarray(paths_xy)
     if paths_xy.ndim != 3 or paths_xy.shape[-1] != 2:
@@ -198,11 +213,16 @@ def frechet_distance_batch(goal_xy, paths_xy, lengths=None, spacing_m=FRECHET_BA
         return np.zeros(0, dtype)
     if goal_xy.ndim == 2:
         goal_xy = goal_xy[None]
-    elif goal_xy.ndim != 3 or goal_xy.shape[0] != batch:
-        raise ValueError('goal must be (N, 2) or (B, N, 2)')
-    goal = resample(goal_xy.astype(dtype), spacing_m, corner_rad=corner_rad)
-    path = resample(paths_xy.astype(dtype), spacing_m, lengths, corner_rad=corner_rad)
-    return np.sqrt(_discrete_frechet_sq(goal, path)).astype(dtype)
+    if goal_xy.ndim != 3 or goal_xy.shape[-1] != 2:
+        raise ValueError('goals must be (N, 2) or (G, N, 2)')
+    if goal_index is None and goal_xy.shape[0] not in (1, batch):
+        raise ValueError('one goal, one per path, or goal_index')
+    goal = resample(goal_xy.astype(dtype, copy=False), spacing_m, corner_rad=corner_rad)
+    if goal_index is not None:
+        goal = goal[np.asarray(goal_index)]
+    path = resample(paths_xy.astype(dtype, copy=False), spacing_m, lengths,
+                    corner_rad=corner_rad)
+    return np.sqrt(_discrete_frechet_sq(goal, path)).astype(dtype, copy=False)
 
 
 def path_speed(path_xy, step_s):

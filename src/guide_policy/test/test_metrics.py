@@ -5,6 +5,7 @@ import pytest
 
 from guide_policy.goal_paths import user_test_paths
 from guide_policy.metrics import (
+    FRECHET_CORNER_RAD,
     _discrete_frechet_sq,
     frechet_distance,
     frechet_distance_batch,
@@ -90,10 +91,13 @@ def test_sampling_density_does_not_matter():
 
 def test_dp_is_the_discrete_frechet_distance():
     rng = np.random.default_rng(0)
-    for n, m in [(1, 1), (1, 6), (6, 1), (7, 3), (3, 9), (10, 10)]:
+    for n, m in [(1, 1), (1, 6), (6, 1), (7, 3), (3, 9), (10, 10), (4, 23), (23, 4)]:
         a, b = rng.normal(size=(4, n, 2)), rng.normal(size=(4, m, 2))
         want = [brute_discrete_frechet(a[k], b[k]) for k in range(4)]
         assert np.sqrt(_discrete_frechet_sq(a, b)) == pytest.approx(want, abs=1e-12)
+        # One sequence shared by the whole batch.
+        want = [brute_discrete_frechet(a[0], b[k]) for k in range(4)]
+        assert np.sqrt(_discrete_frechet_sq(a[:1], b)) == pytest.approx(want, abs=1e-12)
 
 
 def test_batch_matches_scalar_and_ignores_padding():
@@ -114,11 +118,31 @@ def test_batch_matches_scalar_and_ignores_padding():
     assert got == pytest.approx(want, abs=0.01)
     per_episode = frechet_distance_batch(np.repeat(goal[None], 5, axis=0), paths, lengths)
     assert per_episode == pytest.approx(got, abs=1e-12)
-    fine = frechet_distance_batch(goal, paths, lengths, spacing_m=0.005)
+    fine = frechet_distance_batch(goal, paths, lengths, spacing_m=0.005,
+                                  corner_rad=FRECHET_CORNER_RAD)
     assert fine == pytest.approx(want, abs=1e-9)
+    # A generation's goals given once each, and named per episode.
+    goals = np.stack([goal, goal[::-1]])
+    index = np.array([0, 1, 0, 0, 1])
+    by_index = frechet_distance_batch(goals, paths, lengths, goal_index=index)
+    assert by_index == pytest.approx(frechet_distance_batch(goals[index], paths, lengths),
+                                     abs=1e-12)
+    assert by_index[[0, 2, 3]] == pytest.approx(got[[0, 2, 3]], abs=1e-12)
+    with pytest.raises(ValueError):
+        frechet_distance_batch(goals, paths, lengths)  # 2 goals for 5 paths, no index
     f32 = frechet_distance_batch(goal.astype(np.float32), paths.astype(np.float32), lengths)
     assert f32.dtype == np.float32
     assert f32 == pytest.approx(got, abs=1e-4)
+
+
+def test_batch_keeps_corners_when_asked():
+    seg = np.array([[0.0, 0.0], [1.0, 0.0]])
+    tent = np.array([[[0.0, 0.0], [0.5, 0.5], [1.0, 0.0]]])
+    # The 5 cm grid misses the apex by 7 mm of arc (0.70 m vs 0.707 m); the kept corner does not.
+    grid = frechet_distance_batch(seg, tent)[0]
+    assert grid == pytest.approx(0.70 * np.sqrt(0.5), abs=1e-7)
+    kept = frechet_distance_batch(seg, tent, corner_rad=FRECHET_CORNER_RAD)[0]
+    assert kept == pytest.approx(0.5, abs=1e-7)
 
 
 def test_frechet_degenerate_inputs():
