@@ -138,9 +138,11 @@ def test_batch_matches_scalar_and_ignores_padding():
 def test_batch_keeps_corners_when_asked():
     seg = np.array([[0.0, 0.0], [1.0, 0.0]])
     tent = np.array([[[0.0, 0.0], [0.5, 0.5], [1.0, 0.0]]])
-    # The 5 cm grid misses the apex by 7 mm of arc (0.70 m vs 0.707 m); the kept corner does not.
+    # The 5 cm grid misses the apex by 7 mm of arc (0.70 m vs 0.707 m): the nearest sample,
+    # 0.70 / sqrt(2) high, meets the segment's sample at x = 0.5; the kept corner is the apex.
     grid = frechet_distance_batch(seg, tent)[0]
-    assert grid == pytest.approx(0.70 * np.sqrt(0.5), abs=1e-7)
+    h = 0.70 * np.sqrt(0.5)
+    assert grid == pytest.approx(np.hypot(0.5 - h, h), abs=1e-7)
     kept = frechet_distance_batch(seg, tent, corner_rad=FRECHET_CORNER_RAD)[0]
     assert kept == pytest.approx(0.5, abs=1e-7)
 
