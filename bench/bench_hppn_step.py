@@ -14,8 +14,8 @@ from guide_common import paper
 from guide_drivers.depth_render import render_depth
 from guide_hppn import checkpoint
 from guide_hppn.hppn import HPPN, HppnConfig
-from guide_hppn.hppn_node import LiveHppn
 from guide_hppn.hppn_numpy import NumpyHppn
+from guide_hppn.live import LiveHppn
 from guide_hppn.vae import VAE, VaeConfig
 
 

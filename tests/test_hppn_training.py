@@ -22,6 +22,7 @@ def test_hppn_losses_fall_and_it_names_its_vae(tiny_models):
     assert m['robot_loss'][-1] < 0.7 * m['robot_loss'][0]
     assert m['human_loss'][-1] < 0.9 * m['human_loss'][0]
     assert m['windows'] > 50
+    assert m['training'] == 'closed_loop' and m['closed_loop_loss'][-1] < m['closed_loop_loss'][0]
     raw = load_raw(tiny_models['hppn'], 'hppn')
     assert raw['data']['vae_sha256'] == load_raw(tiny_models['vae'], 'vae')['sha256']
 
@@ -31,7 +32,7 @@ def test_evaluation_writes_a_table_and_plots_for_held_out_participants(tiny_mode
                       ['P02'], tmp_path)
     assert report['participants'] == ['P02'] and report['rollouts'] > 0
     assert set(report['table']) == {'hppn_open_loop', 'hppn_closed_loop', 'constant_velocity',
-                                    'follow'}
+                                    'follow', 'delayed_follower'}
     assert (tmp_path / 'hppn_paths.png').stat().st_size > 1000
     assert '| hppn_closed_loop |' in (tmp_path / 'hppn_eval.md').read_text()
     assert json.loads((tmp_path / 'hppn_eval.json').read_text())['table']
@@ -53,6 +54,6 @@ def test_the_trainer_executables_run_from_the_command_line(tiny_models, tmp_path
 
 
 def test_numpy_and_torch_agree_on_the_trained_checkpoint(tiny_models):
-    from guide_hppn.hppn_numpy import disagreement_with_torch
+    from helpers.hppn_models import disagreement_with_torch
 
     assert disagreement_with_torch(tiny_models['hppn'], steps=100) < 1e-4

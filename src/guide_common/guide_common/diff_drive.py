@@ -8,7 +8,10 @@ and the policy's wheel range all compute the same way.
 from dataclasses import dataclass
 import math
 
+import numpy as np
+
 from guide_common import paper
+from guide_common.geometry import compose_poses
 
 
 @dataclass(frozen=True)
@@ -51,3 +54,24 @@ def wheel_motion(d_left_rad: float, d_right_rad: float, geom: DiffDriveGeometry)
     dtheta = geom.wheel_radius_m * (d_right_rad - d_left_rad) / geom.wheelbase_m
     dx, dy = arc_motion(ds, dtheta)
     return dx, dy, dtheta
+
+
+def dead_reckon(start_pose, wheel_radps, dt_s: float, geom: DiffDriveGeometry = None):
+    """World poses (B, T + 1, 3) of a robot driving commanded wheel speeds (B, T, 2) rad/s.
+
+    Each step is the exact constant-curvature arc of its wheel speeds held for dt_s:
+    what the robot would do if it tracked its commands perfectly.
+    """
+    geom = geom or DiffDriveGeometry()
+    w = np.asarray(wheel_radps, dtype=np.float64)
+    ds = geom.wheel_radius_m * (w[..., 0] + w[..., 1]) / 2.0 * dt_s
+    dth = geom.wheel_radius_m * (w[..., 1] - w[..., 0]) / geom.wheelbase_m * dt_s
+    small = np.abs(dth) < 1e-9
+    safe = np.where(small, 1.0, dth)
+    motion = np.stack([np.where(small, ds, ds / safe * np.sin(safe)),
+                       np.where(small, 0.0, ds / safe * (1.0 - np.cos(safe))), dth], axis=-1)
+    poses = np.empty(w.shape[:-1][:-1] + (w.shape[-2] + 1, 3))
+    poses[..., 0, :] = start_pose
+    for k in range(w.shape[-2]):
+        poses[..., k + 1, :] = compose_poses(poses[..., k, :], motion[..., k, :])
+    return poses

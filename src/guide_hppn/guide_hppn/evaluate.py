@@ -1,103 +1,167 @@
-"""evaluate_hppn: prediction errors on held-out participants, against two baselines.
+"""evaluate_hppn: prediction errors on held-out participants, against three baselines.
 
 From many start steps of every held-out episode (after a warm-up with the
-recorded inputs), the HPPN predicts the person's position and heading 1, 2
-and 5 s ahead:
+recorded inputs), the HPPN predicts the person's position and heading 1, 2, 5
+and 10 s ahead:
 - open loop: the recorded responses (force, depth latent) keep feeding it;
 - closed loop (simulator mode): only the actions; it feeds its own responses back.
-The robot's path comes from the HPPN's robot part in both. Two baselines need
-no learning: constant velocity (the person keeps their last step's motion),
-and follow (the robot dead-reckoned from the commanded wheel speeds, the
-person at the mean offset they kept during the warm-up). Writes a markdown
-table, a JSON file and plots of predicted against true paths.
+The robot's path comes from the HPPN's robot part in both. Three baselines need
+no learning: constant velocity (the person keeps their last step's motion);
+follow (the robot dead-reckoned from the commanded wheel speeds, the person at
+the mean offset they kept during the warm-up); and the delayed follower (the
+"Delayed Harness" of Kim et al. 2023: the person walks the robot's own path a
+fixed delay behind at a lateral offset, both fitted per start on the 2 s before
+it). Writes a markdown table, a JSON file and plots of predicted against true
+paths.
 """
 
 import argparse
 import json
-import math
 import pathlib
 
 import numpy as np
 
 from guide_common import paper
-from guide_common.diff_drive import DiffDriveGeometry, body_twist
-from guide_common.geometry import Pose2D, compose_poses, wrap_angle
+from guide_common.diff_drive import dead_reckon
+from guide_common.geometry import compose_poses, relative_poses, wrap_angle
 from guide_hppn import probe
 from guide_hppn.data import load_episodes, responses
 from guide_hppn.hppn_numpy import NumpyHppn
+from guide_hppn.rollout import rollout, warm_start
 from guide_hppn.vae import encode_frames, load_vae
 
-HORIZONS_S = (1.0, 2.0, 5.0)
-METHODS = ('hppn_open_loop', 'hppn_closed_loop', 'constant_velocity', 'follow')
+HORIZONS_S = (1.0, 2.0, 5.0, 10.0)
+METHODS = ('hppn_open_loop', 'hppn_closed_loop', 'constant_velocity', 'follow',
+           'delayed_follower')
+FIT_STEPS = 8
+"""The delayed follower is fitted on this many steps before the start (2 s)."""
+DELAYS_STEPS = np.arange(0.0, 12.5, 0.5)
+"""Delays the delayed follower may take, steps (0-3 s)."""
+
+# Where the handle lets the person be (guide_sim.participant, guide_drivers.omega7.device,
+# docs/participants.md; guide_hppn does not import guide_sim, a test checks these agree).
+HANDLE_MOUNT_X_M = -0.25
+"""The handle's rest point on the robot, robot frame x, m."""
+HANDLE_TRAVEL_M = 0.08
+"""The Omega.7 handle moves at most this far from its rest point along each axis, m."""
+REACH_MIN_M = 0.35
+"""Shortest hand reach ahead of the torso among the traits (0.35-0.55 m), m."""
+SWAY_MAX_M = 0.035
+"""Largest torso sway among the traits (0.01-0.035 m), m."""
+TORSO_FROM_SHOULDER_SWAY = 0.7
+"""Share of the sway between the torso centre and the shoulder the arm hangs from."""
 
 
-def _warm_states(model: NumpyHppn, episode, resp, starts):
-    """HPPN state after the recorded inputs of steps [0, s) for each start s."""
-    state = model.zero_state(1)
-    states = {}
-    for k in range(max(starts)):
-        if k in starts:
-            states[k] = state
-        _, _, _, state = model.step(episode.action[k:k + 1], resp[k:k + 1], state)
-    states[max(starts)] = state
-    return states
+def handle_bounds():
+    """Where a person who holds the handle can be, in the robot frame.
+
+    The hand is on the handle, which is at most HANDLE_TRAVEL_M nearer the robot than
+    its rest point (0.17 m behind the robot's centre); the torso is at least the
+    shortest reach behind the hand, less the sway between torso and shoulder. The
+    closest the torso gets is with the arm pointing sideways (the person beside the
+    handle's nearest point): min distance = hypot(0.17, 0.35) - 0.7 * 0.035 = 0.365 m;
+    and the torso is never further forward than the handle's nearest point plus that
+    sway: x <= -0.17 + 0.0245 = -0.146 m (behind the robot's centre).
+    """
+    nearest = -HANDLE_MOUNT_X_M - HANDLE_TRAVEL_M
+    give = TORSO_FROM_SHOULDER_SWAY * SWAY_MAX_M
+    return {'min_distance_m': float(np.hypot(nearest, REACH_MIN_M) - give),
+            'max_x_m': float(-nearest + give)}
 
 
-def _stack(states):
-    def cat(i, j):
-        return np.concatenate([s[i][j] for s in states], axis=1)
-    return (cat(0, 0), cat(0, 1)), (cat(1, 0), cat(1, 1))
+def padded(episodes, latents):
+    """Episodes as arrays padded to a common length: action (E, T, 2), response, poses."""
+    t = max(e.steps for e in episodes)
+    e_n = len(episodes)
+    action = np.zeros((e_n, t, 2))
+    resp = np.zeros((e_n, t + 1, 18))
+    robot = np.zeros((e_n, t + 1, 3))
+    human = np.zeros((e_n, t + 1, 3))
+    for i, (e, z) in enumerate(zip(episodes, latents)):
+        n = e.steps
+        action[i, :n], resp[i, :n + 1] = e.action, responses(e, z)
+        robot[i, :n + 1], human[i, :n + 1] = e.robot_pose, e.human_pose
+    return action, resp, robot, human
+
+
+def _interp_path(path, t):
+    """Poses of a sampled path (T + 1, 3) at fractional step times t (...), clamped."""
+    t = np.clip(t, 0.0, len(path) - 1)
+    k0 = np.minimum(np.floor(t).astype(int), len(path) - 2)
+    f = (t - k0)[..., None]
+    a, b = path[k0], path[k0 + 1]
+    out = a + f * (b - a)
+    out[..., 2] = a[..., 2] + f[..., 0] * wrap_angle(b[..., 2] - a[..., 2])
+    return out
+
+
+def delayed_follower(robot_path, human_past, s, horizon):
+    """Predict the person (horizon, 3) from the robot's path (past recorded, future dead-reckoned).
+
+    robot_path (s + horizon + 1, 3): the robot's poses from the episode start;
+    human_past (s + 1, 3): the person's poses up to the start s. The delay and the
+    offset (in the delayed robot pose's frame) minimise the position error over the
+    FIT_STEPS steps before s.
+    """
+    fit_t = np.arange(max(0, s - FIT_STEPS), s + 1, dtype=float)
+    best = None
+    for d in DELAYS_STEPS:
+        if fit_t[0] - d < 0:
+            continue
+        lead = _interp_path(robot_path, fit_t - d)
+        rel = relative_poses(lead, human_past[fit_t.astype(int)])
+        offset = rel.mean(axis=0)
+        offset[2] = np.arctan2(np.sin(rel[:, 2]).mean(), np.cos(rel[:, 2]).mean())
+        err = np.hypot(*(compose_poses(lead, offset)[:, :2] - human_past[fit_t.astype(int),
+                                                                         :2]).T).mean()
+        if best is None or err < best[0]:
+            best = (err, d, offset)
+    if best is None:
+        best = (0.0, 0.0, relative_poses(robot_path[s], human_past[s]))
+    _, d, offset = best
+    future_t = np.arange(s + 1, s + horizon + 1, dtype=float) - d
+    return compose_poses(_interp_path(robot_path, future_t), offset)
 
 
 def rollouts(model: NumpyHppn, episode, latent, warmup: int, horizon: int, stride: int):
     """Predicted human world poses (B, horizon, 3) for each method, and the truth."""
-    resp = responses(episode, latent)
-    starts = list(range(warmup, episode.steps - horizon + 1, stride))
-    if not starts:
+    starts = np.arange(warmup, episode.steps - horizon + 1, stride)
+    if not len(starts):
         return None
-    warm = _warm_states(model, episode, resp, set(starts))
+    action, resp, robot_rec, human_rec = (a[0] for a in padded([episode], [latent]))
     b = len(starts)
-    robot0 = episode.robot_pose[starts]
-    truth = np.stack([episode.human_pose[s + 1:s + 1 + horizon] for s in starts])
-    out = {}
-    for method, closed in (('hppn_open_loop', False), ('hppn_closed_loop', True)):
-        state = _stack([warm[s] for s in starts])
-        robot = robot0.copy()
-        r = resp[starts].astype(np.float64)
-        path = np.empty((b, horizon, 3))
-        for k in range(horizon):
-            a = episode.action[[s + k for s in starts]]
-            motion, pose, nxt, state = model.step(a, r, state)
-            robot = compose_poses(robot, motion)
-            path[:, k] = compose_poses(robot, pose)
-            r = nxt if closed else resp[[s + k + 1 for s in starts]]
-        out[method] = path
+    rep = np.zeros(b, int)
+
+    def batch(x):
+        return x[None][rep]
+    start = warm_start(model, batch(action), batch(resp), batch(robot_rec), batch(human_rec),
+                       starts)
+    future = np.stack([action[s:s + horizon] for s in starts])
+    truth = np.stack([human_rec[s + 1:s + 1 + horizon] for s in starts])
+    future_resp = np.stack([resp[s:s + horizon + 1] for s in starts])
+    out = {
+        'hppn_open_loop': rollout(model, start, horizon, actions=future,
+                                  responses=future_resp).human_pose[:, 1:],
+        'hppn_closed_loop': rollout(model, start, horizon, actions=future).human_pose[:, 1:],
+    }
     # Constant velocity: the last step's world displacement and turn, repeated.
-    last = episode.human_pose[starts] - episode.human_pose[[s - 1 for s in starts]]
+    last = human_rec[starts] - human_rec[starts - 1]
     steps = np.arange(1, horizon + 1)[None, :, None]
-    cv = episode.human_pose[starts][:, None, :] + last[:, None, :] * steps
-    out['constant_velocity'] = cv
-    # Follow: kinematic dead reckoning of the commanded speeds; the warm-up mean offset.
-    geom = DiffDriveGeometry()
-    follow = np.empty((b, horizon, 3))
-    for i, s in enumerate(starts):
-        offset = episode.relative_pose[:s + 1].mean(axis=0)
-        pose = Pose2D(*robot0[i])
-        for k in range(horizon):
-            v, w = body_twist(*episode.action[s + k], geom)
-            pose = pose.compose(v * paper.STEP_S * math.cos(w * paper.STEP_S / 2),
-                                v * paper.STEP_S * math.sin(w * paper.STEP_S / 2),
-                                w * paper.STEP_S)
-            h = pose.compose(*offset)
-            follow[i, k] = (h.x_m, h.y_m, h.theta_rad)
-    out['follow'] = follow
+    out['constant_velocity'] = human_rec[starts][:, None, :] + last[:, None, :] * steps
+    # Follow and delayed follower: the robot dead-reckoned from the commanded speeds.
+    reckoned = dead_reckon(robot_rec[starts], future, paper.STEP_S)
+    offsets = np.stack([episode.relative_pose[:s + 1].mean(axis=0) for s in starts])
+    out['follow'] = compose_poses(reckoned[:, 1:], offsets[:, None])
+    out['delayed_follower'] = np.stack([
+        delayed_follower(np.concatenate([robot_rec[:s], reckoned[i]]), human_rec[:s + 1], s,
+                         horizon) for i, s in enumerate(starts)])
     return out, truth
 
 
 def errors(pred, truth):
     """Position (m) and heading (rad) error, (B, horizon) each."""
     pos = np.hypot(pred[..., 0] - truth[..., 0], pred[..., 1] - truth[..., 1])
-    head = np.abs(np.vectorize(wrap_angle)(pred[..., 2] - truth[..., 2]))
+    head = np.abs(wrap_angle(pred[..., 2] - truth[..., 2]))
     return pos, head
 
 
@@ -112,41 +176,48 @@ def latent_probe(vae, train_episodes, test_episodes):
 def evaluate(hppn_path, vae_path, data, participants, out_dir, warmup: int = 8,
              stride: int = 4, episodes=None, plots: int = 4, probe_train_episodes=None,
              closed_loop_steps: int = 100):
-    """Evaluate on the held-out participants; probe_train_episodes adds the latent probe."""
+    """Evaluate on the held-out participants; probe_train_episodes adds the latent probe.
+
+    Each horizon is scored on every start that has that much of its episode left, so the
+    10 s figures come from fewer (and later) starts than the 1 s ones.
+    """
     model = NumpyHppn.load(hppn_path)
     vae = load_vae(vae_path)
     if episodes is None:
         episodes, _ = load_episodes(data, participants=set(participants))
-    horizon = int(round(max(HORIZONS_S) / paper.STEP_S))
-    collected = {m: ([], []) for m in METHODS}
+    latents = [encode_frames(vae, e.depth[:, None]) for e in episodes]
+    table = {m: {} for m in METHODS}
+    counts = {}
     samples = []
-    for episode in episodes:
-        latent = encode_frames(vae, episode.depth[:, None])
-        result = rollouts(model, episode, latent, warmup, horizon, stride)
-        if result is None:
+    for h in HORIZONS_S:
+        horizon = int(round(h / paper.STEP_S))
+        pos_all, head_all = {m: [] for m in METHODS}, {m: [] for m in METHODS}
+        for episode, latent in zip(episodes, latents):
+            result = rollouts(model, episode, latent, warmup, horizon, stride)
+            if result is None:
+                continue
+            preds, truth = result
+            for m in METHODS:
+                pos, head = errors(preds[m][:, -1], truth[:, -1])
+                pos_all[m].append(pos)
+                head_all[m].append(head)
+            if h == 5.0 and len(samples) < plots:
+                samples.append((episode, preds, truth))
+        if not pos_all[METHODS[0]]:
+            if h == HORIZONS_S[0]:
+                raise ValueError('no held-out episode is long enough to evaluate')
             continue
-        preds, truth = result
+        counts[f'{h:g}s'] = int(sum(len(x) for x in pos_all[METHODS[0]]))
         for m in METHODS:
-            pos, head = errors(preds[m], truth)
-            collected[m][0].append(pos)
-            collected[m][1].append(head)
-        if len(samples) < plots:
-            samples.append((episode, preds, truth))
-    if not collected[METHODS[0]][0]:
-        raise ValueError('no held-out episode is long enough to evaluate')
-    table = {}
-    for m in METHODS:
-        pos = np.concatenate(collected[m][0])
-        head = np.concatenate(collected[m][1])
-        table[m] = {f'{h:g}s': {'position_m': float(pos[:, int(h / paper.STEP_S) - 1].mean()),
-                                'heading_rad': float(head[:, int(h / paper.STEP_S) - 1].mean())}
-                    for h in HORIZONS_S}
-    n = int(sum(len(p) for p in collected[METHODS[0]][0]))
+            table[m][f'{h:g}s'] = {'position_m': float(np.concatenate(pos_all[m]).mean()),
+                                   'heading_rad': float(np.concatenate(head_all[m]).mean())}
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    report = {'participants': sorted(participants), 'episodes': len(episodes), 'rollouts': n,
+    report = {'participants': sorted(participants), 'episodes': len(episodes),
+              'rollouts': counts[f'{HORIZONS_S[0]:g}s'], 'rollouts_per_horizon': counts,
               'warmup_steps': warmup, 'table': table,
-              'closed_loop': closed_loop_plausibility(model, vae, episodes, closed_loop_steps)}
+              'closed_loop': closed_loop_plausibility(model, episodes, latents, warmup, stride,
+                                                      closed_loop_steps)}
     if probe_train_episodes:
         report['latent_probe_r2'] = latent_probe(vae, probe_train_episodes, episodes)
     (out / 'hppn_eval.json').write_text(json.dumps(report, indent=1))
@@ -155,49 +226,75 @@ def evaluate(hppn_path, vae_path, data, participants, out_dir, warmup: int = 8,
     return report
 
 
-def closed_loop_plausibility(model: NumpyHppn, vae, episodes, steps: int = 100):
-    """Run the HPPN as a simulator for `steps` steps from each episode's first response.
+def closed_loop_plausibility(model: NumpyHppn, episodes, latents, warmup: int = 8,
+                             stride: int = 4, steps: int = 100):
+    """Run the HPPN as a simulator for `steps` steps from every held-out start.
 
-    Actions are the episode's own, repeated to fill `steps`. A plausible person
-    stays behind the robot at a human distance: report the range of the
-    predicted distance and the share of steps where the person is ahead of it.
+    Each start is warmed up on its episode's recorded inputs, then driven by the
+    episode's own actions from there on, repeated to fill `steps`. A plausible person
+    stays behind the robot at a distance the handle allows: report, over all starts,
+    the smallest and largest distance, the smallest per start, and the share of steps
+    where the person is ahead of the robot.
     """
-    distances, ahead = [], []
-    for episode in episodes:
-        first = encode_frames(vae, episode.depth[:1, None])
-        r = np.concatenate([episode.force[:1], first], axis=1)
-        reps = int(np.ceil(steps / episode.steps))
-        actions = np.tile(episode.action, (reps, 1))[:steps]
-        state = model.zero_state(1)
-        for a in actions:
-            _, pose, r, state = model.step(a[None], r, state)
-            distances.append(float(np.hypot(pose[0, 0], pose[0, 1])))
-            ahead.append(bool(pose[0, 0] > 0.0))
-    d = np.array(distances)
-    return {'steps': steps, 'episodes': len(episodes), 'distance_min_m': float(d.min()),
-            'distance_max_m': float(d.max()), 'distance_mean_m': float(d.mean()),
-            'share_ahead_of_robot': float(np.mean(ahead)),
+    action, resp, robot, human = padded(episodes, latents)
+    rows, starts, future = [], [], []
+    for i, e in enumerate(episodes):
+        for s in range(warmup, e.steps, stride):
+            own = e.action[s:]
+            reps = int(np.ceil(steps / len(own)))
+            rows.append(i)
+            starts.append(s)
+            future.append(np.tile(own, (reps, 1))[:steps])
+    rows = np.array(rows)
+    start = warm_start(model, action[rows], resp[rows], robot[rows], human[rows],
+                       np.array(starts))
+    run = rollout(model, start, steps, actions=np.stack(future))
+    rel = run.relative_pose[:, 1:]
+    d = np.hypot(rel[..., 0], rel[..., 1])
+    per_start_min = d.min(axis=1)
+    bound = handle_bounds()
+    return {'steps': steps, 'episodes': len(episodes), 'starts': len(rows),
+            'bound': bound, 'x_max_m': float(rel[..., 0].max()),
+            'share_closer_than_bound': float(np.mean(d < bound['min_distance_m'])),
+            'share_past_handle': float(np.mean(rel[..., 0] > bound['max_x_m'])),
+            'starts_within_bound': float(np.mean(
+                (per_start_min >= bound['min_distance_m'])
+                & (rel[..., 0].max(axis=1) <= bound['max_x_m']))),
+            'min_distance_per_start_m': [round(float(x), 4) for x in per_start_min],
+            'distance_min_m': float(d.min()), 'distance_max_m': float(d.max()),
+            'distance_mean_m': float(d.mean()),
+            'per_start_min_distance_m': {'min': float(per_start_min.min()),
+                                         'median': float(np.median(per_start_min)),
+                                         'max': float(per_start_min.max())},
+            'share_ahead_of_robot': float(np.mean(rel[..., 0] > 0.0)),
             'finite': bool(np.all(np.isfinite(d)))}
 
 
 def markdown(report):
+    horizons = list(report['rollouts_per_horizon'])
     lines = [f'HPPN on held-out participants {", ".join(report["participants"])}: '
              f'{report["episodes"]} episodes, {report["rollouts"]} rollouts, '
              f'{report["warmup_steps"]}-step warm-up.', '',
-             '| method | ' + ' | '.join(f'position at {h:g} s (m)' for h in HORIZONS_S) + ' | '
-             + ' | '.join(f'heading at {h:g} s (rad)' for h in HORIZONS_S) + ' |',
-             '| --- |' + ' --- |' * (2 * len(HORIZONS_S))]
+             '| method | ' + ' | '.join(f'position at {h} (m)' for h in horizons) + ' | '
+             + ' | '.join(f'heading at {h} (rad)' for h in horizons) + ' |',
+             '| --- |' + ' --- |' * (2 * len(horizons))]
     for m, row in report['table'].items():
-        lines.append(f'| {m} | ' + ' | '.join(f'{row[f"{h:g}s"]["position_m"]:.3f}'
-                                              for h in HORIZONS_S) + ' | '
-                     + ' | '.join(f'{row[f"{h:g}s"]["heading_rad"]:.3f}' for h in HORIZONS_S)
+        lines.append(f'| {m} | ' + ' | '.join(f'{row[h]["position_m"]:.3f}' for h in horizons)
+                     + ' | ' + ' | '.join(f'{row[h]["heading_rad"]:.3f}' for h in horizons)
                      + ' |')
     cl = report.get('closed_loop')
     if cl:
         lines += ['', f'Closed loop for {cl["steps"]} steps from {cl["episodes"]} episode '
-                  f'starts: person {cl["distance_min_m"]:.2f}-{cl["distance_max_m"]:.2f} m '
-                  f'from the robot (mean {cl["distance_mean_m"]:.2f} m), ahead of it in '
-                  f'{cl["share_ahead_of_robot"]:.1%} of steps.']
+                  f'starts ({cl["starts"]} starts): person {cl["distance_min_m"]:.2f}-'
+                  f'{cl["distance_max_m"]:.2f} m from the robot (mean '
+                  f'{cl["distance_mean_m"]:.2f} m; the closest per start '
+                  f'{cl["per_start_min_distance_m"]["min"]:.2f}-'
+                  f'{cl["per_start_min_distance_m"]["max"]:.2f} m), ahead of it in '
+                  f'{cl["share_ahead_of_robot"]:.1%} of steps; the handle allows no nearer '
+                  f'than {cl["bound"]["min_distance_m"]:.3f} m and no further forward than x = '
+                  f'{cl["bound"]["max_x_m"]:.3f} m (furthest forward '
+                  f'{cl["x_max_m"]:.3f} m): {cl["starts_within_bound"]:.1%} of starts stay '
+                  'within both.']
     if 'latent_probe_r2' in report:
         r2 = report['latent_probe_r2']
         lines += ['', 'Linear probe from the 16-d depth latent (fit on training participants, '
@@ -220,7 +317,7 @@ def _plot(samples, path):
         ax.plot(episode.human_pose[:, 0], episode.human_pose[:, 1], 'k', label='person')
         i = len(truth) // 2
         for m, style in (('hppn_closed_loop', 'r-'), ('constant_velocity', 'b:'),
-                         ('follow', 'g--')):
+                         ('delayed_follower', 'g--')):
             ax.plot(preds[m][i, :, 0], preds[m][i, :, 1], style, label=m)
         ax.set_title(f'{episode.participant_id} episode {episode.episode_id}')
         ax.axis('equal')

@@ -11,6 +11,16 @@ hppn/predicted_path (nav_msgs/Path: a closed-loop rollout of the next
 horizon_s with the current action held, in frame `hppn_episode`). A depth
 image or force older than stale_steps steps is held, flagged in the state and
 reported in /diagnostics; nothing non-finite is ever published.
+
+Bad input never kills the node: a depth image that is not a 640 x 480
+little-endian 16UC1 image with height x width x 2 bytes of data, or a wheel
+command the driver would refuse, is refused (a WARN log line, at most one a
+second per kind, with the count), counted in /diagnostics and never fresh: the
+step after a refused image is flagged depth_stale. With no valid wheel command
+for more than stale_steps steps the driver has stopped the base, so the HPPN
+steps a zero action and flags action_stale instead of dead-reckoning motion.
+An exception inside a step is an ERROR diagnostic and a state reset, not a
+crash.
 """
 
 import math
@@ -26,92 +36,15 @@ from sensor_msgs.msg import Image
 import torch
 
 from guide_common import paper, ros_util
-from guide_common.geometry import compose_poses
-from guide_hppn.checkpoint import CheckpointError, load_raw
-from guide_hppn.depth_preprocess import downsample
-from guide_hppn.hppn_numpy import NumpyHppn
-from guide_hppn.vae import load_vae
+from guide_hppn.live import (
+    MAX_WHEEL_RADPS,
+    BadInput,
+    LiveHppn,
+    check_pair,
+    depth_image,
+    judge_command,
+)
 from guide_msgs.msg import EpisodeEvent, HppnState, HumanResponse, WheelCommand
-
-
-def check_pair(hppn_path, vae_path):
-    """Load both checkpoints; refuse a pair that was not trained together."""
-    hppn_ckpt = load_raw(hppn_path, 'hppn')
-    vae_ckpt = load_raw(vae_path, 'vae')
-    expected = hppn_ckpt.get('data', {}).get('vae_sha256')
-    if expected and expected != vae_ckpt['sha256']:
-        raise CheckpointError(f'{hppn_path} was trained on the latents of another VAE '
-                              f'(sha256 {expected[:12]}), not {vae_path} '
-                              f'({vae_ckpt["sha256"][:12]})')
-    model = NumpyHppn(hppn_ckpt)
-    vae = load_vae(vae_path)
-    if vae.config.latent != model.config.latent:
-        raise CheckpointError(f'latent sizes differ: VAE {vae.config.latent}, HPPN '
-                              f'{model.config.latent}')
-    return model, vae
-
-
-class LiveHppn:
-    """The node's core without ROS: inputs in, one HPPN step, state and rollout out."""
-
-    def __init__(self, model: NumpyHppn, vae, stale_steps: int = 2, horizon_steps: int = 8):
-        self.model = model
-        self.vae = vae
-        self.stale_steps = stale_steps
-        self.horizon_steps = horizon_steps
-        self.latent_size = model.config.latent
-        self.reset()
-
-    def reset(self):
-        self.state = self.model.zero_state(1)
-        self.step_index = 0
-        self.robot = np.zeros(3)
-        self.pose = np.zeros(3)
-        self.latent = np.zeros(self.latent_size)
-        self.force = np.zeros(2)
-        self.response = np.zeros(2 + self.latent_size)
-
-    @torch.no_grad()
-    def encode(self, depth_mm: np.ndarray) -> np.ndarray:
-        x = torch.as_tensor(downsample(depth_mm))[None, None]
-        return self.vae.encode(x)[0][0].numpy().astype(np.float64)
-
-    def step(self, action, force, depth_mm, depth_age_steps, force_age_steps):
-        """Advance one step; return (ok, depth_stale, force_stale)."""
-        depth_stale = depth_mm is None or depth_age_steps > self.stale_steps
-        force_stale = force is None or force_age_steps > self.stale_steps
-        if depth_mm is not None and not depth_stale:
-            self.latent = self.encode(depth_mm)
-        if force is not None and not force_stale:
-            self.force = np.asarray(force, dtype=np.float64)
-        response = np.concatenate([self.force, self.latent])[None]
-        motion, pose, _, state = self.model.step(np.asarray(action, dtype=np.float64)[None],
-                                                 response, self.state)
-        if not (np.all(np.isfinite(motion)) and np.all(np.isfinite(pose))
-                and all(np.all(np.isfinite(a)) for part in state for a in part)):
-            self.reset()
-            return False, depth_stale, force_stale
-        self.state = state
-        self.robot = compose_poses(self.robot, motion[0])
-        self.pose = pose[0]
-        self.step_index += 1
-        self.response = response[0]
-        return True, depth_stale, force_stale
-
-    def rollout(self, action):
-        """Closed-loop prediction of the person's path (horizon, 3) in the episode frame."""
-        state, robot = self.state, self.robot.copy()
-        response = self.response[None]
-        path = []
-        for _ in range(self.horizon_steps):
-            motion, pose, response, state = self.model.step(
-                np.asarray(action, dtype=np.float64)[None], response, state)
-            robot = compose_poses(robot, motion[0])
-            path.append(compose_poses(robot, pose[0]))
-        return np.array(path)
-
-    def hidden(self):
-        return self.model.hidden_values(self.state)[0]
 
 
 class HppnNode(Node):
@@ -125,12 +58,25 @@ class HppnNode(Node):
         horizon_s = d(self, 'horizon_s', 2.0, 'length of the predicted path, s')
         self.episode_frame = d(self, 'episode_frame', 'hppn_episode',
                                'frame of the dead-reckoned poses (robot at episode start)')
+        self.depth_shape = (d(self, 'depth_height_px', paper.DEPTH_HEIGHT_PX,
+                              "accepted depth image height, px (the Xtion's)"),
+                            d(self, 'depth_width_px', paper.DEPTH_WIDTH_PX,
+                              "accepted depth image width, px (the Xtion's)"))
+        self.max_wheel_radps = d(self, 'max_wheel_radps', MAX_WHEEL_RADPS,
+                                 'commands beyond this |wheel| rad/s are refused, as the '
+                                 'driver refuses them')
         model, vae = check_pair(hppn_path, vae_path)
         torch.set_num_threads(1)
-        self.core = LiveHppn(model, vae, stale, int(round(horizon_s / self.step_s)))
-        self.action = np.zeros(2)
+        self.core = LiveHppn(model, vae, stale, int(round(horizon_s / self.step_s)),
+                             self.depth_shape)
+        self.action = self.action_t = None
         self.force = self.force_t = self.depth = self.depth_t = None
-        self.last = {'ok': True, 'depth_stale': True, 'force_stale': True, 'step_ms': 0.0}
+        self.depth_refused_t = None
+        self.refused = {'depth': 0, 'command': 0, 'force': 0}
+        self.refusal = {}
+        self.step_errors = 0
+        self.last = {'ok': True, 'depth_stale': True, 'force_stale': True, 'action_stale': True,
+                     'step_ms': 0.0, 'error': ''}
         self.state_pub = self.create_publisher(HppnState, 'hppn/state', ros_util.COMMAND_QOS)
         self.response_pub = self.create_publisher(HumanResponse, 'hppn/response',
                                                   ros_util.COMMAND_QOS)
@@ -147,24 +93,40 @@ class HppnNode(Node):
         self.get_logger().info(f'HPPN {hppn_path} with VAE {vae_path}; stepping every '
                                f'{self.step_s:.2f} s')
 
+    def _refuse(self, kind, reason):
+        """Count and log a refused input (WARN, at most once a second per kind)."""
+        self.refused[kind] += 1
+        self.refusal[kind] = reason
+        self.get_logger().warn(f'refused {kind} #{self.refused[kind]}: {reason}',
+                               throttle_duration_sec=1.0)
+
     def _on_cmd(self, msg: WheelCommand):
-        values = (msg.left_wheel_radps, msg.right_wheel_radps)
-        if all(math.isfinite(v) for v in values):
-            self.action = np.zeros(2) if msg.stop_degree > paper.STOP_THRESHOLD else \
-                np.array(values)
+        try:
+            action = judge_command(msg.left_wheel_radps, msg.right_wheel_radps,
+                                   msg.stop_degree, self.max_wheel_radps)
+        except BadInput as err:
+            # The driver stops the base on a refused command: the action is zero.
+            self._refuse('command', f'{err}; taken as a stop')
+            action = np.zeros(2)
+        self.action, self.action_t = action, time.monotonic()
 
     def _on_force(self, msg: WrenchStamped):
         f = (msg.wrench.force.x, msg.wrench.force.y)
         if all(math.isfinite(v) for v in f):
             self.force, self.force_t = np.array(f), time.monotonic()
+        else:
+            self._refuse('force', f'non-finite force {f}')
 
     def _on_depth(self, msg: Image):
-        if msg.encoding != '16UC1':
-            self.get_logger().error(f'depth encoding {msg.encoding!r} refused; expected 16UC1')
+        try:
+            image = depth_image(msg.height, msg.width, msg.encoding, msg.is_bigendian, msg.step,
+                                msg.data, self.depth_shape)
+        except BadInput as err:
+            self.depth_refused_t = time.monotonic()
+            self._refuse('depth', f'depth image {err}')
             return
-        self.depth = np.frombuffer(bytes(msg.data), dtype=np.uint16).reshape(msg.height,
-                                                                             msg.width)
-        self.depth_t = time.monotonic()
+        self.depth, self.depth_t = image, time.monotonic()
+        self.depth_refused_t = None
 
     def _on_episode(self, msg: EpisodeEvent):
         if msg.event == EpisodeEvent.START:
@@ -174,13 +136,30 @@ class HppnNode(Node):
     def _age(self, t):
         return math.inf if t is None else (time.monotonic() - t) / self.step_s
 
+    def _depth_age(self):
+        """Age of the newest depth image in steps; inf when the newest one was refused."""
+        return math.inf if self.depth_refused_t is not None else self._age(self.depth_t)
+
     def _step(self):
+        try:
+            self._step_once()
+        except Exception as err:  # a bug or an input no check foresaw must not kill the node
+            self.step_errors += 1
+            self.core.reset()
+            self.last = dict(self.last, ok=False, error=f'{type(err).__name__}: {err}')
+            self.get_logger().error(f'HPPN step failed ({type(err).__name__}: {err}); state '
+                                    'reset, nothing published this step')
+            self._publish_diagnostics()
+
+    def _step_once(self):
         began = time.perf_counter()
-        ok, depth_stale, force_stale = self.core.step(
-            self.action, self.force, self.depth, self._age(self.depth_t), self._age(self.force_t))
-        self.last = {'ok': ok, 'depth_stale': depth_stale, 'force_stale': force_stale,
-                     'step_ms': 1e3 * (time.perf_counter() - began)}
-        if not ok:
+        result = self.core.step(self.action, self.force, self.depth, self._depth_age(),
+                                self._age(self.force_t), self._age(self.action_t))
+        self.last = {'ok': result.ok, 'depth_stale': result.depth_stale,
+                     'force_stale': result.force_stale, 'action_stale': result.action_stale,
+                     'step_ms': 1e3 * (time.perf_counter() - began),
+                     'error': '' if result.ok else 'non-finite HPPN output'}
+        if not result.ok:
             self.get_logger().error('HPPN produced a non-finite value; state reset, nothing '
                                     'published this step')
             self._publish_diagnostics()
@@ -191,16 +170,17 @@ class HppnNode(Node):
                         human_x_m=float(c.pose[0]), human_y_m=float(c.pose[1]),
                         human_theta_rad=float(c.pose[2]), robot_x_m=float(c.robot[0]),
                         robot_y_m=float(c.robot[1]), robot_theta_rad=float(c.robot[2]),
-                        depth_stale=depth_stale, force_stale=force_stale)
+                        depth_stale=result.depth_stale, force_stale=result.force_stale,
+                        action_stale=result.action_stale)
         msg.header.stamp = stamp
         msg.header.frame_id = 'base_link'
         self.state_pub.publish(msg)
         resp = HumanResponse(force_x_n=float(c.response[0]), force_y_n=float(c.response[1]),
                              depth_latent=c.response[2:].astype(np.float32),
-                             depth_stale=depth_stale, force_stale=force_stale)
+                             depth_stale=result.depth_stale, force_stale=result.force_stale)
         resp.header = msg.header
         self.response_pub.publish(resp)
-        rollout = c.rollout(self.action)
+        rollout = c.rollout()
         if np.all(np.isfinite(rollout)):
             path = Path()
             path.header.stamp = stamp
@@ -213,23 +193,31 @@ class HppnNode(Node):
                 pose.pose.orientation.w = math.cos(theta / 2.0)
                 path.poses.append(pose)
             self.path_pub.publish(path)
-        if depth_stale or force_stale:
+        if result.depth_stale or result.force_stale or result.action_stale:
             self._publish_diagnostics()
 
     def _publish_diagnostics(self):
         last = self.last
-        stale = [name for name, flag in (('depth', last['depth_stale']),
-                                         ('force', last['force_stale'])) if flag]
+        stale = [name for name in ('depth', 'force', 'action') if last[f'{name}_stale']]
         if not last['ok']:
-            level, message = ros_util.ERROR, 'non-finite HPPN output; state reset'
+            level, message = ros_util.ERROR, f'{last["error"]}; state reset'
         elif stale:
-            level, message = ros_util.WARN, f'stale input: {", ".join(stale)} (held)'
+            held = 'held' if stale != ['action'] else 'zero action'
+            message = f'stale input: {", ".join(stale)} ({held})'
+            if 'depth' in stale and self.depth_refused_t is not None:
+                message += f'; refused {self.refusal["depth"]}'
+            level = ros_util.WARN
         else:
             level, message = ros_util.OK, 'stepping'
-        self.diag_pub.publish(ros_util.diagnostic(self, 'hppn', level, message, {
-            'step': self.core.step_index, 'step_ms': last['step_ms'],
-            'depth_age_steps': self._age(self.depth_t),
-            'force_age_steps': self._age(self.force_t)}))
+        values = {'step': self.core.step_index, 'step_ms': last['step_ms'],
+                  'depth_age_steps': self._depth_age(),
+                  'force_age_steps': self._age(self.force_t),
+                  'action_age_steps': self._age(self.action_t),
+                  'step_errors': self.step_errors}
+        for kind, count in self.refused.items():
+            values[f'{kind}_refused'] = count
+            values[f'last_{kind}_refusal'] = self.refusal.get(kind, '')
+        self.diag_pub.publish(ros_util.diagnostic(self, 'hppn', level, message, values))
 
 
 def main(args=None):

@@ -2,12 +2,19 @@
 
 hppn_node wires it to topics; a benchmark, the policy controller's tests or the
 virtual human can use it without importing a node. check_pair refuses an HPPN
-and a VAE that were not trained together.
+and a VAE that were not trained together. depth_image and judge_command are
+the node's input checks: a malformed depth image or a command the driver
+would refuse is a BadInput with its reason, never an exception that kills the
+node, and never fresh input.
 """
+
+from dataclasses import dataclass
+import math
 
 import numpy as np
 import torch
 
+from guide_common import paper
 from guide_common.geometry import compose_poses
 from guide_hppn import checkpoint
 from guide_hppn.checkpoint import CheckpointError, load_raw
@@ -43,11 +50,75 @@ def check_pair(hppn_path, vae_path):
     return model, vae
 
 
+DEPTH_ENCODING = '16UC1'
+DEPTH_SHAPE = (paper.DEPTH_HEIGHT_PX, paper.DEPTH_WIDTH_PX)
+"""(height, width) of the live depth image: the Xtion's 640 x 480."""
+MAX_WHEEL_RADPS = 5.0
+"""The B2 driver's wheel-speed limit, rad/s (guide_drivers.limits.MAX_WHEEL_RADPS)."""
+
+
+class BadInput(ValueError):
+    """An input message refused; the message says why."""
+
+
+def depth_image(height, width, encoding, is_bigendian, step, data,
+                shape=DEPTH_SHAPE) -> np.ndarray:
+    """Return the (height, width) uint16 mm array of a sensor_msgs/Image, or raise BadInput.
+
+    Refused: an encoding other than 16UC1, big-endian data, a size other than
+    shape, a row step other than width * 2, a data length other than
+    height * step.
+    """
+    if encoding != DEPTH_ENCODING:
+        raise BadInput(f'encoding {encoding!r}, expected {DEPTH_ENCODING!r}')
+    if is_bigendian:
+        raise BadInput('big-endian data, expected little-endian 16UC1')
+    if (height, width) != tuple(shape):
+        raise BadInput(f'size {width} x {height}, expected {shape[1]} x {shape[0]}')
+    if step != 2 * width:
+        raise BadInput(f'row step {step} bytes, expected {2 * width}')
+    if len(data) != height * step:
+        raise BadInput(f'{len(data)} data bytes, expected {height} x {step} = {height * step}')
+    return np.frombuffer(bytes(data), dtype='<u2').reshape(height, width).copy()
+
+
+def judge_command(left, right, stop_degree, max_wheel_radps=MAX_WHEEL_RADPS):
+    """Return the action (left, right) the base executes for a wheel command, or raise BadInput.
+
+    A command the driver refuses (non-finite, stop_degree outside [0, 1],
+    |wheel| above max_wheel_radps) raises; a stop request is a zero action.
+    """
+    values = (left, right, stop_degree)
+    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
+        raise BadInput(f'non-finite command (left={left}, right={right}, '
+                       f'stop_degree={stop_degree})')
+    if not 0.0 <= stop_degree <= 1.0:
+        raise BadInput(f'stop_degree {stop_degree} outside [0, 1]')
+    if max(abs(left), abs(right)) > max_wheel_radps:
+        raise BadInput(f"wheel speed ({left:.3f}, {right:.3f}) rad/s beyond the driver's "
+                       f'{max_wheel_radps} rad/s')
+    if stop_degree > paper.STOP_THRESHOLD:
+        return np.zeros(2)
+    return np.array([left, right], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one live step did; the flags say which inputs it could not use fresh."""
+
+    ok: bool
+    depth_stale: bool
+    force_stale: bool
+    action_stale: bool
+
+
 class LiveHppn:
     """The node's core without ROS: inputs in, one HPPN step, state and rollout out."""
 
-    def __init__(self, model: NumpyHppn, vae, stale_steps: int = 2, horizon_steps: int = 8):
+    def __init__(self, model: NumpyHppn, vae, stale_steps: int = 2, horizon_steps: int = 8,
+                 depth_shape=DEPTH_SHAPE):
         self.model = model
+        self.depth_shape = tuple(depth_shape)
         self.vae = vae
         self.stale_steps = stale_steps
         self.horizon_steps = horizon_steps
@@ -61,6 +132,7 @@ class LiveHppn:
         self.pose = np.zeros(3)
         self.latent = np.zeros(self.latent_size)
         self.force = np.zeros(2)
+        self.action = np.zeros(2)
         self.response = np.zeros(2 + self.latent_size)
 
     @torch.no_grad()
@@ -68,30 +140,48 @@ class LiveHppn:
         x = torch.as_tensor(downsample(depth_mm))[None, None]
         return self.vae.encode(x)[0][0].numpy().astype(np.float64)
 
-    def step(self, action, force, depth_mm, depth_age_steps, force_age_steps):
-        """Advance one step; return (ok, depth_stale, force_stale)."""
-        depth_stale = depth_mm is None or depth_age_steps > self.stale_steps
-        force_stale = force is None or force_age_steps > self.stale_steps
-        if depth_mm is not None and not depth_stale:
+    def step(self, action, force, depth_mm, depth_age_steps, force_age_steps,
+             action_age_steps=0.0) -> StepResult:
+        """Advance one step from the newest inputs and their ages (in steps).
+
+        An input older than stale_steps (or None, or malformed) is stale: the
+        depth latent and force are held, and a stale action is taken as zero,
+        since the driver's watchdog has stopped the base by then. A non-finite
+        output resets the state and returns ok False.
+        """
+        depth_ok = (isinstance(depth_mm, np.ndarray) and depth_mm.dtype == np.uint16
+                    and depth_mm.shape == self.depth_shape)
+        depth_stale = not depth_ok or not depth_age_steps <= self.stale_steps
+        force_ok = force is not None and np.shape(force) == (2,) and bool(
+            np.all(np.isfinite(force)))
+        force_stale = not force_ok or not force_age_steps <= self.stale_steps
+        action_ok = action is not None and np.shape(action) == (2,) and bool(
+            np.all(np.isfinite(action)))
+        action_stale = not action_ok or not action_age_steps <= self.stale_steps
+        if not depth_stale:
             self.latent = self.encode(depth_mm)
-        if force is not None and not force_stale:
+        if not force_stale:
             self.force = np.asarray(force, dtype=np.float64)
+        self.action = np.zeros(2) if action_stale else np.asarray(action, dtype=np.float64)
         response = np.concatenate([self.force, self.latent])[None]
-        motion, pose, _, state = self.model.step(np.asarray(action, dtype=np.float64)[None],
-                                                 response, self.state)
+        motion, pose, _, state = self.model.step(self.action[None], response, self.state)
         if not (np.all(np.isfinite(motion)) and np.all(np.isfinite(pose))
                 and all(np.all(np.isfinite(a)) for part in state for a in part)):
             self.reset()
-            return False, depth_stale, force_stale
+            return StepResult(False, depth_stale, force_stale, action_stale)
         self.state = state
         self.robot = compose_poses(self.robot, motion[0])
         self.pose = pose[0]
         self.step_index += 1
         self.response = response[0]
-        return True, depth_stale, force_stale
+        return StepResult(True, depth_stale, force_stale, action_stale)
 
-    def rollout(self, action):
-        """Closed-loop prediction of the person's path (horizon, 3) in the episode frame."""
+    def rollout(self, action=None):
+        """Closed-loop prediction of the person's path (horizon, 3) in the episode frame.
+
+        action is held over the horizon; None holds the action the last step used.
+        """
+        action = self.action if action is None else action
         start = Start(self.state, self.response[None], self.robot[None],
                       compose_poses(self.robot, self.pose)[None])
         actions = np.broadcast_to(np.asarray(action, dtype=np.float64),
