@@ -1,39 +1,223 @@
-"""Offline collection speed: episodes/s, frames/s, bytes/frame, and the paper-sized projection.
+"""Offline collection speed, old path against new, in one run; PNG level; paper-sized projection.
 
-Prints ratios from one run on this machine (machines are noisy; compare runs made together).
+Writes the same sessions (2 participants, EPISODES episodes each, full 640 x 480
+depth, PNG, mcap) four ways: the new path and the pre-#13 path (the reference
+renderer and handle loop kept in src/guide_drivers/test/reference_old.py,
+patched in), each on one job and on two. Prints depth frames/s for each, the
+new/old ratios, bytes per frame, the PNG encode's size and time per
+compression level on rendered frames, and the projected time and size of the
+paper-sized dataset (11 participants x 140 episodes); ends with one JSON line.
+
+The machine is shared and noisy: compare figures of one run only.
+Usage: python bench/bench_collect.py [EPISODES]
 """
 
+import contextlib
+import json
+import multiprocessing
 import pathlib
 import sys
 import tempfile
+import time
+
+import numpy as np
 
 from guide_common import paper
-from guide_sim.collect import collect
+from guide_common.depth_codec import encode_png
+from guide_sim import collect as collect_module
+from guide_sim.collect import Summary, collect, collect_session
+from guide_sim.participant import participant_traits
 
-EPISODES = int(sys.argv[1]) if len(sys.argv) > 1 else 4
+REFERENCE = pathlib.Path(__file__).resolve().parents[1] / 'src' / 'guide_drivers' / 'test'
+EPISODES = int(sys.argv[1]) if len(sys.argv) > 1 else 3
+PARTICIPANTS = 2
+SEED = 0
+TARGET_MIN = 15.0
+PNG_LEVELS = (0, 1, 2, 3)
+
+
+def _reference():
+    if str(REFERENCE) not in sys.path:
+        sys.path.insert(0, str(REFERENCE))
+    import reference_old
+
+    return reference_old
+
+
+class _OldHandleSim:
+    """The pre-#13 world handle: the old device, stepped by the old Python loop."""
+
+    def __init__(self, spring=None, haptic_dt_s: float = 0.002):
+        from guide_drivers.spring import Spring2D
+        from guide_sim.world import SimClock
+
+        self.ref = _reference()
+        self.clock = SimClock()
+        self.spring = spring or Spring2D()
+        self.haptic_dt_s = haptic_dt_s
+        self.reset()
+
+    def advance(self, duration_s, hand_force_n):
+        self.ref.old_handle_advance(self.device, self.clock, self.spring, duration_s,
+                                    hand_force_n, self.haptic_dt_s)
+
+    def user_force_n(self):
+        return self.spring.user_force(self.device.position_m())
+
+    def reset(self):
+        self.device = self.ref.OldSimulatedOmega7(max_force_n=self.spring.max_force_n,
+                                                  clock=self.clock)
+        self.device.open()
+
+
+def _patch_old():
+    """Swap the pre-#13 renderer and handle into this process's collection path."""
+    from guide_sim import participant, world
+
+    ref = _reference()
+    world.HandleSim = _OldHandleSim
+
+    def old_scene(self, robot):
+        dx, dy, dth = robot.relative(self.torso_pose())
+        return (dx, dy, dth, ref.OldBody(half_width_m=self.traits.torso_half_width_m),
+                self.traits.hand_side)
+
+    def old_render(scene, camera, rng=None, step=1):
+        x, y, theta, body, hand_side = scene
+        return ref.old_render_depth(x, y, theta, cam=camera, body=body, hand_side=hand_side,
+                                    rng=rng, step=step)
+
+    participant.Participant.depth_scene = old_scene
+    collect_module.render_scene = old_render
+
+
+@contextlib.contextmanager
+def _old_path_here():
+    from guide_sim import participant, world
+
+    saved = (world.HandleSim, participant.Participant.depth_scene, collect_module.render_scene)
+    _patch_old()
+    try:
+        yield
+    finally:
+        world.HandleSim, participant.Participant.depth_scene, collect_module.render_scene = \
+            saved
+
+
+def _old_session(args):
+    out, index = args
+    return collect_session(out / participant_traits(SEED, index).participant_id, SEED, index,
+                           EPISODES)
+
+
+def run(out, jobs: int, old: bool) -> Summary:
+    """Collect PARTICIPANTS x EPISODES into out, on `jobs` processes, by the old or new path."""
+    if not old:
+        return collect(out, PARTICIPANTS, EPISODES, seed=SEED, show_progress=False, jobs=jobs)
+    began = time.perf_counter()
+    if jobs == 1:
+        with _old_path_here():
+            sessions = [_old_session((out, i)) for i in range(PARTICIPANTS)]
+    else:  # as collect(jobs=2) does it: spawned workers, one session each
+        context = multiprocessing.get_context('spawn')
+        with context.Pool(jobs, initializer=_patch_old) as pool:
+            sessions = pool.map(_old_session, [(out, i) for i in range(PARTICIPANTS)],
+                                chunksize=1)
+    total = Summary()
+    for s in sessions:
+        total.participants += 1
+        total.episodes += s.episodes
+        total.steps += s.steps
+        total.frames += s.frames
+        total.bytes += s.bytes
+    total.seconds = time.perf_counter() - began
+    return total
+
+
+def png_levels(frames=12, repeats=3):
+    """Return {level: (bytes per frame, ms per frame)} of encode_png on rendered frames."""
+    from guide_sim.world import World
+
+    world = World(participant_traits(SEED, 0), np.random.default_rng(0))
+    world.start_episode()
+    rng = np.random.default_rng(1)
+    images = []
+    for k in range(frames):
+        world.robot.command(3.0 + 0.1 * k, 3.5)
+        for _ in range(5):
+            world.step()
+        images.append(collect_module.render_scene(world.person.depth_scene(world.robot.pose),
+                                                  collect_module.CameraModel(), rng=rng))
+    out = {}
+    for level in PNG_LEVELS:
+        sizes = [len(encode_png(img, level)) for img in images]
+        best = np.inf
+        for _ in range(repeats):
+            began = time.perf_counter()
+            for img in images:
+                encode_png(img, level)
+            best = min(best, (time.perf_counter() - began) / len(images))
+        out[level] = (float(np.mean(sizes)), best * 1e3)
+    return out
 
 
 def main():
+    paper_sessions = paper.PAPER_PARTICIPANTS
+    paper_episodes = paper_sessions * paper.PAPER_EPISODES_PER_PARTICIPANT
+    results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        one = collect(pathlib.Path(tmp) / 'one', participants=2, episodes=EPISODES,
-                      show_progress=False, jobs=1)
-        two = collect(pathlib.Path(tmp) / 'two', participants=2, episodes=EPISODES,
-                      show_progress=False, jobs=2)
-    paper_episodes = paper.PAPER_PARTICIPANTS * paper.PAPER_EPISODES_PER_PARTICIPANT
-    frames_per_episode = one.frames / one.episodes
-    print('bench_collect: offline collection (full 640 x 480 depth, PNG, mcap)')
-    print(f'  1 job : {one.line()}')
-    print(f'  2 jobs: {two.line()}')
-    print(f'  parallel speed-up: {one.seconds / two.seconds:.2f}x on 2 jobs')
-    for name, s in (('1 job', one), ('2 jobs', two)):
-        hours = paper_episodes / (s.episodes / s.seconds) / 3600.0
-        gigabytes = paper_episodes * frames_per_episode * s.bytes / s.frames / 1e9
-        print(f'  paper-sized dataset ({paper.PAPER_PARTICIPANTS} x '
-              f'{paper.PAPER_EPISODES_PER_PARTICIPANT} = {paper_episodes} episodes, '
-              f'~{paper_episodes * frames_per_episode / 1e3:.0f}K frames) with {name}: '
-              f'{hours:.2f} h, {gigabytes:.1f} GB')
-    print(f'  real time ratio: {one.steps * paper.STEP_S / one.seconds:.1f}x faster than the '
-          f'robot (1 job)')
+        for old in (True, False):
+            for jobs in (1, 2):
+                name = f'{"old" if old else "new"}_{jobs}'
+                results[name] = run(pathlib.Path(tmp) / name, jobs, old)
+    levels = png_levels()
+    fps = {k: s.frames / s.seconds for k, s in results.items()}
+    new1, new2 = results['new_1'], results['new_2']
+    frames_per_episode = new1.frames / new1.episodes
+    paper_frames = paper_episodes * frames_per_episode
+    bytes_per_frame = new2.bytes / new2.frames
+    # Sessions are the unit of parallel work: 11 sessions on 2 jobs are 5 rounds of two,
+    # then one session alone (at the one-job rate).
+    session_frames = paper_frames / paper_sessions
+    pairs, alone = divmod(paper_sessions, 2)
+    projected_s = pairs * 2 * session_frames / fps['new_2'] + alone * session_frames / fps['new_1']
+    balanced_s = paper_frames / fps['new_2']
+    print(f'bench_collect: offline collection, {PARTICIPANTS} participants x {EPISODES} '
+          f'episodes, full 640 x 480 depth, PNG level 1, mcap')
+    for k, s in results.items():
+        print(f'  {k.replace("_", " path, ")} job(s): {s.line()}')
+    print(f'  new/old: {fps["new_1"] / fps["old_1"]:.2f}x on 1 job, '
+          f'{fps["new_2"] / fps["old_2"]:.2f}x on 2 jobs; 2 jobs/1 job: '
+          f'{fps["old_2"] / fps["old_1"]:.2f}x old, {fps["new_2"] / fps["new_1"]:.2f}x new')
+    print('  PNG encode per compression level (rendered frames; the bag uses level 1):')
+    for level, (size, ms) in levels.items():
+        print(f'    level {level}: {size / 1e3:6.1f} KB/frame, {ms:5.2f} ms/frame, '
+              f'{paper_frames * size / 1e9:5.1f} GB for the paper-sized dataset')
+    print(f'  paper-sized dataset ({paper.PAPER_PARTICIPANTS} x '
+          f'{paper.PAPER_EPISODES_PER_PARTICIPANT} = {paper_episodes} episodes, '
+          f'~{paper_frames / 1e3:.0f}K frames, {paper_frames * bytes_per_frame / 1e9:.1f} GB):')
+    print(f'    new path on 2 jobs: {projected_s / 60:.1f} min ({pairs} rounds of two sessions, '
+          f'{alone} alone; {balanced_s / 60:.1f} min if perfectly balanced); target '
+          f'<= {TARGET_MIN:.0f} min, >= {paper_frames / (TARGET_MIN * 60):.0f} frames/s')
+    print(f'    old path on 2 jobs: {paper_frames / fps["old_2"] / 60:.1f} min (balanced)')
+    figures = {
+        'bench': 'collect', 'participants': PARTICIPANTS, 'episodes': EPISODES,
+        'frames_per_s_old_1job': round(fps['old_1'], 1),
+        'frames_per_s_old_2jobs': round(fps['old_2'], 1),
+        'frames_per_s_new_1job': round(fps['new_1'], 1),
+        'frames_per_s_new_2jobs': round(fps['new_2'], 1),
+        'ratio_new_old_1job': round(fps['new_1'] / fps['old_1'], 2),
+        'ratio_new_old_2jobs': round(fps['new_2'] / fps['old_2'], 2),
+        'bytes_per_frame': round(bytes_per_frame),
+        'png_levels': {str(k): {'bytes': round(v[0]), 'ms': round(v[1], 2)}
+                       for k, v in levels.items()},
+        'paper_frames': round(paper_frames),
+        'paper_minutes_2jobs': round(projected_s / 60, 1),
+        'paper_minutes_2jobs_balanced': round(balanced_s / 60, 1),
+        'paper_gb': round(paper_frames * bytes_per_frame / 1e9, 1),
+        'target_frames_per_s_2jobs': round(paper_frames / (TARGET_MIN * 60)),
+    }
+    print(json.dumps(figures))
 
 
 if __name__ == '__main__':

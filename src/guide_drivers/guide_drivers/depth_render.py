@@ -244,6 +244,9 @@ def _render_spheres(depth, box, spheres, cam, ax, ay, ray_sq):
         r0, r1 = _slope_range(ay, lo_v, hi_v)
         if c1 <= c0 or r1 <= r0:
             continue
+        block = depth[r0:r1, c0:c1]
+        if block.max() <= near:
+            continue  # hidden behind what is already there
         bx, by = ax[c0:c1], ay[r0:r1]
         # Ray (ax, ay, 1) * t meets the sphere where aq t^2 - 2 bq t + cq = 0;
         # where it misses, the root is NaN and fmin keeps what was there.
@@ -256,7 +259,6 @@ def _render_spheres(depth, box, spheres, cam, ax, ay, ray_sq):
             np.sqrt(dq, out=dq)
         bq -= dq
         bq /= aq
-        block = depth[r0:r1, c0:c1]
         np.fmin(block, bq, out=block, casting='unsafe')
         box.add(r0, r1, c0, c1)
 
@@ -327,7 +329,8 @@ def sense(depth_m, box, cam: CameraModel, noise: SensorNoise | None, rng, shadow
         d = depth_m[region]
         if d.size == 0:
             continue
-        valid = (d >= lo_m) & (d <= hi_m)
+        valid = d >= lo_m
+        valid &= d <= hi_m
         z = d * np.float32(1000.0)
         if noise is not None:
             n = standard_normal_f32(rng, d.shape)
@@ -336,9 +339,11 @@ def sense(depth_m, box, cam: CameraModel, noise: SensorNoise | None, rng, shadow
             n *= z
             with np.errstate(invalid='ignore'):  # inf (sky) + inf * noise
                 z += n
-        valid &= (z >= lo_mm) & (z <= hi_mm)
+        with np.errstate(invalid='ignore'):
+            valid &= z >= lo_mm
+            valid &= z <= hi_mm
         np.rint(z, out=z)
-        z[~valid] = 0.0
+        np.copyto(z, 0.0, where=~valid)
         out[region] = z
     if noise is None:
         return out
@@ -346,14 +351,14 @@ def sense(depth_m, box, cam: CameraModel, noise: SensorNoise | None, rng, shadow
         # Projector shadow: pixels just right of a jump to a farther surface lose depth.
         # Rows outside the box are floor or sky, constant along the row: no jumps.
         c0, c1 = max(0, box[2] - 1), min(cols, box[3] + shadow_px)
-        d = depth_m[box[0]:box[1], c0:c1]
-        d = np.where(np.isfinite(d), d, np.float32(99.0))
+        # Sky reads 99 m (anything beyond the person does: a jump only needs the near side).
+        d = np.minimum(depth_m[box[0]:box[1], c0:c1], np.float32(99.0))
         jump = np.zeros(d.shape, dtype=bool)
-        jump[:, 1:] = (d[:, 1:] - d[:, :-1]) > 0.15
+        np.greater(d[:, 1:] - d[:, :-1], 0.15, out=jump[:, 1:])
         shadow = jump.copy()
         for k in range(1, shadow_px):
             shadow[:, k:] |= jump[:, :-k]
-        out[box[0]:box[1], c0:c1][shadow] = 0
+        np.copyto(out[box[0]:box[1], c0:c1], 0, where=shadow)
     if noise.dropout > 0:
         out.reshape(-1)[_bernoulli_positions(rng, out.size, noise.dropout)] = 0
     return out

@@ -20,7 +20,7 @@ from guide_common import paper
 from guide_common.bag_writer import SessionWriter
 from guide_common.depth_codec import encode_png
 from guide_common.messages import MessageFactory
-from guide_drivers.depth_render import Body, CameraModel, render_depth
+from guide_drivers.depth_render import CameraModel, render_scene
 from guide_sim.participant import episode_rng, participant_traits
 from guide_sim.random_guidance import GuidanceConfig, episode_actions, session_rng
 from guide_sim.world import World
@@ -48,7 +48,7 @@ class Summary:
                 f'{self.bytes / max(self.frames, 1):.0f} bytes/frame)')
 
 
-def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, body, last):
+def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, last):
     """Write what the sensors see at stamp_ns: mocap, handle force, depth, odometry, motion.
 
     Returns (odometry pose, stamp_ns): where the next step's robot motion starts.
@@ -60,9 +60,7 @@ def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, body
         factory.pose_stamped(stamp_ns, person.torso_pose()), layout.MOCAP_HUMAN))
     writer.write(layout.HANDLE_FORCE, stamp_ns, factory.serialize(
         factory.wrench(stamp_ns, world.handle.user_force_n()), layout.HANDLE_FORCE))
-    rel = world.person_in_robot_frame()
-    depth = render_depth(rel.x_m, rel.y_m, rel.theta_rad, cam=camera, body=body,
-                         hand_side=person.traits.hand_side, rng=rng, step=depth_step)
+    depth = render_scene(person.depth_scene(robot.pose), camera, rng=rng, step=depth_step)
     writer.write(layout.DEPTH, stamp_ns, factory.serialize(
         factory.compressed_depth(stamp_ns, encode_png(depth)), layout.DEPTH))
     odo = robot.odometry
@@ -84,7 +82,7 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
     world = World(traits, np.random.default_rng([seed, participant_index, 1]))
     actions_rng = session_rng(seed, participant_index)
     depth_rng = np.random.default_rng([seed, participant_index, 2])
-    camera, body = CameraModel(), Body(half_width_m=traits.torso_half_width_m)
+    camera = CameraModel()
     factory = MessageFactory()
     event = factory.store.types[layout.TOPICS[layout.EPISODE]]
     step_ns = int(round(paper.STEP_S * 1e9))
@@ -99,7 +97,7 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
             last = None
             for left, right in actions:
                 last = record_state(writer, factory, world, t_ns, depth_rng, depth_step, camera,
-                                    body, last)
+                                    last)
                 summary.frames += 1
                 writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
                     factory.wheel_command(t_ns, left, right), layout.WHEEL_CMD))
@@ -107,8 +105,7 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
                 for _ in range(SUBSTEPS):
                     world.step()
                 t_ns += step_ns
-            record_state(writer, factory, world, t_ns, depth_rng, depth_step, camera, body,
-                         last)
+            record_state(writer, factory, world, t_ns, depth_rng, depth_step, camera, last)
             summary.frames += 1
             writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
                 factory.wheel_command(t_ns, 0.0, 0.0, 1.0), layout.WHEEL_CMD))
@@ -126,10 +123,44 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
     return summary
 
 
+_progress_queue = None
+"""In a worker process: where finished episodes are reported (one item per episode)."""
+
+
+def _worker_init(queue):
+    global _progress_queue
+    _progress_queue = queue
+
+
 def _session_job(args):
     out, seed, index, episodes, storage, depth_step, guidance = args
+    report = _progress_queue.put if _progress_queue is not None else None
     return collect_session(out / participant_traits(seed, index).participant_id, seed, index,
-                           episodes, storage, depth_step, guidance)
+                           episodes, storage, depth_step, guidance, progress=report)
+
+
+def _run_parallel(jobs, jobs_args, progress):
+    """Write the sessions in `jobs` worker processes; progress(n) as episodes finish anywhere."""
+    import multiprocessing
+    import queue as queue_module
+
+    context = multiprocessing.get_context('spawn')
+    episodes = context.Queue()
+    with context.Pool(jobs, initializer=_worker_init, initargs=(episodes,)) as pool:
+        pending = pool.map_async(_session_job, jobs_args, chunksize=1)
+        while True:
+            try:
+                progress(episodes.get(timeout=0.2))
+            except queue_module.Empty:
+                if pending.ready():
+                    break
+        sessions = pending.get()
+    while True:  # what was reported after the last look
+        try:
+            progress(episodes.get_nowait())
+        except queue_module.Empty:
+            break
+    return sessions
 
 
 def collect(out_dir, participants: int, episodes: int, seed: int = 0, storage='mcap',
@@ -137,7 +168,8 @@ def collect(out_dir, participants: int, episodes: int, seed: int = 0, storage='m
             jobs: int = 1, guidance: GuidanceConfig = GuidanceConfig()) -> Summary:
     """Write a dataset: one session bag per participant, and participants.json.
 
-    jobs > 1 writes that many sessions at once in worker processes.
+    jobs > 1 writes that many sessions at once in worker processes; the progress
+    bar counts episodes over all of them. The bags do not depend on jobs.
     """
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -150,23 +182,16 @@ def collect(out_dir, participants: int, episodes: int, seed: int = 0, storage='m
     if show_progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=participants * episodes if jobs == 1 else participants,
-                   unit='episode' if jobs == 1 else 'session', file=sys.stderr)
+        bar = tqdm(total=participants * episodes, unit='episode', file=sys.stderr)
+    progress = bar.update if bar else (lambda n: None)
+    jobs = max(1, min(jobs, participants))
     if jobs > 1:
-        import multiprocessing
-
-        with multiprocessing.get_context('spawn').Pool(jobs) as pool:
-            sessions = []
-            jobs_args = [(out, seed, i, episodes, storage, depth_step, guidance)
-                         for i in indices]
-            for s in pool.imap(_session_job, jobs_args):
-                sessions.append(s)
-                if bar:
-                    bar.update(1)
+        sessions = _run_parallel(jobs, [(out, seed, i, episodes, storage, depth_step, guidance)
+                                        for i in indices], progress)
     else:
         sessions = [collect_session(out / participant_traits(seed, i).participant_id, seed, i,
-                                    episodes, storage, depth_step, guidance,
-                                    progress=bar.update if bar else None) for i in indices]
+                                    episodes, storage, depth_step, guidance, progress=progress)
+                    for i in indices]
     for s in sessions:
         total.participants += 1
         total.episodes += s.episodes

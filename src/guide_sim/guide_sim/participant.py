@@ -11,7 +11,9 @@ the arm (van Beek et al. 2015) and the handle's 500 N/m spring couple it to
 the handle, so the force they feel is the series stiffness times the gap.
 Stepping makes the torso sway sideways once per stride; heading drifts
 slowly (Souman et al. 2009). Every gain, delay and offset is a trait drawn per
-person from the ranges in docs/participants.md. No rclpy here.
+person from the ranges in docs/participants.md. The body the depth camera sees
+(depth_scene: torso with its sway, head, the arms, the hand on the handle) is
+the person's own, from the same traits. No rclpy here.
 """
 
 from collections import deque
@@ -21,6 +23,7 @@ import math
 import numpy as np
 
 from guide_common.geometry import Pose2D, wrap_angle
+from guide_drivers.depth_render import Body, Scene, figure_scene
 
 HANDLE_MOUNT_X_M = -0.25
 """Where the handle's rest point sits on the robot (robot frame x), m."""
@@ -116,6 +119,11 @@ def episode_rng(seed: int, participant_index: int, episode_id: int) -> np.random
     return np.random.default_rng([seed, participant_index, 1, episode_id])
 
 
+def depth_body(traits: Traits) -> Body:
+    """Return the figure the depth camera sees of this person (shoulders from the traits), m."""
+    return Body(half_width_m=traits.torso_half_width_m)
+
+
 def series_stiffness(arm_npm: float, handle_npm: float) -> float:
     return arm_npm * handle_npm / (arm_npm + handle_npm)
 
@@ -133,6 +141,7 @@ class Participant:
         self.rng = rng
         self.dt_s = dt_s
         self.k_series = series_stiffness(traits.arm_stiffness_npm, handle_k_npm)
+        self.body = depth_body(traits)
         self._delay_steps = max(1, int(round(traits.reaction_delay_s / dt_s)))
         self.reset(Pose2D())
 
@@ -158,6 +167,16 @@ class Participant:
     def torso_pose(self) -> Pose2D:
         """Torso centre with its sway, and the walking heading (world)."""
         return self.pose.compose(0.0, self.sway_m(), 0.0)
+
+    def depth_scene(self, robot: Pose2D) -> Scene:
+        """Return what the robot's backward depth camera sees of this person (robot frame).
+
+        The torso (with its sway) where it stands relative to the robot, the head,
+        and the arms: the handle hand at the handle's rest point, the other hanging.
+        """
+        dx, dy, dth = robot.relative(self.torso_pose())
+        return figure_scene(dx, dy, dth, self.body, handle_xy_m=(HANDLE_MOUNT_X_M, 0.0),
+                            hand_side=self.traits.hand_side)
 
     def hand_point(self, mount_xy=None) -> np.ndarray:
         """Where the hand would rest with no pull (world, m).
