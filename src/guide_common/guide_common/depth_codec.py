@@ -20,12 +20,24 @@ class DepthCodecError(ValueError):
     pass
 
 
-def encode_png(depth_mm: np.ndarray, level: int = 1) -> bytes:
+PNG_LEVEL = 1
+"""zlib level of the depth PNGs. Measured on rendered 640 x 480 frames here
+(bench/bench_collect.py): level 0 stores 616 KB a frame; level 1 takes ~4.4 ms
+for ~114 KB; levels 2-3 shrink it by under 7 % for 1.3-2.5x the time."""
+PNG_ENCODE_PARAMS = (cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE,
+                     cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP)
+"""How the PNG is compressed (any PNG decoder reads it): the UP row filter
+instead of libpng's per-row adaptive choice, which took half the encode time
+for no gain on depth, and zlib's run-length strategy (13 % smaller at level 1)."""
+
+
+def encode_png(depth_mm: np.ndarray, level: int = PNG_LEVEL) -> bytes:
     """CompressedDepth bytes of a uint16 image."""
     if depth_mm.dtype != np.uint16 or depth_mm.ndim != 2:
         raise DepthCodecError(f'expected a 2-D uint16 image, got {depth_mm.dtype} '
                               f'{depth_mm.shape}')
-    ok, png = cv2.imencode('.png', depth_mm, [cv2.IMWRITE_PNG_COMPRESSION, level])
+    ok, png = cv2.imencode('.png', depth_mm,
+                           [cv2.IMWRITE_PNG_COMPRESSION, level, *PNG_ENCODE_PARAMS])
     if not ok:
         raise DepthCodecError('PNG encoding failed')
     return _HEADER.pack(_PNG_FORMAT, 0.0, 0.0) + png.tobytes()
