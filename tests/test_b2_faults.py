@@ -157,8 +157,9 @@ def test_4_a_healthy_moving_base_reports_ok(launcher, probe, b2, diagnostics):
     cmd = commander(probe)
     drive_until_moving(cmd, b2)
     n = len(diagnostics)
-    wait_for(lambda: diagnostic(diagnostics, OK, 'moving', after=n), what='an OK "moving"')
-    assert not diagnostic(diagnostics, ERROR, '', after=n)
+    status = wait_for(lambda: diagnostic(diagnostics, OK, 'moving', after=n),
+                      what='an OK "moving"')
+    assert {kv.key: kv.value for kv in status.values}['cause'] == 'none'
     cmd.silence()
     wait_for(b2.is_stopped, what='the base to stop')
 
