@@ -384,8 +384,8 @@ def standard_normal_f32(rng: np.random.Generator, shape) -> np.ndarray:
     median of one of 2^16 equally likely bins, so its CDF
     equals the normal's at every bin edge: the Kolmogorov distance to the
     normal is at most 2^-16 (1.5e-5), far below what the ~3e5 pixels of a
-    frame can show, and the tails stop at +-4.2 sigma (the normal goes beyond
-    with probability 3e-5).
+    frame can show, and the tails stop at +-4.33 sigma (the normal goes beyond
+    with probability 1.5e-5).
     """
     count = int(np.prod(shape))
     bits = np.frombuffer(rng.bytes(2 * count), dtype='<u2')
