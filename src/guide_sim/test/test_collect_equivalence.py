@@ -1,0 +1,109 @@
+"""The #13 collection path writes what the pre-#13 one wrote, and the same seed the same bag.
+
+The pre-#13 renderer and handle loop (src/guide_drivers/test/reference_old.py)
+are patched into a session; its bag and the new path's are read back and
+compared: the same actions and poses (neither the handle nor the camera acts
+on the world), forces within the old integrator's error, depth within the
+sensor noise.
+"""
+
+import pathlib
+import sys
+
+import numpy as np
+from rosbags.rosbag2 import Reader
+
+from guide_common.dataset import read_dataset
+from guide_sim import collect as collect_module
+from guide_sim import participant, world
+from guide_sim.collect import collect_session
+from guide_sim.random_guidance import GuidanceConfig
+
+REFERENCE = pathlib.Path(__file__).resolve().parents[2] / 'guide_drivers' / 'test'
+SHORT = GuidanceConfig(episode_min_s=4.0, episode_max_s=5.0)
+SIGMA_PER_MM = 1.425e-6
+
+
+def reference():
+    if str(REFERENCE) not in sys.path:
+        sys.path.insert(0, str(REFERENCE))
+    import reference_old
+
+    return reference_old
+
+
+class OldHandleSim:
+    def __init__(self):
+        from guide_drivers.spring import Spring2D
+
+        self.ref = reference()
+        self.clock = world.SimClock()
+        self.spring = Spring2D()
+        self.reset()
+
+    def advance(self, duration_s, hand_force_n):
+        self.ref.old_handle_advance(self.device, self.clock, self.spring, duration_s,
+                                    hand_force_n)
+
+    def user_force_n(self):
+        return self.spring.user_force(self.device.position_m())
+
+    def reset(self):
+        self.device = self.ref.OldSimulatedOmega7(max_force_n=self.spring.max_force_n,
+                                                  clock=self.clock)
+        self.device.open()
+
+
+def old_path(monkeypatch):
+    ref = reference()
+
+    def old_scene(self, robot):
+        dx, dy, dth = robot.relative(self.torso_pose())
+        return dx, dy, dth, self.traits.torso_half_width_m, self.traits.hand_side
+
+    def old_render(scene, camera, rng=None, step=1):
+        x, y, theta, half_width, hand_side = scene
+        return ref.old_render_depth(x, y, theta, cam=camera,
+                                    body=ref.OldBody(half_width_m=half_width),
+                                    hand_side=hand_side, rng=rng, step=step)
+
+    monkeypatch.setattr(world, 'HandleSim', OldHandleSim)
+    monkeypatch.setattr(participant.Participant, 'depth_scene', old_scene)
+    monkeypatch.setattr(collect_module, 'render_scene', old_render)
+
+
+def messages(bag):
+    with Reader(bag) as reader:
+        return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+
+
+def test_the_same_seed_writes_the_same_bag(tmp_path):
+    for name in ('a', 'b'):
+        collect_session(tmp_path / name, seed=6, participant_index=1, episodes=2,
+                        depth_step=4, guidance=SHORT)
+    assert messages(tmp_path / 'a') == messages(tmp_path / 'b')
+
+
+def test_new_and_old_paths_record_the_same_session(tmp_path, monkeypatch):
+    new_bag, old_bag = tmp_path / 'new', tmp_path / 'old'
+    collect_session(new_bag, seed=3, participant_index=2, episodes=2, guidance=SHORT)
+    with monkeypatch.context() as patch:
+        old_path(patch)
+        collect_session(old_bag, seed=3, participant_index=2, episodes=2, guidance=SHORT)
+    new, old = list(read_dataset(new_bag)), list(read_dataset(old_bag))
+    assert [e.episode_id for e in new] == [e.episode_id for e in old] == [0, 1]
+    for a, b in zip(new, old):
+        np.testing.assert_array_equal(a.action, b.action)
+        np.testing.assert_allclose(a.relative_pose, b.relative_pose, atol=1e-9)
+        np.testing.assert_allclose(a.robot_motion, b.robot_motion, atol=1e-9)
+        # Forces: the old Euler loop's error (and its 24-26 periods a step) only.
+        force_error = np.abs(a.force - b.force)
+        assert force_error.max() < 0.25 and force_error.mean() < 0.02
+        assert np.abs(b.force).mean() > 0.5, 'the comparison is not between zeros'
+        # Depth: two draws of the same sensor (see test_depth.py for the per-frame test).
+        da, db = a.depth.astype(float), b.depth.astype(float)
+        both = (da > 0) & (db > 0)
+        mean_z = (da[both] + db[both]) / 2.0
+        z = (da[both] - db[both]) / np.sqrt(2.0 * (SIGMA_PER_MM * mean_z ** 2) ** 2 + 1 / 6)
+        assert abs(z.mean()) < 0.05 and 0.9 < z.std() < 1.1
+        assert abs((da > 0).mean() - (db > 0).mean()) < 0.005
