@@ -26,6 +26,10 @@ class Inputs:
     """Feeds wheel commands and handle forces at 10 Hz and depth images at 4 Hz."""
 
     def __init__(self, probe):
+        self.send_cmd = True
+        self.wheels = (4.0, 3.5)
+        self.bad_images = []
+        self._next_bad = 0
         self.cmd = probe.publisher(WheelCommand, 'wheel_cmd')
         self.force = probe.publisher(WrenchStamped, 'handle/force')
         self.depth = probe.publisher(Image, 'camera/depth/image_raw', SENSOR_QOS)
@@ -37,13 +41,18 @@ class Inputs:
         probe.node.create_timer(0.25, self._tick_depth)
 
     def _tick(self):
-        self.cmd.publish(WheelCommand(left_wheel_radps=4.0, right_wheel_radps=3.5))
+        if self.send_cmd:
+            self.cmd.publish(WheelCommand(left_wheel_radps=self.wheels[0],
+                                          right_wheel_radps=self.wheels[1]))
         wrench = WrenchStamped()
         wrench.wrench.force.x = -3.0
         self.force.publish(wrench)
 
     def _tick_depth(self):
-        if self.send_depth:
+        if self.bad_images:
+            self.depth.publish(self.bad_images[self._next_bad % len(self.bad_images)])
+            self._next_bad += 1
+        elif self.send_depth:
             self.depth.publish(self.image)
 
 
@@ -99,3 +108,80 @@ def test_the_node_refuses_bad_checkpoints_with_a_clear_error(launcher, tiny_mode
     node = start_node(launcher, models)
     assert node.popen.wait(60) == 1
     assert expected in node.text()
+
+
+def bad_images(good: Image):
+    """One malformed depth image of each kind, with the words the node's refusal uses."""
+    data = bytes(good.data)
+    half = np.zeros((240, 320), np.uint16).tobytes()
+    return {
+        '614398 data bytes': Image(height=480, width=640, encoding='16UC1', step=1280,
+                            data=data[:-2]),
+        'size 320 x 240': Image(height=240, width=320, encoding='16UC1', step=640, data=half),
+        'big-endian': Image(height=480, width=640, encoding='16UC1', step=1280, is_bigendian=1,
+                            data=data),
+        'row step': Image(height=480, width=640, encoding='16UC1', step=1300,
+                          data=bytes(480 * 1300)),
+        ' 0 data bytes': Image(height=480, width=640, encoding='16UC1', step=1280, data=b''),
+        'encoding': Image(height=480, width=640, encoding='32FC1', step=2560,
+                          data=bytes(480 * 2560)),
+    }
+
+
+def diag_values(array):
+    return [(s.message, {kv.key: kv.value for kv in s.values}) for s in array.status
+            if s.name.endswith('hppn')]
+
+
+def test_the_node_survives_malformed_depth_and_stale_commands(launcher, probe, tiny_models):
+    states = probe.record(HppnState, 'hppn/state')
+    diagnostics = probe.record(DiagnosticArray, '/diagnostics')
+    node = start_node(launcher, tiny_models)
+    node.wait_line('stepping every 0.25 s')
+    inputs = Inputs(probe)
+    probe.wait_subscribers(inputs.depth)
+    first = probe.wait_message('hppn/state', lambda m: not m.depth_stale and not m.action_stale)
+
+    # A stream of malformed images only: each refused and counted, depth stale, the node lives.
+    kinds = bad_images(inputs.image)
+    inputs.bad_images = list(kinds.values())
+    mark = len(states)
+    probe.wait_message('hppn/state', lambda m: m.depth_stale and not m.force_stale, after=mark)
+
+    def refusals_seen():
+        seen = {v.get('last_depth_refusal', '') for a in diagnostics for _, v in diag_values(a)}
+        return all(any(kind in text for text in seen) for kind in kinds)
+    wait_for(refusals_seen, what='a diagnostic naming each kind of refused depth image')
+    wait_for(lambda: any(int(v.get('depth_refused', 0)) >= 2 * len(kinds)
+                         for a in diagnostics for _, v in diag_values(a)),
+             what='the refusals counted in diagnostics')
+    assert any('stale input: depth' in msg and 'refused depth image' in msg
+               for a in diagnostics for msg, _ in diag_values(a))
+    assert node.popen.poll() is None, f'hppn_node died:\n{node.text()}'
+    node.wait_line('refused depth #')
+    stale = [m for m in states[mark:] if m.depth_stale]
+    assert stale and all(np.all(np.isfinite(m.hidden)) for m in stale)
+
+    # Good images again: the node steps on them as fresh depth.
+    inputs.bad_images = []
+    mark = len(states)
+    fresh = probe.wait_message('hppn/state', lambda m: not m.depth_stale, after=mark)
+    probe.wait_message('hppn/state', lambda m: m.step > fresh.step + 4 and not m.depth_stale,
+                       after=mark)
+    assert fresh.step > first.step
+
+    # No wheel command for more than two steps: the action is stale (the driver has stopped).
+    inputs.send_cmd = False
+    mark = len(states)
+    probe.wait_message('hppn/state', lambda m: m.action_stale, after=mark)
+    wait_for(lambda: any('stale input: action' in msg for a in diagnostics
+                         for msg, _ in diag_values(a)), what='a stale-action diagnostic')
+    inputs.send_cmd = True
+    probe.wait_message('hppn/state', lambda m: not m.action_stale, after=len(states))
+
+    # A command the driver would refuse is refused and counted here too.
+    inputs.wheels = (40.0, 3.5)
+    wait_for(lambda: any(int(v.get('command_refused', 0)) > 0 for a in diagnostics
+                         for _, v in diag_values(a)), what='a refused command in diagnostics')
+    node.wait_line("beyond the driver's 5.0 rad/s; taken as a stop")
+    assert node.popen.poll() is None, f'hppn_node died:\n{node.text()}'

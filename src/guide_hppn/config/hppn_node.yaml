@@ -7,3 +7,6 @@ hppn_node:
     stale_steps: 2                 # inputs older than this many steps are stale (held)
     horizon_s: 2.0                 # length of the predicted path, s
     episode_frame: hppn_episode    # frame of the dead-reckoned poses (robot at episode start)
+    depth_height_px: 480           # accepted depth image height, px (the Xtion's); others refused
+    depth_width_px: 640            # accepted depth image width, px (the Xtion's); others refused
+    max_wheel_radps: 5.0           # |wheel| above this (rad/s, the driver's limit) is refused: a stop

@@ -30,3 +30,6 @@ float64 robot_theta_rad
 bool depth_stale
 # True when the step used a handle force older than two steps (force held).
 bool force_stale
+# True when the step had no valid wheel command newer than two steps: the driver's watchdog
+# has stopped the base by then, so the step used a zero action (stopped), not the last one.
+bool action_stale
