@@ -36,7 +36,7 @@ class Counting:
 
 def _policy(stop_at):
     """Turn left more the further right the person is; stop each episode at its own step."""
-    def policy(k, index, hidden, robot, human):
+    def policy(k, index, hidden, robot, human, response):
         a = np.column_stack([3.5 + 0.2 * np.tanh(hidden[:, 0]), 3.5 + 0.2 * np.sin(robot[:, 2])])
         return a, stop_at[index] <= k
     return policy

@@ -91,11 +91,12 @@ class Rollout:
         return t[None, :] <= self.length[:, None]
 
 
-Policy = Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+Policy = Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray],
                   tuple[np.ndarray, np.ndarray]]
-"""policy(step, index (b,), hidden (b, 144), robot_pose (b, 3), human_pose (b, 3)) ->
-(actions (b, 2) rad/s, stop (b,) bool): called before each step with the active episodes
-only (index: their rows in the batch); a stopped episode ends before that step."""
+"""policy(step, index (b,), hidden (b, 144), robot_pose (b, 3), human_pose (b, 3),
+response (b, 18)) -> (actions (b, 2) rad/s, stop (b,) bool): called before each step with
+the active episodes only (index: their rows in the batch); a stopped episode ends before
+that step."""
 
 
 def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Policy = None,
@@ -146,7 +147,7 @@ def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Po
             hidden[idx, k] = model.hidden_values(state)
         ended = length[idx] <= k
         if policy is not None and k < steps:
-            a, stop = policy(k, idx, model.hidden_values(state), pose_r, pose_h)
+            a, stop = policy(k, idx, model.hidden_values(state), pose_r, pose_h, r)
             stop = np.asarray(stop, bool) & ~ended
             stopped[idx[stop]] = True
             length[idx[stop]] = k

@@ -1,0 +1,109 @@
+"""The three guidance policies behind one interface, and their checkpoints.
+
+A policy acts once per 250 ms step on what the robot knows: the HPPN's state
+(its 144 hidden values and the predicted person pose), the response it was fed
+(force and depth latent), the action it sent last, and the goal path. The
+linear policies (G Only, G + H) read the hidden values and the immediate goal
+path; the supervised baseline reads the action, the response and the goal as
+target human movements at 0.36 m/s. All of them go through the one action
+mapping (linear_policy.map_action), so nothing they say leaves the wheel range
+the HPPN was trained on.
+
+Policies are saved like the HPPN (guide_hppn.checkpoint: weights_only, a
+SHA-256 of the tensors, config and provenance) and carry the SHA-256 of the HPPN
+they were trained with; loading one with another HPPN is refused.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from guide_common import paper
+from guide_hppn import checkpoint
+from guide_hppn.checkpoint import CheckpointError
+from guide_policy import goal_paths, linear_policy
+
+KIND = 'policy'
+TYPES = ('linear', 'baseline')
+
+
+@dataclass
+class Observation:
+    """What a policy sees of B episodes at one step.
+
+    hidden (B, 144): HPPN hidden values; human_pose (B, 3): the predicted person pose
+    (m, m, rad) in the goal's frame; response (B, 18): force (N) and latent; action (B, 2):
+    the wheel speeds (rad/s) sent last.
+    """
+
+    hidden: np.ndarray
+    human_pose: np.ndarray
+    response: np.ndarray
+    action: np.ndarray
+
+
+class LinearGuide:
+    """G Only or G + H: the paper's linear policy on hidden values + immediate goal path."""
+
+    def __init__(self, params, name='linear'):
+        self.params = np.asarray(params, dtype=np.float64).reshape(paper.POLICY_PARAMS)
+        self.w_t, self.b = linear_policy.stack(self.params[None], np.float64)
+        self.name = name
+        self.goal = None
+
+    def reset(self, goal_xy):
+        """Start B episodes on goals (B, N, 2) placed in the HPPN frame, GOAL_SPACING_M apart."""
+        self.goal = np.asarray(goal_xy, dtype=np.float64)
+        self.length = goal_paths.goal_length(self.goal)
+        self.progress = np.zeros(len(self.goal))
+
+    def act(self, obs: Observation):
+        """Return wheel speeds (B, 2) rad/s, stop degree (B,), the immediate goal (B, 16, 2)."""
+        points, self.progress = goal_paths.immediate_goal(self.goal, obs.human_pose,
+                                                          self.progress, self.length)
+        feature = linear_policy.features(obs.hidden, points.astype(np.float64))
+        raw = linear_policy.apply_stacked(self.w_t, self.b, feature[None])[0]
+        wheels, stop = linear_policy.map_action(raw)
+        return wheels, stop, points
+
+    def reached_end(self):
+        return goal_paths.reached_end(self.progress, self.length)
+
+
+def save_linear(path, params, config: dict, metrics=None, data=None):
+    """Save a linear policy (531 parameters) as a checked checkpoint."""
+    w, b = linear_policy.unflatten(np.asarray(params, dtype=np.float32))
+    layer = torch.nn.Linear(paper.FEATURE_SIZE, paper.POLICY_ACTION_SIZE)
+    with torch.no_grad():
+        layer.weight.copy_(torch.as_tensor(w))
+        layer.bias.copy_(torch.as_tensor(b))
+    checkpoint.save(path, KIND, layer, {'model': {'type': 'linear'}, **config}, metrics, data)
+
+
+def load_policy(path, hppn_ckpt: dict = None):
+    """Load any of the three policies; refuse one trained on another HPPN than hppn_ckpt."""
+    ckpt = checkpoint.load_raw(path, KIND)
+    model = ckpt['config'].get('model', {})
+    kind = model.get('type') if isinstance(model, dict) else None
+    if kind not in TYPES:
+        raise CheckpointError(f'{path}: policy type {kind!r}, expected one of {TYPES}')
+    if hppn_ckpt is not None:
+        trained_on = ckpt.get('data', {}).get('hppn_sha256')
+        if trained_on != hppn_ckpt.get('sha256'):
+            raise CheckpointError(f'{path} was trained with another HPPN (sha256 '
+                                  f'{str(trained_on)[:12]}), not this one '
+                                  f'({str(hppn_ckpt.get("sha256"))[:12]})')
+    if kind == 'baseline':
+        from guide_policy.baseline import BaselineGuide
+
+        return BaselineGuide.from_checkpoint(ckpt, path)
+    sd = ckpt['state_dict']
+    if set(sd) != {'weight', 'bias'} or tuple(sd['weight'].shape) != \
+            (paper.POLICY_ACTION_SIZE, paper.FEATURE_SIZE) or \
+            tuple(sd['bias'].shape) != (paper.POLICY_ACTION_SIZE,):
+        raise CheckpointError(f'{path}: not a 3 x 176 linear policy')
+    params = linear_policy.flatten(sd['weight'].numpy(), sd['bias'].numpy())
+    if not np.all(np.isfinite(params)):
+        raise CheckpointError(f'{path}: non-finite policy weights')
+    return LinearGuide(params, name=ckpt['config'].get('train', {}).get('reward', 'linear'))

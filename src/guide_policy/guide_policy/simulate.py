@@ -1,0 +1,152 @@
+"""Guided episodes on the HPPN simulator: starts from recorded episodes, goals, rewards.
+
+A guided episode starts where a recorded one started (the robot at rest, a
+real response, a fresh HPPN state), with a goal path placed at the person's
+start pose. Every step the policy sees the HPPN's hidden values and the goal's
+next 16 points in the predicted human frame, and the HPPN (closed loop, its own
+responses fed back) says where the robot and the person go. An episode ends at
+the policy's stop or at the 100-step cap. Everything is batched: one CMA-ES
+generation (32 candidates x 16 goals = 512 episodes) is one rollout call, its
+32 policies one batched matmul per step, and stopped episodes leave the batch.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from guide_common import paper
+from guide_common.geometry import compose_poses, relative_poses
+from guide_hppn.hppn_numpy import NumpyHppn
+from guide_hppn.rollout import Rollout, Start, rollout
+from guide_policy import goal_paths, linear_policy, metrics, rewards
+from guide_policy.policy import Observation
+
+
+@dataclass
+class StartBank:
+    """Recorded episode starts: response (N, 18) and the person's pose (N, 3) in the robot frame.
+
+    The robot stands at the origin of each episode's frame.
+    """
+
+    response: np.ndarray
+    relative_pose: np.ndarray
+    source: list
+
+    def __len__(self):
+        return len(self.response)
+
+    @classmethod
+    def from_episodes(cls, episodes, latents):
+        """Take the first boundary of each recorded episode (robot at rest, before any command)."""
+        resp = np.stack([np.concatenate([e.force[0], z[0]]) for e, z in zip(episodes, latents)])
+        rel = np.stack([e.relative_pose[0] for e in episodes])
+        return cls(resp.astype(np.float64), rel.astype(np.float64),
+                   [(e.participant_id, e.episode_id) for e in episodes])
+
+    def starts(self, model: NumpyHppn, index) -> Start:
+        index = np.asarray(index)
+        robot = np.zeros((len(index), 3))
+        return Start(model.zero_state(len(index)), self.response[index], robot,
+                     compose_poses(robot, self.relative_pose[index]))
+
+
+@dataclass
+class Scores:
+    """Per-episode outcome (B,): completion time s, Fréchet m, SPARC, stopped, steps."""
+
+    time_s: np.ndarray
+    frechet_m: np.ndarray
+    sparc: np.ndarray
+    stopped: np.ndarray
+    steps: np.ndarray
+
+    def reward(self, name):
+        return rewards.reward(name, self.time_s, self.frechet_m,
+                              rewards.hit_cap(self.steps, self.stopped), self.sparc)
+
+
+def score(run: Rollout, goals_local, goal_index, start_pose) -> Scores:
+    """Score episodes: the person's path in each goal's own frame against the goal.
+
+    goals_local (G, N, 2): goals in their own frame; goal_index (B,); start_pose (B, 3):
+    where each goal was placed (the person's start pose).
+    """
+    path = relative_poses(start_pose[:, None, :], run.human_pose)[..., :2]
+    points = run.length + 1
+    frechet = metrics.frechet_distance_batch(goals_local, path, points, goal_index)
+    speed = metrics.path_speed(path, paper.STEP_S)
+    sparc = metrics.spectral_arc_length_batch(speed, 1.0 / paper.STEP_S, run.length)
+    return Scores(rewards.completion_time_s(run.length), frechet.astype(np.float64), sparc,
+                  run.stopped.copy(), run.length.copy())
+
+
+def population_policy(params, goals_world, candidate):
+    """Return the rollout callback for P linear candidates, each on its own episodes.
+
+    params (P, 531); goals_world (B, N, 2) placed goals; candidate (B,): whose episode.
+    One matmul per step over all active episodes with each row's own weights.
+    """
+    w_t, b = linear_policy.stack(params, np.float32)
+    goals = np.asarray(goals_world, dtype=np.float32)
+    length = goal_paths.goal_length(goals)
+    progress = np.zeros(len(goals), np.float32)
+
+    def policy(k, idx, hidden, robot, human, response):
+        points, progress[idx] = goal_paths.immediate_goal(goals[idx], human, progress[idx],
+                                                          length[idx])
+        feature = linear_policy.features(hidden.astype(np.float32, copy=False), points)
+        cand = candidate[idx]
+        raw = np.matmul(feature[:, None, :], w_t[cand])[:, 0] + b[cand, 0]
+        wheels, stop = linear_policy.map_action(raw)
+        return wheels, linear_policy.should_stop(stop)
+    return policy
+
+
+def guide_policy(guide, goals_world, batch):
+    """Return the rollout callback of any guide (LinearGuide, BaselineGuide) on a batch.
+
+    The guide keeps per-episode state for the whole batch, so it is called on every row;
+    rows of ended episodes hold their last observation and their answer is ignored.
+    """
+    guide.reset(goals_world)
+    hidden = np.zeros((batch, paper.HIDDEN_SIZE))
+    human = np.zeros((batch, 3))
+    response = np.zeros((batch, paper.RESPONSE_SIZE))
+    action = np.full((batch, 2), linear_policy.WHEEL_MID_RADPS)
+
+    def policy(k, idx, h, robot, pose, r):
+        hidden[idx], human[idx], response[idx] = h, pose, r
+        wheels, stop, _ = guide.act(Observation(hidden, human, response, action.copy()))
+        action[:] = wheels
+        return wheels[idx], linear_policy.should_stop(stop[idx])
+    return policy
+
+
+def run_generation(model: NumpyHppn, bank: StartBank, params, goals_local, start_index,
+                   reward_name, steps=paper.EPISODE_CAP_STEPS):
+    """Fitness (P,) of P candidates, each on the same G (goal, start) pairs; and the scores.
+
+    goals_local (G, N, 2), start_index (G,): the generation's goals and recorded starts.
+    """
+    params = np.atleast_2d(params)
+    p, g = len(params), len(goals_local)
+    goal_index = np.tile(np.arange(g), p)
+    start = bank.starts(model, np.tile(start_index, p))
+    goals_world = goal_paths.place(goals_local[goal_index], start.human_pose)
+    candidate = np.repeat(np.arange(p), g)
+    run = rollout(model, start, steps,
+                  policy=population_policy(params, goals_world, candidate))
+    scores = score(run, goals_local, goal_index, start.human_pose)
+    fitness = scores.reward(reward_name).reshape(p, g).mean(axis=1)
+    return fitness, scores, run
+
+
+def run_guide(model: NumpyHppn, bank: StartBank, guide, goals_local, start_index,
+              steps=paper.EPISODE_CAP_STEPS):
+    """Run one guide on G (goal, start) pairs; return the scores, the rollout and the goals."""
+    start = bank.starts(model, start_index)
+    goals_world = goal_paths.place(goals_local, start.human_pose)
+    run = rollout(model, start, steps, policy=guide_policy(guide, goals_world, len(start)))
+    return score(run, goals_local, np.arange(len(goals_local)), start.human_pose), run, \
+        goals_world

@@ -1,0 +1,278 @@
+"""train_policy: CMA-ES on the HPPN simulator for the paper's linear guidance policy.
+
+`ros2 run guide_policy train_policy --reward g_only --hppn runs/hppn.pt --vae runs/vae.pt
+--data bags/sim --out runs/policy_g_only` (the paper: population 32, 16 random 4 m goal
+paths per candidate, 100-step cap; converged after 219 generations for G Only and 163
+for G + H). Each generation draws 16 goals and 16 recorded episode starts (seeded by the
+generation, so a resumed run sees the same ones), and every candidate is scored on those
+same 16 pairs: 512 episodes in one batched rollout. The policy written is the mean of the
+search distribution, which is less noisy than the best single candidate.
+
+Resume without pickles: each generation's checkpoint holds the fitness of every
+candidate so far, and the search distribution is rebuilt by replaying ask/tell with the
+same seeded sampler, which gives the same state exactly (a test checks it).
+"""
+
+import argparse
+import csv
+from dataclasses import asdict, dataclass, field
+import pathlib
+import sys
+import time
+
+import numpy as np
+import torch
+
+from guide_common import paper
+from guide_hppn import checkpoint
+from guide_hppn.data import load_episodes, participant_ids, split_by_participant
+from guide_hppn.hppn_numpy import NumpyHppn
+from guide_hppn.live import check_pair
+from guide_hppn.vae import encode_frames
+from guide_policy import goal_paths
+from guide_policy.policy import save_linear
+from guide_policy.simulate import StartBank, run_generation
+
+CHECKPOINT = 'policy.pt'
+STATE = 'cma_state.pt'
+LOG = 'cma_log.csv'
+PLOT = 'convergence.png'
+
+
+@dataclass
+class TrainPolicyConfig:
+    data: list
+    """Session bags: the recorded episode starts are drawn from their training participants."""
+    hppn: str
+    """HPPN checkpoint (the simulator)."""
+    vae: str
+    """The HPPN's VAE (encodes the recorded starts' depth)."""
+    out: str
+    """Folder for the policy, the CMA-ES state, its CSV log and the convergence plot."""
+    reward: str = 'g_only'
+    """'g_only' (time and Fréchet) or 'g_plus_h' (adds 30 x SPARC of the person's speed)."""
+    generations: int = 250
+    """Most generations to run (the paper converged after 219 and 163)."""
+    population: int = paper.CMA_POPULATION
+    paths: int = paper.CMA_PATHS_PER_CANDIDATE
+    """Goal paths (with recorded starts) each candidate is scored on per generation."""
+    sigma: float = 0.1
+    """Initial CMA-ES step size, in policy-parameter units (the policy starts at zero)."""
+    patience: int = 40
+    """Stop when the mean fitness has not improved by min_improvement for this many
+    generations (0: never; run all generations)."""
+    min_improvement: float = 1.0
+    """Reward units (the rewards are ~-50 to -900)."""
+    seed: int = 0
+    held_out: list = field(default_factory=list)
+    """Participants never used (the user test's)."""
+    resume: bool = True
+    """Continue from out/cma_state.pt when it exists."""
+    show_progress: bool = True
+
+
+def _sampler(seed):
+    rng = np.random.default_rng([seed, 1])
+    return lambda lam, n: rng.standard_normal((lam, n))
+
+
+def _strategy(cfg: TrainPolicyConfig):
+    import cma
+
+    return cma.CMAEvolutionStrategy(np.zeros(paper.POLICY_PARAMS), cfg.sigma, {
+        'popsize': cfg.population, 'seed': np.nan, 'randn': _sampler(cfg.seed),
+        'verbose': -9, 'maxiter': 10 ** 9, 'tolfun': 0, 'tolfunhist': 0, 'tolx': 0,
+        'tolflatfitness': 10 ** 9, 'tolstagnation': 10 ** 9, 'CMA_diagonal': False})
+
+
+def generation_draw(seed, generation, paths, bank_size):
+    """Return the goals (paths, N, 2) and recorded-start indices (paths,) of a generation."""
+    rng = np.random.default_rng([seed, 2, generation])
+    return goal_paths.random_goal_paths(rng, paths), rng.integers(0, bank_size, paths)
+
+
+def start_bank(cfg: TrainPolicyConfig, vae, episodes=None):
+    if episodes is None:
+        episodes, _ = load_episodes(cfg.data)
+    train_eps, _ = split_by_participant(episodes, cfg.held_out)
+    if not train_eps:
+        raise ValueError('no training episodes: every participant is held out')
+    latents = [encode_frames(vae, e.depth[:1, None]) for e in train_eps]
+    return StartBank.from_episodes(train_eps, latents), train_eps
+
+
+def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None) -> dict:
+    """Run CMA-ES; return the metrics. stop_after (generations) interrupts it (for tests)."""
+    if cfg.reward not in ('g_only', 'g_plus_h'):
+        raise ValueError(f'reward must be g_only or g_plus_h, not {cfg.reward!r}')
+    torch.set_num_threads(1)
+    hppn_ckpt = checkpoint.load_raw(cfg.hppn, 'hppn')
+    model, vae = check_pair(cfg.hppn, cfg.vae)
+    sim = NumpyHppn(hppn_ckpt, np.float32)
+    del model
+    bank, train_eps = start_bank(cfg, vae, episodes)
+    out = pathlib.Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    es = _strategy(cfg)
+    history = []
+    state_path = out / STATE
+    if cfg.resume and state_path.exists():
+        saved = checkpoint.load_raw(state_path, 'cma_state')
+        if saved['config'].get('train', {}).get('seed') != cfg.seed or \
+                saved['config']['train'].get('reward') != cfg.reward:
+            raise ValueError(f'{state_path} belongs to another run (seed or reward differ)')
+        fitness = saved['state_dict']['fitness'].numpy()
+        for row in fitness:
+            es.tell(es.ask(), (-row).tolist())
+        history = saved['metrics']['history']
+    started = time.perf_counter()
+    gens = range(len(history), cfg.generations)
+    bar = _progress(gens, cfg)
+    stop_reason = 'generations'
+    for gen in bar:
+        xs = np.array(es.ask())
+        goals, starts = generation_draw(cfg.seed, gen, cfg.paths, len(bank))
+        fit, scores, _ = run_generation(sim, bank, xs, goals, starts, cfg.reward)
+        es.tell(list(xs), (-fit).tolist())
+        stopped = scores.stopped.reshape(len(xs), -1)
+        history.append({'generation': gen, 'best': float(fit.max()), 'mean': float(fit.mean()),
+                        'median': float(np.median(fit)), 'sigma': float(es.sigma),
+                        'stopped_share': float(stopped.mean()),
+                        'frechet_m': float(scores.frechet_m.mean()),
+                        'time_s': float(scores.time_s.mean()), 'fitness': fit.tolist()})
+        _save(cfg, es, history, hppn_ckpt, bank, train_eps)
+        if hasattr(bar, 'set_postfix'):
+            bar.set_postfix(best=f'{fit.max():.0f}', mean=f'{fit.mean():.0f}')
+        if _converged(history, cfg):
+            stop_reason = f'converged: mean fitness within {cfg.min_improvement} for ' \
+                          f'{cfg.patience} generations'
+            break
+        if stop_after is not None and gen + 1 >= stop_after:
+            stop_reason = 'interrupted'
+            break
+    metrics = {'generations': len(history), 'stop': stop_reason,
+               'first_mean': history[0]['mean'], 'last_mean': history[-1]['mean'],
+               'seconds': time.perf_counter() - started,
+               'episodes': len(history) * cfg.population * cfg.paths}
+    _write_log(out, history)
+    _plot(out / PLOT, history, cfg.reward)
+    return metrics
+
+
+def _converged(history, cfg):
+    if cfg.patience <= 0 or len(history) <= cfg.patience:
+        return False
+    means = [h['mean'] for h in history]
+    window = np.convolve(means, np.ones(5) / 5, mode='valid') if len(means) >= 5 else means
+    best_before = max(window[:-cfg.patience]) if len(window) > cfg.patience else -np.inf
+    return max(window[-cfg.patience:]) < best_before + cfg.min_improvement
+
+
+def _save(cfg, es, history, hppn_ckpt, bank, train_eps):
+    out = pathlib.Path(cfg.out)
+    mean = np.asarray(es.mean, dtype=np.float64)
+    provenance = {'hppn': str(cfg.hppn), 'hppn_sha256': hppn_ckpt['sha256'],
+                  'vae': str(cfg.vae), 'reward': cfg.reward, 'generation': len(history),
+                  'participants': participant_ids(train_eps), 'held_out': sorted(cfg.held_out),
+                  'starts': len(bank)}
+    last = {k: v for k, v in history[-1].items() if k != 'fitness'}
+    save_linear(out / CHECKPOINT, mean, {'train': asdict(cfg)}, {'last': last}, provenance)
+    fitness = torch.tensor([h['fitness'] for h in history], dtype=torch.float64)
+    state = torch.nn.Module()
+    state.register_buffer('fitness', fitness)
+    checkpoint.save(out / STATE, 'cma_state', state, {'train': asdict(cfg)},
+                    {'history': [{k: v for k, v in h.items() if k != 'fitness'}
+                                 for h in history]}, provenance)
+
+
+def _write_log(out, history):
+    keys = [k for k in history[0] if k != 'fitness']
+    with open(out / LOG, 'w', newline='') as f:
+        writer = csv.DictWriter(f, keys)
+        writer.writeheader()
+        for h in history:
+            writer.writerow({k: h[k] for k in keys})
+
+
+def _plot(path, history, reward):
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    gen = [h['generation'] for h in history]
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.plot(gen, [h['best'] for h in history], label='best candidate')
+    ax.plot(gen, [h['mean'] for h in history], label='population mean')
+    ax.set_xlabel('generation')
+    ax.set_ylabel(f'reward ({reward})')
+    ax.set_title(f'CMA-ES on the HPPN simulator ({reward})')
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def _progress(iterable, cfg):
+    if not cfg.show_progress or not sys.stderr.isatty():
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=cfg.generations, initial=iterable.start,
+                desc=f'cma-es {cfg.reward}', file=sys.stderr)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(
+        prog='train_policy', description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog='example: train_policy --reward g_plus_h --data bags/sim --hppn runs/hppn.pt '
+               '--vae runs/vae.pt --held-out P10 P11 --out runs/policy_g_plus_h')
+    d = TrainPolicyConfig
+    p.add_argument('--data', nargs='+', required=True, help='session bag folders')
+    p.add_argument('--hppn', required=True, help='HPPN checkpoint (train_hppn)')
+    p.add_argument('--vae', required=True, help='the VAE the HPPN was trained with')
+    p.add_argument('--out', required=True, help='output folder')
+    p.add_argument('--reward', default=d.reward, choices=['g_only', 'g_plus_h'],
+                   help='g_only: -time - 100 x Frechet; g_plus_h: adds 30 x SPARC')
+    p.add_argument('--generations', type=int, default=d.generations,
+                   help='most CMA-ES generations')
+    p.add_argument('--population', type=int, default=d.population, help='candidates per '
+                   'generation')
+    p.add_argument('--paths', type=int, default=d.paths,
+                   help='goal paths per candidate per generation')
+    p.add_argument('--sigma', type=float, default=d.sigma, help='initial CMA-ES step size')
+    p.add_argument('--patience', type=int, default=d.patience,
+                   help='generations without min-improvement before stopping (0: never)')
+    p.add_argument('--min-improvement', type=float, default=d.min_improvement,
+                   help='reward units')
+    p.add_argument('--seed', type=int, default=d.seed, help='seed of goals, starts, CMA-ES')
+    p.add_argument('--held-out', nargs='*', default=[], help='participants never used')
+    p.add_argument('--no-resume', action='store_true', help='start over even if a state '
+                   'exists in --out')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    a = p.parse_args(argv)
+    for name in ('generations', 'population', 'paths'):
+        if getattr(a, name) < 1:
+            p.error(f'--{name} must be at least 1')
+    if not a.sigma > 0:
+        p.error('--sigma must be positive')
+    for path in (a.hppn, a.vae, *a.data):
+        if not pathlib.Path(path).exists():
+            p.error(f'{path} does not exist')
+    try:
+        checkpoint.load_raw(a.hppn, 'hppn')
+        checkpoint.load_raw(a.vae, 'vae')
+    except checkpoint.CheckpointError as err:
+        p.error(str(err))
+    m = train_policy(TrainPolicyConfig(
+        a.data, a.hppn, a.vae, a.out, a.reward, a.generations, a.population, a.paths, a.sigma,
+        a.patience, a.min_improvement, a.seed, a.held_out, not a.no_resume,
+        not a.no_progress))
+    print(f'train_policy: {a.reward}, {m["generations"]} generations ({m["stop"]}), mean '
+          f'reward {m["first_mean"]:.1f} -> {m["last_mean"]:.1f}, {m["episodes"]} virtual '
+          f'episodes in {m["seconds"]:.0f} s; wrote {a.out}/{CHECKPOINT}')
+
+
+if __name__ == '__main__':
+    main()
