@@ -18,6 +18,7 @@ from test_stella_b2_driver import (
     WARN,
     Commander,
     GripBeat,
+    assert_watchdog_stop,
     diagnostic,
     drive_until_moving,
     moved_since,
@@ -87,8 +88,7 @@ def test_1_a_frozen_driver_is_stopped_within_1_s_and_queued_commands_do_not_rest
     assert b2.is_stopped()
     cmd.set(4.0, 4.0)
     wait_for(lambda: moving(b2), what='a fresh command to move the base again')
-    cmd.silence()
-    wait_for(b2.is_stopped, what='the base to stop')
+    assert_watchdog_stop(cmd, b2)
 
 
 # --- 2: a lost stop frame is sent again -----------------------------------------------------
@@ -125,8 +125,7 @@ def test_3_commands_stamped_10_s_ago_are_refused_and_only_fresh_ones_move(
     assert not moved_since(b2, n), 'a stamp 2 s ahead is beyond the clock tolerance'
     cmd.set(4.0, 4.0)
     wait_for(lambda: moving(b2), what='a fresh command to move the base')
-    cmd.silence()
-    wait_for(b2.is_stopped, what='the base to stop')
+    assert_watchdog_stop(cmd, b2)
 
 
 # --- 4 and 5: levels by kind; an intermittent link --------------------------------------------
@@ -148,8 +147,7 @@ def test_5_an_intermittent_link_keeps_the_base_stopped_escalates_and_waits_out_t
     healed = time.monotonic()
     wait_for(lambda: moving(b2, cv=1.0), interval_s=0.01, what='motion after the quiet period')
     assert time.monotonic() - healed > quiet_s - 0.3, 'resumed before the quiet period'
-    cmd.silence()
-    wait_for(b2.is_stopped, what='the base to stop')
+    assert_watchdog_stop(cmd, b2)
 
 
 def test_4_a_healthy_moving_base_reports_ok(launcher, probe, b2, diagnostics):
@@ -160,8 +158,7 @@ def test_4_a_healthy_moving_base_reports_ok(launcher, probe, b2, diagnostics):
     status = wait_for(lambda: diagnostic(diagnostics, OK, 'moving', after=n),
                       what='an OK "moving"')
     assert {kv.key: kv.value for kv in status.values}['cause'] == 'none'
-    cmd.silence()
-    wait_for(b2.is_stopped, what='the base to stop')
+    assert_watchdog_stop(cmd, b2)
 
 
 # --- 6: the grip is a heartbeat ---------------------------------------------------------------
@@ -180,8 +177,7 @@ def test_6_a_silent_grip_heartbeat_stops_the_base_with_an_error(launcher, probe,
     assert not moved_since(b2, n)
     grip.gripped = True
     wait_for(lambda: moving(b2), what='fresh commands to move once the heartbeat is back')
-    cmd.silence()
-    wait_for(b2.is_stopped, what='the base to stop')
+    assert_watchdog_stop(cmd, b2)
 
 
 def test_6_the_deadman_is_on_by_default_and_no_heartbeat_means_no_motion(
@@ -246,8 +242,7 @@ def test_8_the_clamp_applies_after_the_gear_ratio_and_signs(launcher, probe, b2)
              what='the signed, clamped speeds')
     frames = {p for _, p in b2.received(b2.frame_count - 5) if p.startswith('CV')}
     assert frames == {'CVB068F068E'}, frames
-    cmd.silence()
-    wait_for(b2.is_stopped, what='the base to stop')
+    assert_watchdog_stop(cmd, b2)
 
 
 # --- 9: shutdown is idempotent -----------------------------------------------------------------

@@ -136,12 +136,23 @@ def assert_ends_stopped(b2):
     wait_for(b2.is_stopped, what='the base to stop')
 
 
+def assert_watchdog_stop(cmd, b2):
+    """Silence the commander; the watchdog's stop must reach the motors within 0.7 s."""
+    last = cmd.silence()
+    wait_for(b2.stop_commanded, interval_s=0.005, what='the stop frame')
+    if last is not None:
+        assert time.monotonic() - last < 0.7, 'stop within 0.7 s of the last command'
+    wait_for(b2.is_stopped, interval_s=0.005, what='the base at rest')
+    if last is not None:
+        assert time.monotonic() - last < 0.7 + DECEL_S
+
+
 def moved_since(b2, n):
     """CV frames since frame number n that drive a wheel."""
     return [p for _, p in b2.received(n) if p.startswith('CV') and p[:9] != 'CVF000F00']
 
 
-def test_odometry_matches_the_commanded_motion(probe, cmd, b2):
+def test_odometry_matches_the_commanded_motion(probe, cmd, b2, driver):
     odom = probe.record(Odometry, 'odom')
     motion = probe.record(RobotMotion, 'robot_motion')
     cmd.set(4.0, 4.0)
@@ -152,7 +163,7 @@ def test_odometry_matches_the_commanded_motion(probe, cmd, b2):
     wait_for(lambda: len(motion) >= count + 4, what='four robot_motion steps')
     steps = motion[count:count + 4]
     for step in steps:
-        assert step.dx_m == pytest.approx(v_expected * step.dt_s, rel=0.15)
+        assert step.dx_m == pytest.approx(v_expected * step.dt_s, rel=0.15), driver.text()
         assert abs(step.dy_m) < 1e-3 and abs(step.dtheta_rad) < 1e-3
     assert odom[-1].pose.pose.position.x > start.pose.pose.position.x + 0.2
     cv = 4.0 * GEAR
@@ -163,8 +174,7 @@ def test_odometry_matches_the_commanded_motion(probe, cmd, b2):
     wait_for(lambda: abs(odom[-1].twist.twist.angular.z - w_expected) < 0.03,
              what=f'odometry yaw rate to settle at {w_expected:.2f} rad/s')
     assert odom[-1].twist.twist.linear.x == pytest.approx(R * 4.0, abs=0.02)
-    cmd.silence()
-    assert_ends_stopped(b2)
+    assert_watchdog_stop(cmd, b2)
 
 
 def test_watchdog_stops_the_base_within_bounds_of_the_last_command(cmd, b2, driver,
@@ -203,8 +213,7 @@ def test_over_limit_command_is_clamped_on_the_wire_value_and_logged(cmd, b2, dri
         {'CVF068F068E'}
     driver.wait_line('clamped')
     wait_diagnostic(diagnostics, WARN, 'clamped')
-    cmd.silence()
-    assert_ends_stopped(b2)
+    assert_watchdog_stop(cmd, b2)
 
 
 def test_stop_degree_above_half_stops_as_a_normal_stop(cmd, b2, driver, diagnostics):
@@ -220,21 +229,20 @@ def test_stop_degree_above_half_stops_as_a_normal_stop(cmd, b2, driver, diagnost
 def test_garbage_or_truncated_replies_stop_the_base(cmd, b2, driver, fault):
     drive_until_moving(cmd, b2)
     setattr(b2, fault, True)
-    assert_ends_stopped(b2)
+    assert seconds_until(b2.is_stopped) < 0.3 + DECEL_S
     driver.wait_line('link fault')
     n = b2.frame_count
     wait_for(lambda: b2.frame_count > n + 10, what='more exchanges under the fault')
     assert b2.is_stopped(), 'commands kept coming but the faulty link must keep the base stopped'
     setattr(b2, fault, False)
     wait_for(lambda: moving(b2), what='motion to resume on fresh commands once the link heals')
-    cmd.silence()
-    assert_ends_stopped(b2)
+    assert_watchdog_stop(cmd, b2)
 
 
 def test_no_reply_stops_the_base_and_reconnects(cmd, b2, driver):
     drive_until_moving(cmd, b2)
     b2.fault_no_reply = True
-    assert_ends_stopped(b2)
+    assert seconds_until(b2.is_stopped) < 0.3 + DECEL_S
     driver.wait_line('no reply')
     driver.wait_line('lost the B2')
     cmd.silence()
@@ -250,8 +258,7 @@ def test_overload_code_stops_the_base_and_refuses_commands(cmd, b2, driver, diag
     wait_diagnostic(diagnostics, ERROR, 'overload')
     b2.fault_state = None
     driver.wait_line('base fault cleared')
-    cmd.silence()
-    assert_ends_stopped(b2)
+    assert_watchdog_stop(cmd, b2)
 
 
 def test_pty_closed_mid_run_is_reported_retried_and_stays_stopped(cmd, b2, driver):
@@ -310,5 +317,4 @@ def test_grip_check_stops_the_base_when_the_user_lets_go(launcher, probe, b2, di
     assert b2.is_stopped() and not moved_since(b2, n)
     grip.gripped = True
     wait_for(lambda: moving(b2), what='fresh commands to move the base once the grip is back')
-    cmd.silence()
-    assert_ends_stopped(b2)
+    assert_watchdog_stop(cmd, b2)
