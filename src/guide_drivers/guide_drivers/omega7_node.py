@@ -50,6 +50,8 @@ class Omega7Node(Node):
         grip_hz = d(self, 'grip_rate_hz', 20.0, 'handle/grip heartbeat rate, Hz')
         device_index = d(self, 'device_index', -1, 'DHD device index (-1: first found)')
 
+        if not 0 < grip_hz < float('inf'):
+            raise ValueError(f'grip_rate_hz must be a finite number > 0 (got {grip_hz!r})')
         if backend == 'sim':
             self.device = SimulatedOmega7(max_force_n=self.spring.max_force_n)
             self.create_subscription(WrenchStamped, 'sim/hand_force', self._on_hand,
@@ -75,8 +77,6 @@ class Omega7Node(Node):
         self._last_grip = None
         self._loop_reported = False
         if self.grip_check:
-            if not grip_hz > 0:
-                raise ValueError(f'grip_rate_hz must be > 0 (got {grip_hz!r})')
             # Volatile, at a fixed rate: the driver reads silence as "let go".
             self.grip_pub = self.create_publisher(Bool, 'handle/grip', ros_util.COMMAND_QOS)
             self.create_timer(1.0 / grip_hz, self._publish_grip)

@@ -25,13 +25,20 @@ import time
 HEARTBEAT = b'.'
 
 
-def write_stop(port_fd: int, stop_frame: bytes) -> bool:
-    """One write: a tty write this short is not interleaved with the driver's frames."""
-    try:
-        os.write(port_fd, stop_frame)
-        return True
-    except OSError:
-        return False
+def write_stop(port_fd: int, stop_frame: bytes, tries: int = 5) -> bool:
+    """One write: a tty write this short is not interleaved with the driver's frames.
+
+    The port may be non-blocking (pyserial opens it so): a full buffer is retried.
+    """
+    for _ in range(tries):
+        try:
+            os.write(port_fd, stop_frame)
+            return True
+        except BlockingIOError:
+            time.sleep(0.01)
+        except OSError:
+            return False
+    return False
 
 
 def supervise(port_fd: int, heartbeat_fd: int, stop_frame: bytes, timeout_s: float,
