@@ -10,6 +10,8 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>guide_msgs</exec_depend>
   <exec_depend>guide_common</exec_depend>
+  <exec_depend>guide_hppn</exec_depend>
+  <exec_depend>guide_policy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>guide_drivers</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -19,6 +21,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
