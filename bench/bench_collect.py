@@ -8,18 +8,23 @@ new/old ratios, bytes per frame, the PNG encode's size and time per
 compression level on rendered frames, and the projected time and size of the
 paper-sized dataset (11 participants x 140 episodes); ends with one JSON line.
 
-The machine is shared and noisy: compare figures of one run only.
+The machine is shared and noisy: compare figures of one run only. Besides the
+wall-clock rates it reports the CPU time per frame (this process and its
+reaped workers), and what two cores would give if nobody else used them.
 Usage: python bench/bench_collect.py [EPISODES]
 """
 
 import contextlib
 import json
 import multiprocessing
+import os
 import pathlib
+import resource
 import sys
 import tempfile
 import time
 
+import cv2
 import numpy as np
 
 from guide_common import paper
@@ -29,7 +34,7 @@ from guide_sim.collect import Summary, collect, collect_session
 from guide_sim.participant import participant_traits
 
 REFERENCE = pathlib.Path(__file__).resolve().parents[1] / 'src' / 'guide_drivers' / 'test'
-EPISODES = int(sys.argv[1]) if len(sys.argv) > 1 else 3
+EPISODES = int(sys.argv[1]) if len(sys.argv) > 1 else 4
 PARTICIPANTS = 2
 SEED = 0
 TARGET_MIN = 15.0
@@ -110,8 +115,21 @@ def _old_session(args):
                            EPISODES)
 
 
-def run(out, jobs: int, old: bool) -> Summary:
-    """Collect PARTICIPANTS x EPISODES into out, on `jobs` processes, by the old or new path."""
+def cpu_s():
+    """CPU seconds used so far by this process and its finished (reaped) workers."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), \
+        resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def run(out, jobs: int, old: bool):
+    """Collect PARTICIPANTS x EPISODES into out, by the old or new path; (Summary, CPU s)."""
+    cpu = cpu_s()
+    summary = _run(out, jobs, old)
+    return summary, cpu_s() - cpu
+
+
+def _run(out, jobs: int, old: bool) -> Summary:
     if not old:
         return collect(out, PARTICIPANTS, EPISODES, seed=SEED, show_progress=False, jobs=jobs)
     began = time.perf_counter()
@@ -148,30 +166,39 @@ def png_levels(frames=12, repeats=3):
             world.step()
         images.append(collect_module.render_scene(world.person.depth_scene(world.robot.pose),
                                                   collect_module.CameraModel(), rng=rng))
-    out = {}
-    for level in PNG_LEVELS:
-        sizes = [len(encode_png(img, level)) for img in images]
+    def measure(encode):
+        sizes = [len(encode(img)) for img in images]
         best = np.inf
         for _ in range(repeats):
-            began = time.perf_counter()
+            began = time.process_time()
             for img in images:
-                encode_png(img, level)
-            best = min(best, (time.perf_counter() - began) / len(images))
-        out[level] = (float(np.mean(sizes)), best * 1e3)
+                encode(img)
+            best = min(best, (time.process_time() - began) / len(images))
+        return float(np.mean(sizes)), best * 1e3
+
+    out = {str(level): measure(lambda img, level=level: encode_png(img, level))
+           for level in PNG_LEVELS}
+    # What encode_png did before #13: level 1, libpng's adaptive filter, default strategy.
+    out['1-pre13'] = measure(lambda img: cv2.imencode(
+        '.png', img, [cv2.IMWRITE_PNG_COMPRESSION, 1])[1].tobytes())
     return out
 
 
 def main():
     paper_sessions = paper.PAPER_PARTICIPANTS
     paper_episodes = paper_sessions * paper.PAPER_EPISODES_PER_PARTICIPANT
-    results = {}
+    results, cpu = {}, {}
+    load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         for old in (True, False):
             for jobs in (1, 2):
                 name = f'{"old" if old else "new"}_{jobs}'
-                results[name] = run(pathlib.Path(tmp) / name, jobs, old)
+                results[name], cpu[name] = run(pathlib.Path(tmp) / name, jobs, old)
     levels = png_levels()
     fps = {k: s.frames / s.seconds for k, s in results.items()}
+    cpu_ms = {k: cpu[k] / s.frames * 1e3 for k, s in results.items()}
+    # What two cores would do if they were all ours: 2 / CPU time per frame (2 jobs).
+    free_fps = {k: 2e3 / cpu_ms[f'{k}_2'] for k in ('old', 'new')}
     new1, new2 = results['new_1'], results['new_2']
     frames_per_episode = new1.frames / new1.episodes
     paper_frames = paper_episodes * frames_per_episode
@@ -183,15 +210,21 @@ def main():
     projected_s = pairs * 2 * session_frames / fps['new_2'] + alone * session_frames / fps['new_1']
     balanced_s = paper_frames / fps['new_2']
     print(f'bench_collect: offline collection, {PARTICIPANTS} participants x {EPISODES} '
-          f'episodes, full 640 x 480 depth, PNG level 1, mcap')
+          f'episodes, full 640 x 480 depth, PNG level 1, mcap; {os.cpu_count()} cores, '
+          f'load average {load:.1f} at the start (others share them)')
     for k, s in results.items():
-        print(f'  {k.replace("_", " path, ")} job(s): {s.line()}')
+        print(f'  {k.replace("_", " path, ")} job(s): {s.line()}; {cpu_ms[k]:.1f} ms CPU/frame')
     print(f'  new/old: {fps["new_1"] / fps["old_1"]:.2f}x on 1 job, '
           f'{fps["new_2"] / fps["old_2"]:.2f}x on 2 jobs; 2 jobs/1 job: '
           f'{fps["old_2"] / fps["old_1"]:.2f}x old, {fps["new_2"] / fps["new_1"]:.2f}x new')
-    print('  PNG encode per compression level (rendered frames; the bag uses level 1):')
+    print(f'  CPU time per frame, new/old: {cpu_ms["old_2"] / cpu_ms["new_2"]:.2f}x fewer on 2 '
+          f'jobs; on 2 free cores: {free_fps["old"]:.0f} frames/s old, '
+          f'{free_fps["new"]:.0f} new')
+    print('  PNG encode (rendered frames, CPU time; the bags use level 1):')
     for level, (size, ms) in levels.items():
-        print(f'    level {level}: {size / 1e3:6.1f} KB/frame, {ms:5.2f} ms/frame, '
+        what = ('level 1, pre-#13 settings (adaptive filter)' if level == '1-pre13'
+                else f'level {level}')
+        print(f'    {what}: {size / 1e3:6.1f} KB/frame, {ms:5.2f} ms/frame, '
               f'{paper_frames * size / 1e9:5.1f} GB for the paper-sized dataset')
     print(f'  paper-sized dataset ({paper.PAPER_PARTICIPANTS} x '
           f'{paper.PAPER_EPISODES_PER_PARTICIPANT} = {paper_episodes} episodes, '
@@ -199,7 +232,10 @@ def main():
     print(f'    new path on 2 jobs: {projected_s / 60:.1f} min ({pairs} rounds of two sessions, '
           f'{alone} alone; {balanced_s / 60:.1f} min if perfectly balanced); target '
           f'<= {TARGET_MIN:.0f} min, >= {paper_frames / (TARGET_MIN * 60):.0f} frames/s')
+    free_s = (pairs * 2 * session_frames + alone * 2 * session_frames) / free_fps['new']
     print(f'    old path on 2 jobs: {paper_frames / fps["old_2"] / 60:.1f} min (balanced)')
+    print(f'    on 2 free cores (from CPU time): {free_s / 60:.1f} min new, '
+          f'{paper_frames / free_fps["old"] / 60:.1f} min old')
     figures = {
         'bench': 'collect', 'participants': PARTICIPANTS, 'episodes': EPISODES,
         'frames_per_s_old_1job': round(fps['old_1'], 1),
@@ -208,12 +244,17 @@ def main():
         'frames_per_s_new_2jobs': round(fps['new_2'], 1),
         'ratio_new_old_1job': round(fps['new_1'] / fps['old_1'], 2),
         'ratio_new_old_2jobs': round(fps['new_2'] / fps['old_2'], 2),
+        'cpu_ms_per_frame': {k: round(v, 2) for k, v in cpu_ms.items()},
+        'frames_per_s_2_free_cores_old': round(free_fps['old'], 1),
+        'frames_per_s_2_free_cores_new': round(free_fps['new'], 1),
+        'load_average': round(load, 1),
         'bytes_per_frame': round(bytes_per_frame),
-        'png_levels': {str(k): {'bytes': round(v[0]), 'ms': round(v[1], 2)}
+        'png_levels': {k: {'bytes': round(v[0]), 'ms': round(v[1], 2)}
                        for k, v in levels.items()},
         'paper_frames': round(paper_frames),
         'paper_minutes_2jobs': round(projected_s / 60, 1),
         'paper_minutes_2jobs_balanced': round(balanced_s / 60, 1),
+        'paper_minutes_2_free_cores': round(free_s / 60, 1),
         'paper_gb': round(paper_frames * bytes_per_frame / 1e9, 1),
         'target_frames_per_s_2jobs': round(paper_frames / (TARGET_MIN * 60)),
     }

@@ -225,42 +225,52 @@ def _first_row(ay, t, z_m, below):
 
 
 def _render_spheres(depth, box, spheres, cam, ax, ay, ray_sq):
-    for x, y, z, radius in spheres:
-        sc = np.array([y, cam.z_m - z, cam.x_m - x])
-        if sc[2] <= 0.05:
-            continue
-        # The sphere lies within its bounding cube; its slopes within the cube's,
-        # and within the 1.5 r / Z square around its centre's projection.
-        proj_u, proj_v = sc[0] / sc[2], sc[1] / sc[2]
-        ang = radius / sc[2] * 1.5
-        near, far = sc[2] - radius, sc[2] + radius
-        lo_u, hi_u, lo_v, hi_v = proj_u - ang, proj_u + ang, proj_v - ang, proj_v + ang
-        if near > 0:
-            lo_u = max(lo_u, min((sc[0] - radius) / near, (sc[0] - radius) / far))
-            hi_u = min(hi_u, max((sc[0] + radius) / near, (sc[0] + radius) / far))
-            lo_v = max(lo_v, min((sc[1] - radius) / near, (sc[1] - radius) / far))
-            hi_v = min(hi_v, max((sc[1] + radius) / near, (sc[1] + radius) / far))
-        c0, c1 = _slope_range(ax, lo_u, hi_u)
-        r0, r1 = _slope_range(ay, lo_v, hi_v)
-        if c1 <= c0 or r1 <= r0:
-            continue
-        block = depth[r0:r1, c0:c1]
-        if block.max() <= near:
-            continue  # hidden behind what is already there
-        bx, by = ax[c0:c1], ay[r0:r1]
-        # Ray (ax, ay, 1) * t meets the sphere where aq t^2 - 2 bq t + cq = 0;
-        # where it misses, the root is NaN and fmin keeps what was there.
-        bq = (by * sc[1] + sc[2])[:, None] + (bx * sc[0])[None, :]
-        aq = ray_sq[r0:r1, c0:c1]
-        cq = sc @ sc - radius * radius
-        dq = bq * bq
-        dq -= aq * cq
-        with np.errstate(invalid='ignore'):
+    if len(spheres) == 0:
+        return
+    spheres = np.asarray(spheres, dtype=np.float64)
+    radius = spheres[:, 3]
+    sc = np.stack([spheres[:, 1], cam.z_m - spheres[:, 2], cam.x_m - spheres[:, 0]], axis=1)
+    ahead = sc[:, 2] > 0.05
+    z_safe = np.where(ahead, sc[:, 2], 1.0)
+    # Each sphere lies within its bounding cube, so its slopes within the cube's; and
+    # within the 1.5 r / Z square around its centre's projection.
+    proj_u, proj_v = sc[:, 0] / z_safe, sc[:, 1] / z_safe
+    ang = radius / z_safe * 1.5
+    near, far = sc[:, 2] - radius, sc[:, 2] + radius
+    bounds = [proj_u - ang, proj_u + ang, proj_v - ang, proj_v + ang]
+    cube = near > 0
+    with np.errstate(divide='ignore', invalid='ignore'):
+        for k, (axis, sign) in enumerate(((0, -1.0), (0, 1.0), (1, -1.0), (1, 1.0))):
+            edge = sc[:, axis] + sign * radius
+            pick = np.minimum if sign < 0 else np.maximum
+            clip = np.maximum if sign < 0 else np.minimum
+            bounds[k] = np.where(cube, clip(bounds[k], pick(edge / near, edge / far)),
+                                 bounds[k])
+    c0 = np.searchsorted(ax, bounds[0], 'right').tolist()
+    c1 = np.searchsorted(ax, bounds[1], 'left').tolist()
+    r0 = np.searchsorted(ay, bounds[2], 'right').tolist()
+    r1 = np.searchsorted(ay, bounds[3], 'left').tolist()
+    cq_all = (np.einsum('ij,ij->i', sc, sc) - radius * radius).tolist()
+    with np.errstate(invalid='ignore'):
+        for i in np.nonzero(ahead)[0].tolist():
+            if c1[i] <= c0[i] or r1[i] <= r0[i]:
+                continue
+            block = depth[r0[i]:r1[i], c0[i]:c1[i]]
+            if block.max() <= near[i]:
+                continue  # hidden behind what is already there
+            x, y, z = sc[i]
+            # Ray (ax, ay, 1) * t meets the sphere where aq t^2 - 2 bq t + cq = 0;
+            # where it misses, the root is NaN and fmin keeps what was there.
+            # float64: in float32 the silhouette moves by a pixel here and there.
+            bq = (ay[r0[i]:r1[i]] * y + z)[:, None] + (ax[c0[i]:c1[i]] * x)[None, :]
+            aq = ray_sq[r0[i]:r1[i], c0[i]:c1[i]]
+            dq = bq * bq
+            dq -= aq * cq_all[i]
             np.sqrt(dq, out=dq)
-        bq -= dq
-        bq /= aq
-        np.fmin(block, bq, out=block, casting='unsafe')
-        box.add(r0, r1, c0, c1)
+            bq -= dq
+            bq /= aq
+            np.fmin(block, bq, out=block, casting='unsafe')
+            box.add(r0[i], r1[i], c0[i], c1[i])
 
 
 def scene_depth(scene: Scene, cam: CameraModel = CameraModel(), step: int = 1):
