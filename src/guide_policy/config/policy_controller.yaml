@@ -1,0 +1,17 @@
+# Policy controller (ros2 run guide_policy policy_controller --ros-args --params-file ...).
+# Goal frames on goal_path: `goal_start` (or empty) is placed at the person's predicted pose when
+# the episode starts; `hppn_episode` is taken as is (the robot at START is the origin).
+policy_controller:
+  ros__parameters:
+    policy_checkpoint: runs/policy_g_only/policy.pt  # policy (train_policy or train_baseline)
+    hppn_checkpoint: runs/hppn.pt  # the HPPN the policy was trained with (hppn_node's); else refused
+    step_s: 0.25                   # control step, s (the HPPN's 4 Hz step)
+    stale_steps: 2                 # an hppn/state older than this many steps aborts and stops
+    max_wheel_radps: 5.0           # wheel speeds clipped to +/- this, rad/s (the driver's limit)
+    max_steps: 100                 # an episode stops after this many commands (the paper's cap)
+    start_timeout_s: 1.0           # wait for hppn_node's reset after START before resending, s
+    start_retries: 3               # START resends before the episode aborts
+    stop_on_stale_input: true      # abort when the HPPN stepped on stale depth or force input
+    check_rate_hz: 20.0            # watchdog re-decisions per second (stale state -> stop)
+    participant_id: ''             # participant id put in the episode events
+    goal_path_id: ''               # goal id put in the episode events

@@ -1,0 +1,352 @@
+"""The policy controller's core, without ROS: HPPN states and a goal in, wheel commands out.
+
+policy_controller_node wires it to topics; the tests drive it with plain
+arrays. One episode runs like this:
+
+1. No goal: every decision is a stop (wheels 0, stop degree 1).
+2. A goal arrives (set_goal). With a fresh HPPN state at hand the core
+   starts an episode: it emits START (hppn_node resets its state and its
+   episode frame to the robot's pose at that moment), places the goal and
+   acts at once on the state the HPPN resets to (zero hidden values, the
+   person where the last state predicted them), so the HPPN's first step
+   after the reset already uses the policy's first action, as in the offline
+   simulator (guide_policy.simulate).
+3. Every fresh state after the reset (stamped after START, its step count
+   restarted) gives one command: the policy's wheel speeds through the one
+   action mapping, clipped to max_wheel_radps.
+4. The episode ends with STOP when the policy's stop degree exceeds 0.5, when
+   the person's progress reaches the goal's end, or at max_steps commands;
+   with ABORT on a state older than stale_steps steps, on any non-finite value
+   (state, response, action), on a state whose depth or force input was stale
+   (stop_on_stale_input), or when hppn_node does not confirm the reset. After
+   an ABORT only a new goal moves the robot again.
+
+Goal frames (the frame_id of the nav_msgs/Path):
+
+- `goal_start` (or empty): the goal in its own frame, starting at (0, 0)
+  heading +x (goal_paths.user_test_paths()); placed at the person's predicted
+  pose when the episode starts, as the simulator places its goals.
+- `hppn_episode`: taken as is, in the frame of the episode this goal starts
+  (the robot's pose at START is the origin, x forward).
+
+Any other frame is refused (a WARN decision, no episode).
+"""
+
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from guide_common import paper
+from guide_common.geometry import compose_poses
+from guide_policy import goal_paths, linear_policy
+from guide_policy.policy import Observation
+
+GOAL_START_FRAME = 'goal_start'
+EPISODE_FRAME = 'hppn_episode'
+GOAL_FRAMES = ('', GOAL_START_FRAME, EPISODE_FRAME)
+
+OK, WARN, ERROR = 0, 1, 2
+"""Decision levels, the values of diagnostic_msgs/DiagnosticStatus."""
+
+START, STOP, ABORT = 0, 1, 2
+"""Episode events, the values of guide_msgs/EpisodeEvent."""
+
+
+@dataclass(frozen=True)
+class State:
+    """What the controller reads of one hppn/state message.
+
+    stamp_s: its header stamp, s; step: steps since the HPPN's reset; hidden
+    (144,); human_pose (3,): the predicted person pose in base_link (m, m,
+    rad); robot_pose (3,): the dead-reckoned robot pose in the episode frame;
+    response (18,) or None: the force and depth latent of the same step
+    (hppn/response), needed by the baseline only.
+    """
+
+    stamp_s: float
+    step: int
+    hidden: np.ndarray
+    human_pose: np.ndarray
+    robot_pose: np.ndarray
+    depth_stale: bool = False
+    force_stale: bool = False
+    response: np.ndarray | None = None
+
+    def finite(self):
+        parts = [self.hidden, self.human_pose, self.robot_pose, [self.stamp_s]]
+        if self.response is not None:
+            parts.append(self.response)
+        return all(np.all(np.isfinite(np.asarray(p, dtype=np.float64))) for p in parts)
+
+
+@dataclass(frozen=True)
+class Event:
+    """An EpisodeEvent to publish: kind (START, STOP, ABORT), episode id, reason."""
+
+    kind: int
+    episode_id: int
+    reason: str = ''
+
+
+@dataclass
+class Decision:
+    """What the node does now.
+
+    command: (left, right, stop_degree) to publish on wheel_cmd, or None (nothing
+    this time); events: EpisodeEvents to publish before it, in order; level and
+    message: the decision for /diagnostics.
+    """
+
+    command: tuple | None
+    level: int
+    message: str
+    events: list = field(default_factory=list)
+
+
+STOP_COMMAND = (0.0, 0.0, 1.0)
+HOLD_STEPS = 1.4
+"""A state this many steps late gets the last command repeated (the driver's watchdog: 2)."""
+
+
+class GoalError(ValueError):
+    """A goal path refused; the message says why."""
+
+
+def goal_from_path(xy, frame_id):
+    """Check a goal path (N, 2), m, and its frame; return it as float64, or raise GoalError."""
+    xy = np.asarray(xy, dtype=np.float64)
+    if frame_id not in GOAL_FRAMES:
+        raise GoalError(f'goal in frame {frame_id!r}; expected {GOAL_START_FRAME!r} (or empty) '
+                        f'or {EPISODE_FRAME!r}')
+    if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) < 2:
+        raise GoalError(f'a goal needs at least 2 points, got {len(xy)}')
+    if not np.all(np.isfinite(xy)):
+        raise GoalError('non-finite goal point')
+    if goal_paths.goal_length(xy[None])[0] < 2 * goal_paths.GOAL_SPACING_M:
+        raise GoalError('goal shorter than 4 cm')
+    return xy
+
+
+class StopAtEnd:
+    """A guide that also stops when its goal's end is reached, as the controller does.
+
+    For the offline simulator (guide_policy.simulate.run_guide), so that it ends
+    episodes by the controller's rules: the stop degree becomes 1 where
+    guide.reached_end().
+    """
+
+    def __init__(self, guide):
+        self.guide = guide
+
+    def reset(self, goal_xy):
+        self.guide.reset(goal_xy)
+
+    def act(self, obs):
+        wheels, stop, points = self.guide.act(obs)
+        stop = np.where(self.guide.reached_end(), 1.0, stop)
+        return wheels, stop, points
+
+    def reached_end(self):
+        return self.guide.reached_end()
+
+
+class ControllerCore:
+    """Decides every command of the policy controller; see the module docstring."""
+
+    def __init__(self, guide, step_s=paper.STEP_S, stale_steps=2,
+                 max_wheel_radps=paper.COLLECT_WHEEL_MAX_RADPS,
+                 max_steps=paper.EPISODE_CAP_STEPS, start_timeout_s=1.0, start_retries=3,
+                 stop_on_stale_input=True):
+        if not (step_s > 0 and stale_steps > 0 and max_wheel_radps >= 0 and max_steps > 0
+                and start_timeout_s > 0 and start_retries >= 0):
+            raise ValueError('step_s, stale_steps, max_steps and start_timeout_s must be > 0, '
+                             'max_wheel_radps and start_retries >= 0')
+        self.guide = guide
+        self.step_s = float(step_s)
+        self.stale_s = stale_steps * self.step_s
+        self.max_wheel = float(max_wheel_radps)
+        self.max_steps = int(max_steps)
+        self.start_timeout_s = float(start_timeout_s)
+        self.start_retries = int(start_retries)
+        self.stop_on_stale_input = bool(stop_on_stale_input)
+        self.phase = 'idle'
+        self.episode_id = -1
+        self.goal = None
+        self.goal_frame = ''
+        self.latest = None
+        self.new_state = False
+        self.last_published_s = -math.inf
+        self.last_command = STOP_COMMAND
+        self.outcome = (OK, 'idle: no goal')
+        self.steps = 0
+        self.start_s = self.start_stamp_s = 0.0
+        self.start_tries = 0
+        self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
+
+    # Inputs.
+
+    def set_goal(self, xy, frame_id, now_s):
+        """Take a new goal (N, 2) in frame_id; an empty one cancels. Return the Decision."""
+        if len(xy) == 0:
+            self.goal = None
+            if self.phase in ('starting', 'guiding'):
+                return self._end(STOP, OK, 'goal cleared', now_s)
+            self.phase = 'idle'
+            return self._stop(now_s, OK, 'idle: goal cleared', force=True)
+        try:
+            goal = goal_from_path(xy, frame_id)
+        except GoalError as err:
+            return self._stop(now_s, WARN, f'refused goal: {err}', force=True)
+        events = []
+        if self.phase in ('starting', 'guiding'):
+            events = self._end(STOP, OK, 'replaced by a new goal', now_s).events
+        self.goal, self.goal_frame = goal, frame_id
+        self.phase = 'pending'
+        decision = self.update(now_s)
+        decision.events = events + decision.events
+        return decision
+
+    def on_state(self, state: State, now_s):
+        """Take a new hppn/state; return the Decision."""
+        self.latest, self.new_state = state, True
+        return self.update(now_s)
+
+    # The one decision function.
+
+    def update(self, now_s):
+        """Decide what to do now (called on every input and by the watchdog timer)."""
+        state, fresh = self.latest, self.new_state
+        self.new_state = False
+        if self.phase == 'pending':
+            if state is None or not self._recent(state, now_s):
+                return self._stop(now_s, WARN, 'goal waiting for a fresh hppn/state')
+            if not state.finite():
+                return self._stop(now_s, ERROR, 'goal waiting: non-finite hppn/state')
+            return self._start(state, now_s)
+        if self.phase == 'starting':
+            if fresh and self._after_reset(state):
+                self.phase = 'guiding'
+            elif now_s - self.start_s > self.start_timeout_s:
+                if self.start_tries > self.start_retries:
+                    return self._end(ABORT, ERROR, 'hppn_node did not reset on START', now_s)
+                self.start_tries += 1
+                self.start_s = now_s
+                decision = self._hold(now_s, 'waiting for hppn_node to reset')
+                decision.events = [Event(START, self.episode_id, 'resent')]
+                return decision
+            else:
+                return self._hold(now_s, 'waiting for hppn_node to reset')
+        if self.phase == 'guiding':
+            if not self._recent(state, now_s):
+                return self._end(ABORT, WARN, f'hppn/state older than {self.stale_s:.2f} s',
+                                 now_s)
+            if not fresh:
+                return self._hold(now_s, 'guiding')
+            return self._act(state, now_s)
+        if state is not None and not self._recent(state, now_s):
+            return self._stop(now_s, WARN, f'idle: no goal; hppn/state older than '
+                                           f'{self.stale_s:.2f} s')
+        return self._stop(now_s, *self.outcome)
+
+    def abort(self, reason, now_s):
+        """End a running episode with ABORT (shutdown, operator); return the Decision."""
+        if self.phase in ('starting', 'guiding'):
+            return self._end(ABORT, WARN, reason, now_s)
+        return self._stop(now_s, OK, self.outcome[1], force=True)
+
+    # Episode steps.
+
+    def _recent(self, state, now_s):
+        return state is not None and now_s - state.stamp_s <= self.stale_s
+
+    def _after_reset(self, state):
+        """Whether a state comes from the HPPN after this episode's START (step restarted)."""
+        if state.stamp_s < self.start_stamp_s:
+            return False
+        return state.step <= (state.stamp_s - self.start_stamp_s) / self.step_s + 1.5
+
+    def _start(self, state, now_s):
+        self.episode_id += 1
+        self.phase, self.steps = 'starting', 0
+        self.start_s = self.start_stamp_s = now_s
+        self.start_tries = 1
+        # After the reset the episode frame is the robot's pose now: the person is where the
+        # last state predicted them relative to the robot.
+        person = np.asarray(state.human_pose, dtype=np.float64)
+        goal = self.goal
+        if self.goal_frame != EPISODE_FRAME:
+            goal = goal_paths.place(goal, person)
+        self.guide.reset(goal_paths.uniform_goal(goal[None]))
+        self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
+        zero = State(state.stamp_s, 0, np.zeros(paper.HIDDEN_SIZE), person, np.zeros(3),
+                     response=state.response)
+        decision = self._act(zero, now_s, absolute=True)
+        decision.events = [Event(START, self.episode_id)] + decision.events
+        return decision
+
+    def _act(self, state, now_s, absolute=False):
+        if not state.finite():
+            return self._end(ABORT, ERROR, 'non-finite hppn/state', now_s)
+        if self.stop_on_stale_input and (state.depth_stale or state.force_stale):
+            which = ', '.join(n for n, s in (('depth', state.depth_stale),
+                                             ('force', state.force_stale)) if s)
+            return self._end(ABORT, WARN, f'the HPPN stepped on stale input: {which}', now_s)
+        human = state.human_pose if absolute else compose_poses(
+            np.asarray(state.robot_pose, dtype=np.float64),
+            np.asarray(state.human_pose, dtype=np.float64))
+        response = np.zeros(paper.RESPONSE_SIZE) if state.response is None else state.response
+        obs = Observation(np.asarray(state.hidden, dtype=np.float64)[None],
+                          np.asarray(human, dtype=np.float64)[None],
+                          np.asarray(response, dtype=np.float64)[None], self.action[None])
+        wheels, stop, _ = self.guide.act(obs)
+        wheels = np.asarray(wheels, dtype=np.float64).reshape(-1)[:2]
+        stop = float(np.asarray(stop).reshape(-1)[0])
+        if not (np.all(np.isfinite(wheels)) and math.isfinite(stop)):
+            return self._end(ABORT, ERROR, 'non-finite policy output', now_s)
+        if linear_policy.should_stop(stop):
+            return self._end(STOP, OK, f'policy stop (degree {stop:.2f})', now_s)
+        if bool(np.asarray(self.guide.reached_end()).reshape(-1)[0]):
+            return self._end(STOP, OK, "goal's end reached", now_s)
+        if self.steps >= self.max_steps:
+            return self._end(STOP, WARN, f'step cap: {self.max_steps} steps', now_s)
+        self.steps += 1
+        wheels = np.clip(wheels, -self.max_wheel, self.max_wheel)
+        self.action = wheels
+        return self._publish((float(wheels[0]), float(wheels[1]), stop), now_s, OK,
+                             f'guiding: episode {self.episode_id} step {self.steps}')
+
+    def _end(self, kind, level, reason, now_s):
+        self.phase = 'idle'
+        self.goal = None
+        self.outcome = (level, f'episode {self.episode_id} ended: {reason}')
+        decision = self._stop(now_s, level, self.outcome[1], force=True)
+        decision.events = [Event(kind, self.episode_id, reason)]
+        return decision
+
+    # Publication.
+
+    def _publish(self, command, now_s, level, message):
+        self.last_command, self.last_published_s = command, now_s
+        return Decision(command, level, message)
+
+    def _due(self, now_s):
+        # A little early, so the timer's jitter never stretches the period past step_s.
+        return now_s - self.last_published_s >= 0.9 * self.step_s
+
+    def _hold(self, now_s, message):
+        """Repeat the last command when the next state is late (HOLD_STEPS steps).
+
+        Later than one step only: a repeat just before the state would make a
+        world that steps on each command (virtual_human) step twice.
+        """
+        if now_s - self.last_published_s >= HOLD_STEPS * self.step_s:
+            return self._publish(self.last_command, now_s, OK, message)
+        return Decision(None, OK, message)
+
+    def _stop(self, now_s, level, message, force=False):
+        """Stop: at once when the last command moved, else once a step."""
+        moving = self.last_command != STOP_COMMAND
+        if force or moving or self._due(now_s):
+            return self._publish(STOP_COMMAND, now_s, level, message)
+        return Decision(None, level, message)

@@ -1,0 +1,174 @@
+"""policy_controller: a trained guidance policy driving the robot, one command per HPPN step.
+
+Loads a policy (linear G Only, linear G + H, or the baseline) and the HPPN
+checkpoint it was trained with (a policy trained on another HPPN is refused:
+exit 1 with the reason). Subscribes hppn/state (guide_msgs/HppnState),
+hppn/response (guide_msgs/HumanResponse, for the baseline) and goal_path
+(nav_msgs/Path, frame `goal_start` or `hppn_episode`: guide_policy.controller
+says how each is placed); publishes wheel_cmd (guide_msgs/WheelCommand,
+stamped, base_link) once per HPPN state (4 Hz) and a stop once a step when
+there is nothing to act on, episode (guide_msgs/EpisodeEvent START / STOP /
+ABORT: hppn_node resets on START) and /diagnostics (every decision with its
+level: at once when it changes, and once a second).
+
+A watchdog timer at check_rate_hz re-decides between states, so a state
+older than stale_steps steps stops the robot within one check period of
+turning stale. On shutdown the last command is a stop.
+"""
+
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Path
+import numpy as np
+from rclpy.node import Node
+
+from guide_common import paper, ros_util
+from guide_hppn import checkpoint
+from guide_msgs.msg import EpisodeEvent, HppnState, HumanResponse, WheelCommand
+from guide_policy.controller import ABORT, ControllerCore, State
+from guide_policy.policy import load_policy
+
+LEVELS = {0: ros_util.OK, 1: ros_util.WARN, 2: ros_util.ERROR}
+RESPONSE_WAIT_S = 0.05
+"""How long a state waits for its hppn/response (same stamp) before it is acted on, s."""
+
+
+def _stamp_s(stamp):
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+class PolicyController(Node):
+    def __init__(self):
+        super().__init__('policy_controller')
+        d = ros_util.declare
+        policy_path = d(self, 'policy_checkpoint', 'runs/policy_g_only/policy.pt',
+                        'policy checkpoint (train_policy or train_baseline)')
+        hppn_path = d(self, 'hppn_checkpoint', 'runs/hppn.pt',
+                      'the HPPN the policy was trained with (the one hppn_node runs)')
+        step_s = d(self, 'step_s', paper.STEP_S, 'control step, s (the HPPN step)')
+        stale_steps = d(self, 'stale_steps', 2, 'a state older than this many steps stops')
+        max_wheel = d(self, 'max_wheel_radps', paper.COLLECT_WHEEL_MAX_RADPS,
+                      "wheel speeds are clipped to +/- this, rad/s (the driver's limit)")
+        max_steps = d(self, 'max_steps', paper.EPISODE_CAP_STEPS,
+                      'an episode stops after this many commands')
+        start_timeout_s = d(self, 'start_timeout_s', 1.0,
+                            'wait for hppn_node to reset after START before resending, s')
+        start_retries = d(self, 'start_retries', 3, 'START resends before the episode aborts')
+        stop_on_stale = d(self, 'stop_on_stale_input', True,
+                          'abort the episode when the HPPN stepped on stale depth or force')
+        check_hz = d(self, 'check_rate_hz', 20.0, 'watchdog re-decisions per second')
+        self.participant_id = d(self, 'participant_id', '', 'participant id put in episode '
+                                'events')
+        self.goal_path_id = d(self, 'goal_path_id', '', 'goal id put in episode events')
+        if not check_hz > 0:
+            raise ValueError(f'check_rate_hz must be > 0 (got {check_hz!r})')
+        hppn_ckpt = checkpoint.load_raw(hppn_path, 'hppn')
+        guide = load_policy(policy_path, hppn_ckpt)
+        self.core = ControllerCore(guide, step_s, stale_steps, max_wheel, max_steps,
+                                   start_timeout_s, start_retries, stop_on_stale)
+        self.pending = None
+        self.pending_t = 0.0
+        self.response = None
+        self.last_diag = None
+        self.counts = {'commands': 0, 'episodes': 0, 'aborts': 0, 'goals_refused': 0}
+        self.cmd_pub = self.create_publisher(WheelCommand, 'wheel_cmd', ros_util.COMMAND_QOS)
+        self.event_pub = self.create_publisher(EpisodeEvent, 'episode', ros_util.COMMAND_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(HppnState, 'hppn/state', self._on_state, ros_util.COMMAND_QOS)
+        self.create_subscription(HumanResponse, 'hppn/response', self._on_response,
+                                 ros_util.COMMAND_QOS)
+        self.create_subscription(Path, 'goal_path', self._on_goal, ros_util.COMMAND_QOS)
+        self.create_timer(1.0 / check_hz, self._tick)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(f'policy {policy_path} ({guide.name}) with HPPN {hppn_path}; '
+                               'waiting for a goal on goal_path')
+
+    def _now(self):
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_goal(self, msg: Path):
+        xy = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses],
+                      dtype=np.float64).reshape(-1, 2)
+        self.get_logger().info(f'goal of {len(xy)} points in frame {msg.header.frame_id!r}')
+        decision = self.core.set_goal(xy, msg.header.frame_id, self._now())
+        if decision.message.startswith('refused goal'):
+            self.counts['goals_refused'] += 1
+        self._apply(decision)
+
+    def _on_response(self, msg: HumanResponse):
+        self.response = msg
+        if self.pending is not None and msg.header.stamp == self.pending.header.stamp:
+            self._act_pending()
+
+    def _on_state(self, msg: HppnState):
+        self.pending, self.pending_t = msg, self._now()
+        if self.response is not None and self.response.header.stamp == msg.header.stamp:
+            self._act_pending()
+
+    def _act_pending(self):
+        msg, self.pending = self.pending, None
+        resp = self.response
+        response = None
+        if resp is not None:
+            response = np.concatenate([[resp.force_x_n, resp.force_y_n],
+                                       np.asarray(resp.depth_latent, dtype=np.float64)])
+        state = State(_stamp_s(msg.header.stamp), int(msg.step),
+                      np.asarray(msg.hidden, dtype=np.float64),
+                      np.array([msg.human_x_m, msg.human_y_m, msg.human_theta_rad]),
+                      np.array([msg.robot_x_m, msg.robot_y_m, msg.robot_theta_rad]),
+                      bool(msg.depth_stale), bool(msg.force_stale), response)
+        self._apply(self.core.on_state(state, self._now()))
+
+    def _tick(self):
+        if self.pending is not None and self._now() - self.pending_t >= RESPONSE_WAIT_S:
+            self._act_pending()
+        else:
+            self._apply(self.core.update(self._now()))
+
+    def _apply(self, decision):
+        stamp = self.get_clock().now().to_msg()
+        for event in decision.events:
+            msg = EpisodeEvent(event=event.kind, episode_id=max(event.episode_id, 0),
+                               participant_id=self.participant_id,
+                               goal_path_id=self.goal_path_id, reason=event.reason)
+            msg.header.stamp = stamp
+            self.event_pub.publish(msg)
+            name = {0: 'START', 1: 'STOP', 2: 'ABORT'}[event.kind]
+            self.get_logger().info(f'episode {event.episode_id} {name}'
+                                   + (f': {event.reason}' if event.reason else ''))
+            if event.kind == ABORT:
+                self.counts['aborts'] += 1
+            elif event.kind == 0 and not event.reason:
+                self.counts['episodes'] += 1
+        if decision.command is not None:
+            left, right, stop = decision.command
+            cmd = WheelCommand(left_wheel_radps=left, right_wheel_radps=right,
+                               stop_degree=stop)
+            cmd.header.stamp = stamp
+            cmd.header.frame_id = 'base_link'
+            self.cmd_pub.publish(cmd)
+            self.counts['commands'] += 1
+        key = (decision.level, decision.message.split(' step ')[0])
+        if key != self.last_diag:
+            self.last_diag = key
+            self._publish_diagnostics(decision)
+
+    def _publish_diagnostics(self, decision=None):
+        level, message = (decision.level, decision.message) if decision else (
+            self.last_diag or (0, 'starting'))
+        core = self.core
+        values = {'phase': core.phase, 'episode': core.episode_id, 'step': core.steps,
+                  'left_radps': core.last_command[0], 'right_radps': core.last_command[1],
+                  'stop_degree': core.last_command[2], **self.counts}
+        self.diag_pub.publish(ros_util.diagnostic(self, 'policy', LEVELS[level], message,
+                                                  values))
+
+    def shutdown(self):
+        """Leave the robot stopped: end a running episode and send a last stop."""
+        self._apply(self.core.abort('policy_controller shut down', self._now()))
+        self.get_logger().info('shutdown: stop sent')
+
+
+def main(args=None):
+    sys.exit(ros_util.spin_node(PolicyController, args))
