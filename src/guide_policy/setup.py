@@ -24,6 +24,8 @@ setup(
     entry_points={
         'console_scripts': [
             'train_policy = guide_policy.train_policy:main',
+            'policy_controller = guide_policy.policy_controller_node:main',
+            'send_goal = guide_policy.send_goal:main',
         ],
     },
 )

@@ -28,6 +28,7 @@ setup(
             'random_guidance = guide_sim.random_guidance_node:main',
             'bag_recorder = guide_sim.bag_recorder_node:main',
             'live_session = guide_sim.live_session:main',
+            'virtual_human = guide_sim.virtual_human_node:main',
             'user_test = guide_sim.user_test:main',
 
         ],

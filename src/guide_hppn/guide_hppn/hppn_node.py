@@ -21,6 +21,11 @@ for more than stale_steps steps the driver has stopped the base, so the HPPN
 steps a zero action and flags action_stale instead of dead-reckoning motion.
 An exception inside a step is an ERROR diagnostic and a state reset, not a
 crash.
+
+With depth_latent_topic set (the virtual human's sim/depth_latent), the depth
+latent comes from that guide_msgs/HumanResponse topic instead of encoding
+camera/depth/image_raw: the HPPN world's own predicted latent, with no decode
+and encode round trip. Off ('') by default, and on the robot.
 """
 
 import math
@@ -47,6 +52,22 @@ from guide_hppn.live import (
 from guide_msgs.msg import EpisodeEvent, HppnState, HumanResponse, WheelCommand
 
 
+class _LatentFed(LiveHppn):
+    """LiveHppn fed the depth latent itself (depth_latent_topic) in place of a depth image."""
+
+    def step(self, action, force, latent, latent_age_steps, force_age_steps,
+             action_age_steps=0.0):
+        ok = latent is not None and np.shape(latent) == (self.latent_size,) and bool(
+            np.all(np.isfinite(latent)))
+        self._given = np.asarray(latent, dtype=np.float64) if ok else None
+        image = np.zeros(self.depth_shape, np.uint16) if ok else None
+        return super().step(action, force, image, latent_age_steps, force_age_steps,
+                            action_age_steps)
+
+    def encode(self, depth_mm):
+        return self._given
+
+
 class HppnNode(Node):
     def __init__(self):
         super().__init__('hppn_node')
@@ -65,10 +86,14 @@ class HppnNode(Node):
         self.max_wheel_radps = d(self, 'max_wheel_radps', MAX_WHEEL_RADPS,
                                  'commands beyond this |wheel| rad/s are refused, as the '
                                  'driver refuses them')
+        latent_topic = d(self, 'depth_latent_topic', '',
+                         "take the depth latent from this HumanResponse topic instead of "
+                         "encoding depth images ('': off; the virtual human's sim/depth_latent)")
         model, vae = check_pair(hppn_path, vae_path)
         torch.set_num_threads(1)
-        self.core = LiveHppn(model, vae, stale, int(round(horizon_s / self.step_s)),
-                             self.depth_shape)
+        core = _LatentFed if latent_topic else LiveHppn
+        self.core = core(model, vae, stale, int(round(horizon_s / self.step_s)),
+                         self.depth_shape)
         self.action = self.action_t = None
         self.force = self.force_t = self.depth = self.depth_t = None
         self.depth_refused_t = None
@@ -85,9 +110,13 @@ class HppnNode(Node):
         self.create_subscription(WheelCommand, 'wheel_cmd', self._on_cmd, ros_util.COMMAND_QOS)
         self.create_subscription(WrenchStamped, 'handle/force', self._on_force,
                                  ros_util.COMMAND_QOS)
-        self.create_subscription(Image, 'camera/depth/image_raw', self._on_depth,
-                                 ros_util.SENSOR_QOS)
+        if not latent_topic:
+            self.create_subscription(Image, 'camera/depth/image_raw', self._on_depth,
+                                     ros_util.SENSOR_QOS)
         self.create_subscription(EpisodeEvent, 'episode', self._on_episode, ros_util.COMMAND_QOS)
+        if latent_topic:
+            self.create_subscription(HumanResponse, latent_topic, self._on_latent,
+                                     ros_util.COMMAND_QOS)
         self.create_timer(self.step_s, self._step)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(f'HPPN {hppn_path} with VAE {vae_path}; stepping every '
@@ -126,6 +155,15 @@ class HppnNode(Node):
             self._refuse('depth', f'depth image {err}')
             return
         self.depth, self.depth_t = image, time.monotonic()
+        self.depth_refused_t = None
+
+    def _on_latent(self, msg: HumanResponse):
+        latent = np.asarray(msg.depth_latent, dtype=np.float64)
+        if latent.shape != (self.core.latent_size,) or not np.all(np.isfinite(latent)):
+            self.depth_refused_t = time.monotonic()
+            self._refuse('depth', f'depth latent of {latent.size} values or non-finite')
+            return
+        self.depth, self.depth_t = latent, time.monotonic()
         self.depth_refused_t = None
 
     def _on_episode(self, msg: EpisodeEvent):

@@ -1,0 +1,92 @@
+"""Guidance: the drivers (or a simulated world), hppn_node and policy_controller.
+
+`ros2 launch guide_bringup guidance.launch.py policy:=runs/policy_g_only/policy.pt
+hppn:=runs/hppn.pt vae:=runs/vae.pt goal:=curve1` on the robot laptop; add
+`sim:=participant` (simulated devices and a simulated person) or `sim:=hppn`
+(the HPPN virtual human plays the robot and the person) to run without the
+robot. With goal:= empty the controller waits for a goal on goal_path
+(`ros2 run guide_policy send_goal curve1`).
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch_ros.actions import Node
+
+ARGUMENTS = [
+    ('sim', 'none', "'none': the robot's devices; 'participant': simulated devices and a "
+     "simulated person; 'hppn': the HPPN virtual human as robot and person",
+     ['none', 'participant', 'hppn']),
+    ('policy', 'runs/policy_g_only/policy.pt',
+     'policy checkpoint (linear G Only, G + H, or the baseline)', None),
+    ('hppn', 'runs/hppn.pt', 'HPPN checkpoint the policy was trained with', None),
+    ('vae', 'runs/vae.pt', "the HPPN's VAE checkpoint", None),
+    ('goal', '', "goal to send once running: one of the seven user-test paths ('': none, "
+     'send one with send_goal)', None),
+    ('participant_index', '0', 'simulated person of the population (sim:=participant)', None),
+    ('seed', '0', 'population and noise seed of the simulated world', None),
+    ('virtual_depth', 'image', "sim:=hppn depth: 'image' (decoded depth images, as the "
+     "camera) or 'latent' (the predicted latent, exact)", ['image', 'latent']),
+]
+
+
+def _config(package, name):
+    return os.path.join(get_package_share_directory(package), 'config', f'{name}.yaml')
+
+
+def world_nodes(args):
+    """Return the nodes of the robot's devices, or of the simulated world chosen by sim."""
+    sim = args['sim']
+    if sim == 'hppn':
+        return [Node(package='guide_sim', executable='virtual_human', name='virtual_human',
+                     output='screen', parameters=[
+                         _config('guide_bringup', 'virtual_human'),
+                         {'hppn_checkpoint': args['hppn'], 'vae_checkpoint': args['vae'],
+                          'depth_output': args['virtual_depth']}])]
+    backend = {} if sim == 'none' else {'backend': 'sim'}
+    xtion = dict(backend, seed=int(args['seed'])) if backend else {}
+    nodes = [
+        Node(package='guide_drivers', executable='stella_b2_driver', name='stella_b2_driver',
+             output='screen',
+             parameters=[_config('guide_drivers', 'stella_b2_driver'), backend]),
+        Node(package='guide_drivers', executable='omega7_spring', name='omega7_spring',
+             output='screen', parameters=[_config('guide_drivers', 'omega7_spring'), backend]),
+        Node(package='guide_drivers', executable='xtion_depth', name='xtion_depth',
+             output='screen', parameters=[_config('guide_drivers', 'xtion_depth'), xtion]),
+    ]
+    if sim == 'participant':
+        nodes.append(Node(package='guide_sim', executable='participant', name='participant',
+                          output='screen', parameters=[
+                              _config('guide_sim', 'participant'),
+                              {'seed': int(args['seed']),
+                               'participant_index': int(args['participant_index'])}]))
+    return nodes
+
+
+def _nodes(context):
+    args = context.launch_configurations
+    latent = args['sim'] == 'hppn' and args['virtual_depth'] == 'latent'
+    nodes = world_nodes(args) + [
+        Node(package='guide_hppn', executable='hppn_node', name='hppn_node', output='screen',
+             parameters=[_config('guide_hppn', 'hppn_node'),
+                         {'hppn_checkpoint': args['hppn'], 'vae_checkpoint': args['vae'],
+                          'depth_latent_topic': 'sim/depth_latent' if latent else ''}]),
+        Node(package='guide_policy', executable='policy_controller', name='policy_controller',
+             output='screen', parameters=[
+                 _config('guide_policy', 'policy_controller'),
+                 {'policy_checkpoint': args['policy'], 'hppn_checkpoint': args['hppn'],
+                  'goal_path_id': args['goal']}]),
+    ]
+    if args['goal']:
+        nodes.append(Node(package='guide_policy', executable='send_goal', name='send_goal',
+                          output='screen', arguments=[args['goal']]))
+    return nodes
+
+
+def generate_launch_description():
+    declared = [DeclareLaunchArgument(name, default_value=default, description=text,
+                                      **({'choices': choices} if choices else {}))
+                for name, default, text, choices in ARGUMENTS]
+    return LaunchDescription(declared + [OpaqueFunction(function=_nodes)])
