@@ -110,9 +110,9 @@ def _old_path_here():
 
 
 def _old_session(args):
-    out, index = args
+    out, index, episodes = args
     return collect_session(out / participant_traits(SEED, index).participant_id, SEED, index,
-                           EPISODES)
+                           episodes)
 
 
 def cpu_s():
@@ -122,25 +122,25 @@ def cpu_s():
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def run(out, jobs: int, old: bool):
-    """Collect PARTICIPANTS x EPISODES into out, by the old or new path; (Summary, CPU s)."""
+def run(out, jobs: int, old: bool, episodes: int = EPISODES):
+    """Collect PARTICIPANTS x episodes into out, by the old or new path; (Summary, CPU s)."""
     cpu = cpu_s()
-    summary = _run(out, jobs, old)
+    summary = _run(out, jobs, old, episodes)
     return summary, cpu_s() - cpu
 
 
-def _run(out, jobs: int, old: bool) -> Summary:
+def _run(out, jobs: int, old: bool, episodes: int) -> Summary:
     if not old:
-        return collect(out, PARTICIPANTS, EPISODES, seed=SEED, show_progress=False, jobs=jobs)
+        return collect(out, PARTICIPANTS, episodes, seed=SEED, show_progress=False, jobs=jobs)
     began = time.perf_counter()
+    args = [(out, i, episodes) for i in range(PARTICIPANTS)]
     if jobs == 1:
         with _old_path_here():
-            sessions = [_old_session((out, i)) for i in range(PARTICIPANTS)]
+            sessions = [_old_session(a) for a in args]
     else:  # as collect(jobs=2) does it: spawned workers, one session each
         context = multiprocessing.get_context('spawn')
         with context.Pool(jobs, initializer=_patch_old) as pool:
-            sessions = pool.map(_old_session, [(out, i) for i in range(PARTICIPANTS)],
-                                chunksize=1)
+            sessions = pool.map(_old_session, args, chunksize=1)
     total = Summary()
     for s in sessions:
         total.participants += 1
@@ -187,18 +187,24 @@ def png_levels(frames=12, repeats=3):
 def main():
     paper_sessions = paper.PAPER_PARTICIPANTS
     paper_episodes = paper_sessions * paper.PAPER_EPISODES_PER_PARTICIPANT
-    results, cpu = {}, {}
+    results, cpu, start = {}, {}, {}
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         for old in (True, False):
             for jobs in (1, 2):
                 name = f'{"old" if old else "new"}_{jobs}'
                 results[name], cpu[name] = run(pathlib.Path(tmp) / name, jobs, old)
+                # The same with no episodes: start-up (workers, imports, bags), once a run.
+                empty, empty_cpu = run(pathlib.Path(tmp) / f'{name}_empty', jobs, old, 0)
+                start[name] = (empty.seconds, empty_cpu)
     levels = png_levels()
     fps = {k: s.frames / s.seconds for k, s in results.items()}
     cpu_ms = {k: cpu[k] / s.frames * 1e3 for k, s in results.items()}
+    # Steady state: without the start-up, which a paper-sized run pays once.
+    steady_fps = {k: s.frames / max(s.seconds - start[k][0], 1e-9) for k, s in results.items()}
+    steady_cpu_ms = {k: (cpu[k] - start[k][1]) / s.frames * 1e3 for k, s in results.items()}
     # What two cores would do if they were all ours: 2 / CPU time per frame (2 jobs).
-    free_fps = {k: 2e3 / cpu_ms[f'{k}_2'] for k in ('old', 'new')}
+    free_fps = {k: 2e3 / steady_cpu_ms[f'{k}_2'] for k in ('old', 'new')}
     new1, new2 = results['new_1'], results['new_2']
     frames_per_episode = new1.frames / new1.episodes
     paper_frames = paper_episodes * frames_per_episode
@@ -207,18 +213,24 @@ def main():
     # then one session alone (at the one-job rate).
     session_frames = paper_frames / paper_sessions
     pairs, alone = divmod(paper_sessions, 2)
-    projected_s = pairs * 2 * session_frames / fps['new_2'] + alone * session_frames / fps['new_1']
-    balanced_s = paper_frames / fps['new_2']
+    # At the rates measured here (steady state: a paper-sized run starts its workers once).
+    projected_s = (pairs * 2 * session_frames / steady_fps['new_2']
+                   + alone * session_frames / steady_fps['new_1'])
+    balanced_s = paper_frames / steady_fps['new_2']
     print(f'bench_collect: offline collection, {PARTICIPANTS} participants x {EPISODES} '
           f'episodes, full 640 x 480 depth, PNG level 1, mcap; {os.cpu_count()} cores, '
           f'load average {load:.1f} at the start (others share them)')
     for k, s in results.items():
-        print(f'  {k.replace("_", " path, ")} job(s): {s.line()}; {cpu_ms[k]:.1f} ms CPU/frame')
+        print(f'  {k.replace("_", " path, ")} job(s): {s.line()}; {cpu_ms[k]:.1f} ms CPU/frame; '
+              f'without the start-up ({start[k][0]:.1f} s, {start[k][1]:.1f} CPU s): '
+              f'{steady_fps[k]:.1f} frames/s, {steady_cpu_ms[k]:.1f} ms CPU/frame')
     print(f'  new/old: {fps["new_1"] / fps["old_1"]:.2f}x on 1 job, '
           f'{fps["new_2"] / fps["old_2"]:.2f}x on 2 jobs; 2 jobs/1 job: '
           f'{fps["old_2"] / fps["old_1"]:.2f}x old, {fps["new_2"] / fps["new_1"]:.2f}x new')
-    print(f'  CPU time per frame, new/old: {cpu_ms["old_2"] / cpu_ms["new_2"]:.2f}x fewer on 2 '
-          f'jobs; on 2 free cores: {free_fps["old"]:.0f} frames/s old, '
+    print(f'  steady state new/old: {steady_fps["new_1"] / steady_fps["old_1"]:.2f}x on 1 job, '
+          f'{steady_fps["new_2"] / steady_fps["old_2"]:.2f}x on 2 jobs; CPU time per frame '
+          f'{steady_cpu_ms["old_2"] / steady_cpu_ms["new_2"]:.2f}x less; on 2 free cores '
+          f'(2 / CPU time per frame): {free_fps["old"]:.0f} frames/s old, '
           f'{free_fps["new"]:.0f} new')
     print('  PNG encode (rendered frames, CPU time; the bags use level 1):')
     for level, (size, ms) in levels.items():
@@ -229,11 +241,13 @@ def main():
     print(f'  paper-sized dataset ({paper.PAPER_PARTICIPANTS} x '
           f'{paper.PAPER_EPISODES_PER_PARTICIPANT} = {paper_episodes} episodes, '
           f'~{paper_frames / 1e3:.0f}K frames, {paper_frames * bytes_per_frame / 1e9:.1f} GB):')
-    print(f'    new path on 2 jobs: {projected_s / 60:.1f} min ({pairs} rounds of two sessions, '
-          f'{alone} alone; {balanced_s / 60:.1f} min if perfectly balanced); target '
-          f'<= {TARGET_MIN:.0f} min, >= {paper_frames / (TARGET_MIN * 60):.0f} frames/s')
+    print(f'    new path on 2 jobs at the rates measured here: {projected_s / 60:.1f} min '
+          f'({pairs} rounds of two sessions, {alone} alone; {balanced_s / 60:.1f} min if '
+          f'perfectly balanced); target <= {TARGET_MIN:.0f} min, '
+          f'>= {paper_frames / (TARGET_MIN * 60):.0f} frames/s')
     free_s = (pairs * 2 * session_frames + alone * 2 * session_frames) / free_fps['new']
-    print(f'    old path on 2 jobs: {paper_frames / fps["old_2"] / 60:.1f} min (balanced)')
+    print(f'    old path on 2 jobs at the rates measured here: '
+          f'{paper_frames / steady_fps["old_2"] / 60:.1f} min (balanced)')
     print(f'    on 2 free cores (from CPU time): {free_s / 60:.1f} min new, '
           f'{paper_frames / free_fps["old"] / 60:.1f} min old')
     figures = {
@@ -245,6 +259,9 @@ def main():
         'ratio_new_old_1job': round(fps['new_1'] / fps['old_1'], 2),
         'ratio_new_old_2jobs': round(fps['new_2'] / fps['old_2'], 2),
         'cpu_ms_per_frame': {k: round(v, 2) for k, v in cpu_ms.items()},
+        'steady_frames_per_s': {k: round(v, 1) for k, v in steady_fps.items()},
+        'steady_cpu_ms_per_frame': {k: round(v, 2) for k, v in steady_cpu_ms.items()},
+        'startup_s': {k: round(v[0], 2) for k, v in start.items()},
         'frames_per_s_2_free_cores_old': round(free_fps['old'], 1),
         'frames_per_s_2_free_cores_new': round(free_fps['new'], 1),
         'load_average': round(load, 1),

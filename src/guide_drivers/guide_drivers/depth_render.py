@@ -194,10 +194,21 @@ def _render_cylinder(depth, box, cyl: Cylinder, cam, ax, ay):
     r0, r1 = int(r_lo.min()), int(r_hi.max())
     if r1 <= r0:
         return
-    rows = np.arange(r0, r1, dtype=np.int32)[:, None]
-    inside = (rows >= r_lo[None, :]) & (rows < r_hi[None, :])
-    block = depth[r0:r1, c0:c1]
-    np.minimum(block, t.astype(np.float32)[None, :], out=block, where=inside)
+    t32 = t.astype(np.float32)[None, :]
+    # Rows that every column sees on the cylinder need no mask (near, that is all).
+    full_lo, full_hi = int(r_lo.max()), int(r_hi.min())
+    if full_hi > full_lo:
+        block = depth[full_lo:full_hi, c0:c1]
+        np.minimum(block, t32, out=block)
+        bands = ((r0, full_lo), (full_hi, r1))
+    else:
+        bands = ((r0, r1),)
+    for b0, b1 in bands:
+        if b1 > b0:
+            rows = np.arange(b0, b1, dtype=np.int32)[:, None]
+            inside = (rows >= r_lo[None, :]) & (rows < r_hi[None, :])
+            block = depth[b0:b1, c0:c1]
+            np.minimum(block, t32, out=block, where=inside)
     box.add(r0, r1, c0, c1)
 
 
@@ -232,20 +243,25 @@ def _render_spheres(depth, box, spheres, cam, ax, ay, ray_sq):
     sc = np.stack([spheres[:, 1], cam.z_m - spheres[:, 2], cam.x_m - spheres[:, 0]], axis=1)
     ahead = sc[:, 2] > 0.05
     z_safe = np.where(ahead, sc[:, 2], 1.0)
-    # Each sphere lies within its bounding cube, so its slopes within the cube's; and
-    # within the 1.5 r / Z square around its centre's projection.
+    # A sphere is drawn within the 1.5 r / Z square around its centre's projection,
     proj_u, proj_v = sc[:, 0] / z_safe, sc[:, 1] / z_safe
     ang = radius / z_safe * 1.5
-    near, far = sc[:, 2] - radius, sc[:, 2] + radius
+    near = sc[:, 2] - radius
     bounds = [proj_u - ang, proj_u + ang, proj_v - ang, proj_v + ang]
-    cube = near > 0
+    # Exact extents of the sphere's image: the slopes a of the planes X = a Z (and
+    # Y = a Z) tangent to it, (Xc Zc -+ r sqrt(Xc^2 + Zc^2 - r^2)) / (Zc^2 - r^2),
+    # widened by a hair so that rounding never trims a pixel the sphere covers.
+    zr = sc[:, 2] ** 2 - radius ** 2
+    outside = (near > 0) & (zr > 0)
     with np.errstate(divide='ignore', invalid='ignore'):
-        for k, (axis, sign) in enumerate(((0, -1.0), (0, 1.0), (1, -1.0), (1, 1.0))):
-            edge = sc[:, axis] + sign * radius
-            pick = np.minimum if sign < 0 else np.maximum
-            clip = np.maximum if sign < 0 else np.minimum
-            bounds[k] = np.where(cube, clip(bounds[k], pick(edge / near, edge / far)),
-                                 bounds[k])
+        for k, axis in ((0, 0), (2, 1)):
+            c = sc[:, axis]
+            root = radius * np.sqrt(np.maximum(c * c + zr, 0.0))
+            lo, hi = (c * sc[:, 2] - root) / zr, (c * sc[:, 2] + root) / zr
+            slack = 1e-9 * (1.0 + np.abs(lo) + np.abs(hi))
+            bounds[k] = np.where(outside, np.maximum(bounds[k], lo - slack), bounds[k])
+            bounds[k + 1] = np.where(outside, np.minimum(bounds[k + 1], hi + slack),
+                                     bounds[k + 1])
     c0 = np.searchsorted(ax, bounds[0], 'right').tolist()
     c1 = np.searchsorted(ax, bounds[1], 'left').tolist()
     r0 = np.searchsorted(ay, bounds[2], 'right').tolist()
