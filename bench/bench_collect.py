@@ -2,9 +2,9 @@
 
 Writes the same sessions (2 participants, EPISODES episodes each, full 640 x 480
 depth, PNG, mcap) four ways: the new path and the pre-#13 path (the reference
-renderer and handle loop kept in src/guide_drivers/test/reference_old.py,
-patched in), each on one job and on two. Prints depth frames/s for each, the
-new/old ratios, bytes per frame, the PNG encode's size and time per
+renderer and handle loop kept in src/guide_drivers/test/reference_old.py, and
+the pre-#13 PNG settings, patched in), each on one job and on two. Prints
+depth frames/s for each, the new/old ratios, bytes per frame, the PNG encode's size and time per
 compression level on rendered frames, and the projected time and size of the
 paper-sized dataset (11 participants x 140 episodes); ends with one JSON line.
 
@@ -76,7 +76,7 @@ class _OldHandleSim:
 
 
 def _patch_old():
-    """Swap the pre-#13 renderer and handle into this process's collection path."""
+    """Swap the pre-#13 renderer, handle and PNG settings into this process's collection path."""
     from guide_sim import participant, world
 
     ref = _reference()
@@ -94,19 +94,30 @@ def _patch_old():
 
     participant.Participant.depth_scene = old_scene
     collect_module.render_scene = old_render
+    collect_module.encode_png = old_encode_png
+
+
+def old_encode_png(depth_mm, level=1):
+    """encode_png as it was before #13: libpng's adaptive row filter, zlib's default strategy."""
+    from guide_common.depth_codec import _HEADER, _PNG_FORMAT
+
+    ok, png = cv2.imencode('.png', depth_mm, [cv2.IMWRITE_PNG_COMPRESSION, level])
+    assert ok
+    return _HEADER.pack(_PNG_FORMAT, 0.0, 0.0) + png.tobytes()
 
 
 @contextlib.contextmanager
 def _old_path_here():
     from guide_sim import participant, world
 
-    saved = (world.HandleSim, participant.Participant.depth_scene, collect_module.render_scene)
+    saved = (world.HandleSim, participant.Participant.depth_scene, collect_module.render_scene,
+             collect_module.encode_png)
     _patch_old()
     try:
         yield
     finally:
-        world.HandleSim, participant.Participant.depth_scene, collect_module.render_scene = \
-            saved
+        (world.HandleSim, participant.Participant.depth_scene, collect_module.render_scene,
+         collect_module.encode_png) = saved
 
 
 def _old_session(args):
@@ -179,8 +190,7 @@ def png_levels(frames=12, repeats=3):
     out = {str(level): measure(lambda img, level=level: encode_png(img, level))
            for level in PNG_LEVELS}
     # What encode_png did before #13: level 1, libpng's adaptive filter, default strategy.
-    out['1-pre13'] = measure(lambda img: cv2.imencode(
-        '.png', img, [cv2.IMWRITE_PNG_COMPRESSION, 1])[1].tobytes())
+    out['1-pre13'] = measure(old_encode_png)
     return out
 
 
