@@ -26,6 +26,7 @@ setup(
             'train_policy = guide_policy.train_policy:main',
             'policy_controller = guide_policy.policy_controller_node:main',
             'send_goal = guide_policy.send_goal:main',
+            'train_baseline = guide_policy.train_baseline:main',
         ],
     },
 )

@@ -1,0 +1,276 @@
+"""train_baseline: fit the paper's supervised baseline policy on windows of session bags.
+
+`ros2 run guide_policy train_baseline --data bags/sim --vae runs/vae.pt --hppn runs/hppn.pt
+--out runs/baseline.pt --held-out P10 P11`
+
+The episodes are the random-guidance ones the HPPN was trained on, the same
+held-out participants left out; depth is encoded by the trained VAE. The model
+learns to reproduce the recorded next action from the current action, the
+response and the person's movement lead_steps later (the alignment is in
+guide_policy.baseline's docstring). Adam at the HPPN's learning rate (0.01),
+gradient norm clipped to 1, the loss the mean squared wheel-speed error in
+units of the range's half-width, through the tanh mapping the wheels use.
+
+Epochs: the paper does not state them. 30 by default: at the demo's scale
+(12 participants x 6 episodes, ~3.6K 20-step windows after the lead) the
+held-out wheel-speed error stops improving after about 15 epochs while the
+training loss keeps creeping down (the model starts to learn the
+participants), so 30 is past the knee and no more. On CPU the loop runs on one
+torch thread: an 8-unit LSTM's matmuls are too small to share, and on two
+shared cores threads cost 4x (0.26 s an epoch at the demo's scale on one).
+
+The checkpoint records the HPPN it is paired with (--hppn, its SHA-256): the
+baseline does not read the HPPN, but the controller runs one beside it and
+policy.load_policy refuses a mismatched pair.
+"""
+
+import argparse
+from dataclasses import asdict, dataclass, field
+import time
+
+import numpy as np
+import torch
+from torch.nn import functional
+
+from guide_common import paper
+from guide_common.geometry import relative_poses
+from guide_hppn import checkpoint
+from guide_hppn.data import load_episodes, participant_ids, responses, split_by_participant
+from guide_hppn.training import batches, device_of, progress, seed_everything
+from guide_hppn.vae import encode_frames, load_vae
+from guide_policy import linear_policy
+from guide_policy.baseline import Baseline, BaselineConfig, wheels_of_raw
+
+DEFAULT_EPOCHS = 30
+
+
+@dataclass
+class TrainBaselineConfig:
+    data: list
+    """Bag folders (datasets or single bags)."""
+    vae: str
+    """VAE checkpoint that encodes the depth frames (the HPPN's)."""
+    out: str
+    """Policy checkpoint to write."""
+    epochs: int = DEFAULT_EPOCHS
+    """Passes over the training windows (the paper does not say; see the module docstring)."""
+    lr: float = paper.HPPN_LR
+    """Adam learning rate."""
+    batch: int = 256
+    """Windows per batch."""
+    window: int = paper.HPPN_WINDOW_STEPS
+    """Decisions per training window, steps of 0.25 s (20 = 5 s, as the HPPN's)."""
+    seed: int = 0
+    """Seed of the weights and the batch order."""
+    held_out: list = field(default_factory=list)
+    """Participants never trained on (the evaluation's; the HPPN's held-out ones)."""
+    device: str = 'cpu'
+    """'cpu' or 'cuda'."""
+    show_progress: bool = True
+    """Show a progress bar over the epochs."""
+    hppn: str = ''
+    """HPPN checkpoint the policy is paired with (required; only its SHA-256 is used)."""
+    lead: int = 0
+    """Steps from a decision to the movement fed as its target (0: estimate from the data)."""
+    stride: int = 1
+    """Steps between window starts."""
+
+
+def movements(episode) -> np.ndarray:
+    """Return the person's movement over each step (T, 3): (dx, dy, dtheta) in their own frame."""
+    pose = np.asarray(episode.human_pose, dtype=np.float64)
+    return relative_poses(pose[:-1], pose[1:]).astype(np.float32)
+
+
+def estimate_lead(episodes, max_lead: int):
+    """Return (lag, correlation): the lag, steps, of the best turn-rate to heading correlation.
+
+    The commanded turn rate is proportional to right - left wheel speed; the
+    person's heading change is movements()[:, 2]. The lag in 1..max_lead where
+    their correlation, pooled over episodes, is largest.
+    """
+    best = (1, float('nan'))
+    for lag in range(1, max(1, max_lead) + 1):
+        turn, heading = [], []
+        for e in episodes:
+            if e.steps > lag + 1:
+                turn.append(e.action[:e.steps - lag, 1] - e.action[:e.steps - lag, 0])
+                heading.append(movements(e)[lag:, 2])
+        if not turn:
+            break
+        turn, heading = np.concatenate(turn), np.concatenate(heading)
+        if turn.std() == 0 or heading.std() == 0:
+            continue
+        corr = float(np.corrcoef(turn, heading)[0, 1])
+        if not np.isfinite(best[1]) or corr > best[1]:
+            best = (lag, corr)
+    return best
+
+
+def decision_windows(episodes, latents, window: int, lead: int, stride: int = 1) -> dict:
+    """Return training windows (N, W, ...) of decisions k = s .. s + W - 1.
+
+    At decision k: the current action action[k - 1], the response at boundary
+    k, the person's movement over step k + lead (inputs) and action[k] (the
+    target). So 1 <= s and s + W - 1 + lead <= T - 1.
+    """
+    parts = {k: [] for k in ('action', 'response', 'movement', 'target')}
+    for episode, latent in zip(episodes, latents):
+        r = responses(episode, latent)
+        m = movements(episode)
+        a = np.asarray(episode.action, dtype=np.float32)
+        for s in range(1, episode.steps - window - lead + 1, stride):
+            k = np.arange(s, s + window)
+            parts['action'].append(a[k - 1])
+            parts['response'].append(r[k])
+            parts['movement'].append(m[k + lead])
+            parts['target'].append(a[k])
+    if not parts['action']:
+        raise ValueError(f'no episode is long enough for a {window}-step window with a '
+                         f'{lead}-step lead')
+    return {k: np.asarray(v, dtype=np.float32) for k, v in parts.items()}
+
+
+def _tensors(w, device):
+    return {k: torch.as_tensor(v).to(device) for k, v in w.items()}
+
+
+def _loss(model, t, idx):
+    raw, _ = model(t['action'][idx], t['response'][idx], t['movement'][idx])
+    return functional.mse_loss((wheels_of_raw(raw) - t['target'][idx])
+                               / linear_policy.WHEEL_HALF_RADPS,
+                               torch.zeros_like(raw))
+
+
+@torch.no_grad()
+def _rmse(model, t):
+    """Return (model, hold-the-current-action) wheel-speed RMSE, rad/s, over windows t."""
+    raw, _ = model(t['action'], t['response'], t['movement'])
+    model_err = torch.sqrt(((wheels_of_raw(raw) - t['target']) ** 2).mean())
+    hold_err = torch.sqrt(((t['action'] - t['target']) ** 2).mean())
+    return float(model_err), float(hold_err)
+
+
+def latents_of(vae, episodes):
+    return [encode_frames(vae, e.depth[:, None]) for e in episodes]
+
+
+def train_baseline(cfg: TrainBaselineConfig, episodes=None) -> dict:
+    """Train the baseline, save the checkpoint to cfg.out; return the metrics."""
+    if not cfg.hppn:
+        raise ValueError('hppn: the HPPN checkpoint the baseline is paired with is required')
+    if cfg.window < 1 or cfg.epochs < 1 or cfg.batch < 1 or cfg.lead < 0:
+        raise ValueError('window, epochs and batch must be >= 1 and lead >= 0')
+    hppn_sha = checkpoint.load_raw(cfg.hppn, 'hppn')['sha256']
+    vae_sha = checkpoint.load_raw(cfg.vae, 'vae')['sha256']
+    seed_everything(cfg.seed)
+    device = device_of(cfg.device)
+    if episodes is None:
+        episodes, _ = load_episodes(cfg.data)
+    train_eps, held_eps = split_by_participant(episodes, cfg.held_out)
+    if not train_eps:
+        raise ValueError('no training episodes (all held out?)')
+    started = time.perf_counter()
+    lead, lead_corr = ((cfg.lead, None) if cfg.lead else
+                       estimate_lead(train_eps, max(1, min(cfg.window - 1, 15))))
+    vae = load_vae(cfg.vae)
+    w = decision_windows(train_eps, latents_of(vae, train_eps), cfg.window, lead, cfg.stride)
+    speeds = np.concatenate([np.hypot(*movements(e)[:, :2].T) for e in train_eps])
+    speeds /= paper.STEP_S
+    model = Baseline(BaselineConfig(latent=vae.config.latent, lead_steps=lead))
+    model.norm_input.fit(np.concatenate([w['action'], w['response'], w['movement']], -1))
+    model.to(device)
+    t = _tensors(w, device)
+    n = len(w['action'])
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    history = []
+    threads = torch.get_num_threads()
+    if device.type == 'cpu':
+        torch.set_num_threads(1)
+    try:
+        model.train()
+        for _ in progress(range(cfg.epochs), cfg.epochs, 'baseline epochs', cfg.show_progress):
+            total = 0.0
+            for idx in batches(n, cfg.batch, gen):
+                loss = _loss(model, t, idx)
+                opt.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+                opt.step()
+                total += loss.item() * len(idx)
+            history.append(total / n)
+    finally:
+        torch.set_num_threads(threads)
+    model.eval()
+    rmse, hold = _rmse(model, t)
+    metrics = {'loss': history, 'windows': n, 'lead_steps': lead,
+               'lead_correlation': lead_corr, 'train_rmse_radps': rmse,
+               'train_hold_rmse_radps': hold,
+               'human_speed_p80_mps': float(np.percentile(speeds, 80))}
+    if held_eps:
+        try:
+            hw = _tensors(decision_windows(held_eps, latents_of(vae, held_eps), cfg.window,
+                                           lead), device)
+            metrics['held_out_rmse_radps'], metrics['held_out_hold_rmse_radps'] = \
+                _rmse(model, hw)
+        except ValueError:
+            pass
+    metrics['seconds'] = time.perf_counter() - started
+    model.cpu()
+    data = {'bags': sorted({e.bag for e in episodes}), 'participants': participant_ids(train_eps),
+            'held_out': sorted(cfg.held_out), 'episodes': len(train_eps), 'vae': str(cfg.vae),
+            'vae_sha256': vae_sha, 'hppn': str(cfg.hppn), 'hppn_sha256': hppn_sha}
+    checkpoint.save(cfg.out, 'policy', model,
+                    {'model': {'type': 'baseline', **model.config.as_dict()},
+                     'train': asdict(cfg)}, metrics, data)
+    return metrics
+
+
+def main(argv=None):
+    d = TrainBaselineConfig([], '', '')
+    p = argparse.ArgumentParser(
+        prog='train_baseline', description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog='example:\n  ros2 run guide_policy train_baseline --data bags/sim '
+        '--vae runs/vae.pt --hppn runs/hppn.pt --out runs/baseline.pt --held-out P10 P11')
+    p.add_argument('--data', nargs='+', required=True,
+                   help='bag folders (datasets or single bags) of random-guidance sessions')
+    p.add_argument('--vae', required=True, help='VAE checkpoint that encodes depth (train_vae)')
+    p.add_argument('--hppn', required=True,
+                   help='HPPN checkpoint the baseline is paired with (its SHA-256 is recorded)')
+    p.add_argument('--out', required=True, help='policy checkpoint to write')
+    p.add_argument('--epochs', type=int, default=d.epochs,
+                   help='passes over the windows (default %(default)s)')
+    p.add_argument('--lr', type=float, default=d.lr,
+                   help='Adam learning rate (default %(default)s)')
+    p.add_argument('--batch', type=int, default=d.batch,
+                   help='windows per batch (default %(default)s)')
+    p.add_argument('--window', type=int, default=d.window,
+                   help='decisions per window, steps of 0.25 s (default %(default)s)')
+    p.add_argument('--lead', type=int, default=d.lead,
+                   help='steps from a decision to the movement fed as its target; 0 estimates '
+                   'it from the turn-to-heading lag of the data (default %(default)s)')
+    p.add_argument('--stride', type=int, default=d.stride,
+                   help='steps between window starts (default %(default)s)')
+    p.add_argument('--seed', type=int, default=d.seed, help='seed (default %(default)s)')
+    p.add_argument('--held-out', nargs='*', default=[],
+                   help='participants never trained on (default: none)')
+    p.add_argument('--device', default=d.device, choices=['cpu', 'cuda'],
+                   help='torch device (default %(default)s)')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    a = p.parse_args(argv)
+    m = train_baseline(TrainBaselineConfig(
+        a.data, a.vae, a.out, epochs=a.epochs, lr=a.lr, batch=a.batch, window=a.window,
+        seed=a.seed, held_out=a.held_out, device=a.device, show_progress=not a.no_progress,
+        hppn=a.hppn, lead=a.lead, stride=a.stride))
+    held = (f', held-out RMSE {m["held_out_rmse_radps"]:.3f} rad/s (holding the action: '
+            f'{m["held_out_hold_rmse_radps"]:.3f})' if 'held_out_rmse_radps' in m else '')
+    print(f'train_baseline: {m["windows"]} windows, lead {m["lead_steps"]} steps; loss '
+          f'{m["loss"][0]:.4f} -> {m["loss"][-1]:.4f}, train RMSE {m["train_rmse_radps"]:.3f} '
+          f'rad/s (holding the action: {m["train_hold_rmse_radps"]:.3f}){held} in '
+          f'{m["seconds"]:.0f} s; wrote {a.out}')
+
+
+if __name__ == '__main__':
+    main()
