@@ -87,3 +87,20 @@ def tiny_models(tiny_dataset, tmp_path_factory):
         human_epochs=20, batch=64, held_out=['P02'], show_progress=False))
     return {'dir': out, 'vae': out / 'vae.pt', 'hppn': out / 'hppn.pt', 'data': tiny_dataset,
             'vae_metrics': vae_metrics, 'hppn_metrics': hppn_metrics}
+
+
+@pytest.fixture(scope='session')
+def tiny_policies(tiny_models, tmp_path_factory):
+    """G Only and G + H linear policies: a few CMA-ES generations on the tiny HPPN."""
+    from guide_policy.train_policy import TrainPolicyConfig, train_policy
+
+    out = tmp_path_factory.mktemp('tiny_policies')
+    result = {}
+    for reward in ('g_only', 'g_plus_h'):
+        metrics = train_policy(TrainPolicyConfig(
+            [str(tiny_models['data'])], str(tiny_models['hppn']), str(tiny_models['vae']),
+            str(out / reward), reward=reward, generations=8, patience=0, held_out=['P02'],
+            resume=False, show_progress=False))
+        result[reward] = {'path': out / reward / 'policy.pt', 'metrics': metrics,
+                          'dir': out / reward}
+    return result

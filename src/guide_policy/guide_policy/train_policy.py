@@ -124,7 +124,8 @@ def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None) -> dict
         fitness = saved['state_dict']['fitness'].numpy()
         for row in fitness:
             es.tell(es.ask(), (-row).tolist())
-        history = saved['metrics']['history']
+        history = [dict(h, fitness=row.tolist())
+                   for h, row in zip(saved['metrics']['history'], fitness)]
     started = time.perf_counter()
     gens = range(len(history), cfg.generations)
     bar = _progress(gens, cfg)

@@ -44,7 +44,7 @@ REST_S = 2.0
 POLICIES = ('baseline', 'g_only', 'g_plus_h')
 
 
-def test_traits(seed: int, index: int):
+def held_out_traits(seed: int, index: int):
     """Return the index-th test participant (T00, T01, ...), from a seed stream of their own."""
     return draw_traits(np.random.default_rng([TEST_SEED_STREAM, seed, index]), f'T{index:02d}')
 
@@ -148,7 +148,7 @@ def run_participant(args) -> list:
     guides = {name: load_policy(path, hppn_ckpt) for name, path in policy_paths.items()}
     live = LiveHppn(model, vae_model, depth_shape=(paper.DEPTH_HEIGHT_PX // DEPTH_STEP,
                                                    paper.DEPTH_WIDTH_PX // DEPTH_STEP))
-    traits = test_traits(seed, index)
+    traits = held_out_traits(seed, index)
     world = World(traits, np.random.default_rng([TEST_SEED_STREAM, seed, index, 1]))
     depth_rng = np.random.default_rng([TEST_SEED_STREAM, seed, index, 2])
     camera = CameraModel()
@@ -184,7 +184,7 @@ def latent_agreement(vae_path, seed=0, frames=24):
     camera = CameraModel()
     full, coarse = [], []
     for i in range(frames):
-        person = Participant(test_traits(seed, i % 8), rng)
+        person = Participant(held_out_traits(seed, i % 8), rng)
         robot = Pose2D()
         person.reset(robot)
         person.pose = Pose2D(-rng.uniform(0.55, 0.95), rng.uniform(-0.25, 0.25),
@@ -234,8 +234,9 @@ def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
     if bar:
         bar.close()
     episodes = [e for r in results for e in r]
-    facts = {'participants': [test_traits(seed, i).participant_id for i in range(participants)],
-             'traits': [test_traits(seed, i).as_dict() for i in range(participants)],
+    people = [held_out_traits(seed, i) for i in range(participants)]
+    facts = {'participants': [t.participant_id for t in people],
+             'traits': [t.as_dict() for t in people],
              'paths': path_names, 'trials': trials, 'policies': list(policy_paths),
              'seed': seed, 'seconds': time.perf_counter() - began, 'depth_step': DEPTH_STEP}
     (out / 'episodes.json').write_text(json.dumps({'facts': facts, 'episodes': episodes}))

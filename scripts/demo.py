@@ -1,0 +1,208 @@
+"""The guide demo: the whole method of the paper on simulated participants, stage by stage.
+
+collect -> VAE -> HPPN -> evaluate -> CMA-ES (G Only, G + H) -> baseline -> user test
+-> report. Each stage runs the installed executable a user would (`ros2 run ...`), and
+is cached by its inputs and configuration: a stage whose key (its own settings and the
+keys of the stages it reads) matches the stamp in its folder is skipped, so a rerun
+does only what changed and what follows it. Sizes come from DEMO_* environment
+variables; DEMO_SCALE=paper uses the paper's (11 training participants x 140 episodes,
+VAE 200 epochs, HPPN 500 / 80 epochs, CMA-ES to convergence).
+"""
+
+import hashlib
+import json
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+RUNS = ROOT / 'runs' / 'demo'
+BAGS = ROOT / 'bags' / 'demo'
+
+DEFAULT = {'participants': 12, 'episodes': 6, 'vae_epochs': 12, 'robot_epochs': 60,
+           'human_epochs': 30, 'generations': 100, 'patience': 25, 'baseline_epochs': 40,
+           'test_participants': 8, 'trials': 3, 'depth_step': 1}
+PAPER = {'participants': 13, 'episodes': 140, 'vae_epochs': 200, 'robot_epochs': 500,
+         'human_epochs': 80, 'generations': 400, 'patience': 40, 'baseline_epochs': 200,
+         'test_participants': 8, 'trials': 3, 'depth_step': 1}
+PAPER_NOTE = ('DEMO_SCALE=paper: 11 training + 2 evaluation participants x 140 episodes '
+              '(~170K depth frames, ~19 GB of bags), VAE 200 epochs, HPPN 500 / 80 epochs, '
+              'CMA-ES until the mean reward stops improving (the paper: 219 and 163 '
+              'generations). On two CPU cores this takes about a day, most of it the VAE '
+              '(~20 min an epoch); set DEMO_DEVICE=cuda to train the VAE and the HPPN on a GPU.')
+
+
+def sizes():
+    scale = os.environ.get('DEMO_SCALE', 'default')
+    if scale not in ('default', 'paper'):
+        sys.exit(f'demo: error: DEMO_SCALE must be default or paper, not {scale!r}')
+    base = dict(PAPER if scale == 'paper' else DEFAULT)
+    for key in base:
+        env = os.environ.get(f'DEMO_{key.upper()}')
+        if env is not None:
+            try:
+                base[key] = int(env)
+            except ValueError:
+                sys.exit(f'demo: error: DEMO_{key.upper()} must be an integer, not {env!r}')
+            if base[key] < 1 and key != 'patience':
+                sys.exit(f'demo: error: DEMO_{key.upper()} must be at least 1')
+    if base['participants'] < 3:
+        sys.exit('demo: error: DEMO_PARTICIPANTS must be at least 3 (two are held out)')
+    base['device'] = os.environ.get('DEMO_DEVICE', 'cpu')
+    return scale, base
+
+
+def exe(package, name):
+    return str(ROOT / 'install' / package / 'lib' / package / name)
+
+
+class Stages:
+    def __init__(self):
+        self.keys = {}
+        self.began = time.perf_counter()
+        self.count = 0
+
+    def run(self, name, title, settings, inputs, commands, outputs):
+        """Run a stage unless its key matches its stamp; return its key."""
+        self.count += 1
+        blob = json.dumps({'settings': settings, 'inputs': [self.keys[i] for i in inputs]},
+                          sort_keys=True)
+        key = hashlib.sha256(blob.encode()).hexdigest()[:16]
+        stamp = RUNS / 'stamps' / f'{name}.key'
+        elapsed = time.perf_counter() - self.began
+        if stamp.exists() and stamp.read_text() == key and all(p.exists() for p in outputs):
+            print(f'== {self.count}. {title}: cached ({key}) [{elapsed:.0f} s]', flush=True)
+            self.keys[name] = key
+            return key
+        print(f'== {self.count}. {title} [{elapsed:.0f} s]', flush=True)
+        stamp.unlink(missing_ok=True)
+        started = time.perf_counter()
+        for cmd in commands:
+            if callable(cmd):
+                cmd()
+                continue
+            log = RUNS / 'logs' / f'{name}.log'
+            with open(log, 'a') as f:
+                f.write('$ ' + ' '.join(map(str, cmd)) + '\n')
+                f.flush()
+                code = subprocess.call(list(map(str, cmd)), stdout=f, stderr=subprocess.STDOUT,
+                                       cwd=ROOT)
+            tail = log.read_text().splitlines()
+            if code != 0:
+                print('\n'.join(tail[-30:]))
+                sys.exit(f'demo: stage {name} failed (exit {code}); log {log}')
+            last = [line for line in tail if line.strip()][-1:]
+            for line in last:
+                print('   ' + line[:300], flush=True)
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(key)
+        print(f'   done in {time.perf_counter() - started:.0f} s', flush=True)
+        self.keys[name] = key
+        return key
+
+
+def main():
+    scale, s = sizes()
+    RUNS.mkdir(parents=True, exist_ok=True)
+    (RUNS / 'logs').mkdir(exist_ok=True)
+    n = s['participants']
+    held_out = [f'P{n - 2:02d}', f'P{n - 1:02d}']
+    print(f'demo ({scale} scale): {n} simulated participants x {s["episodes"]} episodes '
+          f'(held out of all training: {" ".join(held_out)}), VAE {s["vae_epochs"]} epochs, '
+          f'HPPN {s["robot_epochs"]} / {s["human_epochs"]} epochs, CMA-ES up to '
+          f'{s["generations"]} generations, user test on {s["test_participants"]} new '
+          f'participants x 63 episodes.')
+    if scale == 'paper':
+        print(PAPER_NOTE)
+    else:
+        print('About 20 minutes on two cores. ' + PAPER_NOTE.split(': ', 1)[1].split('.')[0]
+              + ' (DEMO_SCALE=paper).')
+    env_progress = [] if sys.stderr.isatty() else ['--no-progress']
+    st = Stages()
+    live = BAGS / 'live'
+    data = BAGS / 'sim'
+
+    def fresh(path):
+        def clear():
+            shutil.rmtree(path, ignore_errors=True)
+        return clear
+
+    st.run('live', 'live session over DDS (drivers, participant, recorder, random guidance; '
+           'one episode)', {'episodes': 1}, [],
+           [fresh(live), [exe('guide_sim', 'live_session'), live / 'P00', '--episodes', 1]],
+           [live / 'P00'])
+    st.run('collect', f'offline dataset: {n} participants x {s["episodes"]} episodes',
+           {k: s[k] for k in ('participants', 'episodes', 'depth_step')}, [],
+           [fresh(data), [exe('guide_sim', 'collect'), data, '--participants', n, '--episodes',
+                          s['episodes'], '--depth-step', s['depth_step'], '--jobs', 2,
+                          *env_progress]], [data])
+    st.run('read', 'reading the bags back', {}, ['live', 'collect'],
+           [[sys.executable, ROOT / 'scripts' / 'demo_report.py', live, data]], [])
+    vae, hppn = RUNS / 'vae.pt', RUNS / 'hppn.pt'
+    st.run('vae', 'training the depth VAE', {'epochs': s['vae_epochs'], 'held': held_out,
+                                              'device': s['device']}, ['collect'],
+           [[exe('guide_hppn', 'train_vae'), '--data', data, '--out', vae, '--epochs',
+             s['vae_epochs'], '--held-out', *held_out, '--device', s['device'],
+             *env_progress]], [vae])
+    st.run('hppn', 'training the HPPN', {'robot': s['robot_epochs'],
+                                          'human': s['human_epochs'], 'held': held_out,
+                                          'device': s['device']}, ['collect', 'vae'],
+           [[exe('guide_hppn', 'train_hppn'), '--data', data, '--vae', vae, '--out', hppn,
+             '--robot-epochs', s['robot_epochs'], '--human-epochs', s['human_epochs'],
+             '--held-out', *held_out, '--device', s['device'], *env_progress]], [hppn])
+    st.run('evaluate', f'evaluating the HPPN on {" and ".join(held_out)}', {},
+           ['collect', 'vae', 'hppn'],
+           [[exe('guide_hppn', 'evaluate_hppn'), '--data', data, '--hppn', hppn, '--vae', vae,
+             '--participants', *held_out, '--out', RUNS / 'eval']],
+           [RUNS / 'eval' / 'hppn_eval.md'])
+    policies = {}
+    for reward in ('g_only', 'g_plus_h'):
+        out = RUNS / reward
+        policies[reward] = out / 'policy.pt'
+        st.run(reward, f'CMA-ES with the {reward} reward on the HPPN simulator',
+               {'generations': s['generations'], 'patience': s['patience'], 'held': held_out},
+               ['collect', 'vae', 'hppn'],
+               [fresh(out), [exe('guide_policy', 'train_policy'), '--reward', reward, '--data',
+                             data, '--hppn', hppn, '--vae', vae, '--held-out', *held_out,
+                             '--generations', s['generations'], '--patience', s['patience'],
+                             '--out', out, *env_progress]], [policies[reward]])
+    baseline = RUNS / 'baseline.pt'
+    policies['baseline'] = baseline
+    st.run('baseline', 'training the supervised baseline on the bags',
+           {'epochs': s['baseline_epochs'], 'held': held_out}, ['collect', 'vae', 'hppn'],
+           [[exe('guide_policy', 'train_baseline'), '--data', data, '--vae', vae, '--hppn',
+             hppn, '--out', baseline, '--epochs', s['baseline_epochs'], '--held-out',
+             *held_out, *env_progress]], [baseline])
+    ut = RUNS / 'user_test'
+    st.run('user_test', f'user test: {s["test_participants"]} new participants x 7 paths x 3 '
+           f'policies x {s["trials"]} trials', {'participants': s['test_participants'],
+                                                 'trials': s['trials']},
+           ['vae', 'hppn', 'g_only', 'g_plus_h', 'baseline'],
+           [fresh(ut), [exe('guide_sim', 'user_test'), '--hppn', hppn, '--vae', vae,
+                        '--policy', *[f'{k}={policies[k]}' for k in
+                                      ('baseline', 'g_only', 'g_plus_h')],
+                        '--participants', s['test_participants'], '--trials', s['trials'],
+                        '--jobs', 2, '--out', ut, *env_progress]], [ut / 'report.md'])
+    report = RUNS / 'report.md'
+    st.run('report', 'writing the report', {}, ['evaluate', 'user_test'],
+           [lambda: write_report(report, ut, RUNS / 'eval', s, held_out)], [report])
+    print(f'demo: done in {time.perf_counter() - st.began:.0f} s; report {report}')
+
+
+def write_report(path, ut, ev, s, held_out):
+    hppn = (ev / 'hppn_eval.md').read_text()
+    user = (ut / 'report.md').read_text().replace('](', '](user_test/')
+    path.write_text(
+        '# guide demo report\n\n'
+        f'{s["participants"] - 2} training participants x {s["episodes"]} episodes; the HPPN '
+        f'is evaluated on {" and ".join(held_out)}, never seen in training; the user test '
+        'runs on eight more participants drawn apart from all of them.\n\n'
+        '## The HPPN on held-out participants\n\n' + hppn.replace('](', '](eval/') +
+        '\n![HPPN paths](eval/hppn_paths.png)\n\n' + user.replace('# User test', '## User test'))
+
+
+if __name__ == '__main__':
+    main()

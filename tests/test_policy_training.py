@@ -1,0 +1,90 @@
+"""CMA-ES on the HPPN simulator: it learns, it resumes exactly, its checkpoints are strict."""
+
+import subprocess
+
+import numpy as np
+import pytest
+
+from guide_hppn import checkpoint
+from guide_hppn.checkpoint import CheckpointError
+from guide_hppn.hppn_numpy import NumpyHppn
+from guide_hppn.vae import load_vae
+from guide_policy import goal_paths
+from guide_policy.policy import load_policy
+from guide_policy.simulate import run_guide
+from guide_policy.train_policy import TrainPolicyConfig, start_bank, train_policy
+
+
+def executable(package, name):
+    from ament_index_python.packages import get_package_prefix
+
+    return f'{get_package_prefix(package)}/lib/{package}/{name}'
+
+
+def _cfg(tiny_models, out, **kw):
+    return TrainPolicyConfig([str(tiny_models['data'])], str(tiny_models['hppn']),
+                             str(tiny_models['vae']), str(out), held_out=['P02'],
+                             show_progress=False, patience=0, **kw)
+
+
+@pytest.mark.parametrize('reward', ['g_only', 'g_plus_h'])
+def test_cma_es_raises_the_mean_reward(tiny_policies, reward):
+    m = tiny_policies[reward]['metrics']
+    assert m['generations'] == 8 and m['episodes'] == 8 * 32 * 16
+    assert m['last_mean'] > m['first_mean'] + 50.0, m
+    log = (tiny_policies[reward]['dir'] / 'cma_log.csv').read_text().splitlines()
+    assert log[0].startswith('generation,best,mean') and len(log) == 9
+    assert (tiny_policies[reward]['dir'] / 'convergence.png').stat().st_size > 1000
+
+
+def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tiny_models, tmp_path):
+    whole = train_policy(_cfg(tiny_models, tmp_path / 'whole', generations=4, resume=False))
+    train_policy(_cfg(tiny_models, tmp_path / 'split', generations=4, resume=False),
+                 stop_after=2)
+    resumed = train_policy(_cfg(tiny_models, tmp_path / 'split', generations=4, resume=True))
+    assert resumed['generations'] == whole['generations'] == 4
+    a = checkpoint.load_raw(tmp_path / 'whole' / 'policy.pt', 'policy')['state_dict']
+    b = checkpoint.load_raw(tmp_path / 'split' / 'policy.pt', 'policy')['state_dict']
+    for name in a:
+        np.testing.assert_array_equal(a[name].numpy(), b[name].numpy())
+    assert resumed['last_mean'] == whole['last_mean']
+
+
+def test_a_policy_refuses_an_hppn_it_was_not_trained_on(tiny_policies, tiny_models, tmp_path):
+    hppn = checkpoint.load_raw(tiny_models['hppn'], 'hppn')
+    load_policy(tiny_policies['g_only']['path'], hppn)
+    other = dict(hppn, sha256='0' * 64)
+    with pytest.raises(CheckpointError, match='another HPPN'):
+        load_policy(tiny_policies['g_only']['path'], other)
+    with pytest.raises(CheckpointError, match="a 'hppn' checkpoint, expected 'policy'"):
+        load_policy(tiny_models['hppn'])
+
+
+def test_trained_policies_run_the_seven_paths_on_the_simulator(tiny_policies, tiny_models):
+    hppn_ckpt = checkpoint.load_raw(tiny_models['hppn'], 'hppn')
+    model = NumpyHppn(hppn_ckpt)
+    bank, _ = start_bank(_cfg(tiny_models, 'unused'), load_vae(tiny_models['vae']))
+    goals = goal_paths.user_test_paths()
+    local = np.stack(list(goals.values()))
+    guide = load_policy(tiny_policies['g_only']['path'], hppn_ckpt)
+    scores, run, _ = run_guide(model, bank, guide, local, np.arange(len(local)) % len(bank))
+    assert scores.frechet_m.shape == (7,) and np.all(np.isfinite(scores.frechet_m))
+    assert np.all(run.length <= 100) and np.all(scores.sparc <= 0)
+
+
+def test_train_policy_refuses_bad_arguments_in_one_line(tiny_models, tmp_path):
+    cases = [(['--generations', '0'], '--generations must be at least 1'),
+             (['--hppn', str(tiny_models['vae'])], "a 'vae' checkpoint, expected 'hppn'"),
+             (['--data', str(tmp_path / 'none')], 'does not exist')]
+    for extra, words in cases:
+        args = {'--data': str(tiny_models['data']), '--hppn': str(tiny_models['hppn']),
+                '--vae': str(tiny_models['vae']), '--out': str(tmp_path / 'o')}
+        for k, v in zip(extra[::2], extra[1::2]):
+            args[k] = v
+        cmd = [executable('guide_policy', 'train_policy')]
+        for k, v in args.items():
+            cmd += [k, v]
+        out = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 2, out.stderr
+        assert 'Traceback' not in out.stderr and words in out.stderr, out.stderr
+        assert out.stderr.strip().splitlines()[-1].startswith('train_policy: error:')

@@ -1,0 +1,84 @@
+"""The user test on a tiny run: closed loop on new participants, the report's numbers recomputable.
+
+Two held-out participants, one path, one trial, the two linear policies trained for a few
+generations on the tiny HPPN (the baseline is tested with its own trainer).
+"""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.stats import ttest_rel
+
+from guide_sim.participant import participant_traits
+from guide_sim.user_test import held_out_traits, run_user_test, schedule
+from guide_sim.user_test_report import write_report
+
+
+@pytest.fixture(scope='module')
+def tiny_run(tiny_models, tiny_policies, tmp_path_factory):
+    out = tmp_path_factory.mktemp('user_test')
+    policies = {k: str(v['path']) for k, v in tiny_policies.items()}
+    result = run_user_test(tiny_models['hppn'], tiny_models['vae'], policies, out,
+                           participants=2, trials=1, paths=['curve1'], jobs=2,
+                           show_progress=False)
+    report = write_report(result, out, hppn=tiny_models['hppn'], vae=tiny_models['vae'],
+                          policy_paths=policies)
+    return out, result, report
+
+
+def test_the_test_participants_are_nobody_the_models_saw():
+    trained = {tuple(sorted(participant_traits(0, i).as_dict().items())) for i in range(20)}
+    for i in range(8):
+        t = held_out_traits(0, i)
+        assert t.participant_id == f'T{i:02d}'
+        assert tuple(sorted(t.as_dict().items())) not in trained
+    assert held_out_traits(0, 3).as_dict() == held_out_traits(0, 3).as_dict()
+
+
+def test_the_order_is_seeded_random_and_complete():
+    a = schedule(0, 1, ['baseline', 'g_only', 'g_plus_h'], ['p1', 'p2'], 3)
+    assert sorted(a) == sorted((p, g, t) for p in ('baseline', 'g_only', 'g_plus_h')
+                               for g in ('p1', 'p2') for t in range(3))
+    assert a == schedule(0, 1, ['baseline', 'g_only', 'g_plus_h'], ['p1', 'p2'], 3)
+    assert a != schedule(0, 2, ['baseline', 'g_only', 'g_plus_h'], ['p1', 'p2'], 3)
+
+
+def test_a_tiny_user_test_runs_closed_loop_and_writes_its_report(tiny_run):
+    out, result, report = tiny_run
+    eps = result['episodes']
+    assert len(eps) == 2 * 1 * 2  # participants x paths x policies (x 1 trial)
+    assert {e['participant'] for e in eps} == {'T00', 'T01'}
+    for e in eps:
+        assert 0 < e['steps'] <= 100 and len(e['human_xy']) == e['steps'] + 1
+        assert e['time_s'] == pytest.approx(0.25 * e['steps'])
+        assert np.isfinite(e['frechet_m']) and e['sparc'] <= 0
+        # The person moved: the simulated world ran, not a replay.
+        assert np.hypot(*np.subtract(e['human_xy'][-1], e['human_xy'][0])) > 0.3
+    text = report.read_text()
+    for part in ('Paired t-tests', 'Sim-to-real', 'metrics_boxplot.png', 'human_paths.png',
+                 'speed_before_stop.png', 'cma_convergence.png'):
+        assert part in text
+    for png in ('metrics_boxplot.png', 'human_paths.png', 'speed_before_stop.png'):
+        assert (out / png).stat().st_size > 1000
+
+
+def test_the_t_test_table_is_recomputed_from_the_episodes(tiny_run):
+    out, _, _ = tiny_run
+    episodes = json.loads((out / 'episodes.json').read_text())['episodes']
+    report = json.loads((out / 'report.json').read_text())
+    assert report['t_tests']
+    for row in report['t_tests']:
+        means = {}
+        for pol in (row['a'], row['b']):
+            by = {}
+            for e in episodes:
+                if e['policy'] == pol:
+                    by.setdefault(e['participant'], []).append(e[row['metric']])
+            means[pol] = [np.mean(by[p]) for p in sorted(by)]
+        assert row['mean_a'] == pytest.approx(np.mean(means[row['a']]))
+        assert row['mean_b'] == pytest.approx(np.mean(means[row['b']]))
+        expected = ttest_rel(means[row['a']], means[row['b']])
+        if np.isfinite(row['t']):
+            assert row['t'] == pytest.approx(float(expected.statistic))
+            assert row['p'] == pytest.approx(float(expected.pvalue))
