@@ -20,6 +20,8 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
+  <!-- cma (pycma, the CMA-ES of train_policy) has no rosdep key: it is installed from PyPI,
+       pinned in requirements.txt (the README's robot install says how). -->
   <test_depend>python3-pytest</test_depend>
 
   <export>
