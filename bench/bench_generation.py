@@ -1,0 +1,148 @@
+"""One CMA-ES generation (32 candidates x 16 goals = 512 episodes, 100 steps) three ways.
+
+- batched: guide_policy.simulate.run_generation, the trainer's own code (float32 HPPN,
+  all 512 episodes in one rollout, the 32 policies one batched matmul per step, rewards);
+- one at a time: the obvious loop over episodes and steps (float64 numpy step at batch 1,
+  the same policy and goal slicing per episode); timed on a subset and scaled to 512;
+- floor: the same number of float32 LSTM gate matmuls and activations alone, at the same
+  batch and steps.
+The candidates never stop (their stop bias is very negative), so every episode runs the
+full 100 steps: the worst case. Weights: the HPPN checkpoint given as the first argument
+(default runs/demo/hppn.pt when it exists), else random weights (the cost does not
+depend on training). Ends with one JSON line of its figures.
+"""
+
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+import torch
+
+from guide_common import paper
+from guide_common.geometry import compose_poses
+from guide_hppn import checkpoint
+from guide_hppn.hppn import HPPN, HppnConfig
+from guide_hppn.hppn_numpy import NumpyHppn
+from guide_policy import goal_paths, linear_policy
+from guide_policy.simulate import StartBank, run_generation
+
+STEPS = paper.EPISODE_CAP_STEPS
+P, G = paper.CMA_POPULATION, paper.CMA_PATHS_PER_CANDIDATE
+ONE_AT_A_TIME_EPISODES = 8
+
+
+def hppn_checkpoint():
+    path = pathlib.Path(sys.argv[1] if len(sys.argv) > 1 else 'runs/demo/hppn.pt')
+    if path.exists():
+        return checkpoint.load_raw(path, 'hppn'), str(path)
+    torch.manual_seed(0)
+    model = HPPN(HppnConfig()).eval()
+    sd = {k: v.detach().clone() for k, v in model.state_dict().items()}
+    return {'config': {'model': model.config.as_dict()}, 'state_dict': sd,
+            'sha256': checkpoint.tensors_digest(sd)}, 'random weights'
+
+
+def candidates(rng):
+    params = rng.normal(0, 0.05, size=(P, paper.POLICY_PARAMS))
+    w, b = linear_policy.unflatten(params)
+    b[:, 2] = -50.0
+    return linear_policy.flatten(w, b)
+
+
+def one_at_a_time(model64, bank, params, goals, starts, episodes):
+    """Run the obvious loop: every episode alone, step by step, batch 1 (the first `episodes`)."""
+    w, b = linear_policy.unflatten(params)
+    for e in range(episodes):
+        cand, g = e // G, e % G
+        start = bank.starts(model64, [starts[g]])
+        goal = goal_paths.place(goals[g][None], start.human_pose)
+        length = goal_paths.goal_length(goal)
+        progress = np.zeros(1)
+        state, r = start.state, start.response
+        robot, human = start.robot_pose, start.human_pose
+        for _ in range(STEPS):
+            points, progress = goal_paths.immediate_goal(goal, human, progress, length)
+            f = linear_policy.features(model64.hidden_values(state), points.astype(np.float64))
+            raw = f @ w[cand].T + b[cand]
+            wheels, _ = linear_policy.map_action(raw)
+            motion, rel, r, state = model64.step(wheels, r, state)
+            robot = compose_poses(robot, motion)
+            human = compose_poses(robot, rel)
+
+
+def floor(model32, batch):
+    """Run the gate matmuls and activations alone, float32, at batch for STEPS steps."""
+    rng = np.random.default_rng(0)
+    parts = []
+    for lstm in (model32.robot, model32.human):
+        x0 = rng.normal(size=(batch, lstm.layers[0][0].shape[0])).astype(np.float32)
+        parts.append((lstm.layers, lstm.hidden, x0, np.zeros((batch, lstm.hidden), np.float32)))
+    for _ in range(STEPS):
+        for layers, n, x0, h in parts:
+            x = x0
+            for w_ih, w_hh, bias in layers:
+                t = x @ w_ih
+                t += h @ w_hh
+                t += bias
+                np.tanh(t, out=t)
+                x = t[:, 3 * n:] * np.tanh(t[:, n:2 * n])
+
+
+def timed(fn, repeat=3):
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def main():
+    torch.set_num_threads(1)
+    ckpt, source = hppn_checkpoint()
+    model32, model64 = NumpyHppn(ckpt, np.float32), NumpyHppn(ckpt)
+    rng = np.random.default_rng(0)
+    bank = StartBank(rng.normal(0, 0.3, size=(64, 18)),
+                     np.tile([-0.7, 0.0, 0.0], (64, 1)), list(range(64)))
+    params = candidates(rng)
+    goals = goal_paths.random_goal_paths(rng, G)
+    starts = rng.integers(0, len(bank), G)
+    result = {}
+
+    def batched():
+        result['fit'], result['scores'], _ = run_generation(model32, bank, params, goals,
+                                                            starts, 'g_plus_h')
+    t_batched = timed(batched)
+    steps_run = float(result['scores'].steps.mean())
+    t_one = timed(lambda: one_at_a_time(model64, bank, params, goals, starts,
+                                        ONE_AT_A_TIME_EPISODES), repeat=1)
+    t_one_gen = t_one * (P * G) / ONE_AT_A_TIME_EPISODES
+    t_floor = timed(lambda: floor(model32, P * G))
+    figures = {
+        'weights': source, 'episodes': P * G, 'steps_per_episode': steps_run,
+        'batched_s': t_batched, 'one_at_a_time_s': t_one_gen, 'floor_s': t_floor,
+        'batched_episodes_per_s': P * G / t_batched,
+        'one_at_a_time_episodes_per_s': P * G / t_one_gen,
+        'speedup_over_one_at_a_time': t_one_gen / t_batched,
+        'batched_over_floor': t_batched / t_floor,
+        'paper_219_generations_s': 219 * t_batched,
+    }
+    print(f'bench_generation: one generation of {P} x {G} = {P * G} episodes x '
+          f'{steps_run:.0f} steps ({source}), two cores')
+    print(f'  batched (run_generation, float32): {t_batched:.3f} s '
+          f'({figures["batched_episodes_per_s"]:.0f} episodes/s)')
+    print(f'  one episode at a time (float64, batch 1; {ONE_AT_A_TIME_EPISODES} episodes '
+          f'timed, scaled to {P * G}): {t_one_gen:.1f} s '
+          f'({figures["one_at_a_time_episodes_per_s"]:.1f} episodes/s)')
+    print(f'  floor (float32 gate matmuls + activations alone): {t_floor:.3f} s')
+    print(f'  batched / one at a time: {figures["speedup_over_one_at_a_time"]:.0f}x faster '
+          f'(target >= 300x); batched / floor: {figures["batched_over_floor"]:.2f}x '
+          f"(target <= 2x); the paper's 219 generations: "
+          f'{figures["paper_219_generations_s"]:.0f} s (target <= 30 s)')
+    print(json.dumps(figures))
+
+
+if __name__ == '__main__':
+    main()
