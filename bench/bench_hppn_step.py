@@ -1,10 +1,11 @@
-"""The live HPPN step on CPU at batch 1: depth encode (VAE) + HPPN step, against 250 ms.
+"""The live HPPN step on CPU at batch 1: depth encode (VAE) + HPPN step + policy, vs 250 ms.
 
 Also the numpy step against the torch step, and the 4,800-step rollout cost a
 CMA-ES generation needs per candidate-path batch. Random weights: the cost
 does not depend on training. Prints medians and ratios from one run.
 """
 
+import json
 import time
 
 import numpy as np
@@ -17,6 +18,8 @@ from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.live import LiveHppn
 from guide_hppn.vae import VAE, VaeConfig
+from guide_policy import goal_paths
+from guide_policy.policy import LinearGuide, Observation
 
 
 def median_ms(fn, n=300, warmup=20):
@@ -44,6 +47,15 @@ def main():
     action, force = np.array([4.0, 3.5]), np.array([-3.0, 0.2])
 
     live_ms = median_ms(lambda: live.step(action, force, depth, 0, 0))
+    guide = LinearGuide(np.random.default_rng(0).normal(0, 0.05, paper.POLICY_PARAMS))
+    guide.reset(goal_paths.place(goal_paths.user_test_paths()['curve2'][None],
+                                 np.array([[-0.7, 0.0, 0.0]])))
+
+    def live_and_policy():
+        live.step(action, force, depth, 0, 0)
+        guide.act(Observation(live.hidden()[None], live.pose[None], live.response[None],
+                              action[None]))
+    policy_ms = median_ms(live_and_policy)
     encode_ms = median_ms(lambda: live.encode(depth))
     state = np_hppn.zero_state(1)
     response = np.zeros((1, 18))
@@ -62,11 +74,16 @@ def main():
     print(f'  live step (encode 640x480 depth + HPPN step): {live_ms:.2f} ms '
           f'= {live_ms / period_ms:.3%} of the {period_ms:.0f} ms control period '
           f'(target < 5 ms: {"met" if live_ms < 5 else "MISSED"})')
+    print(f'  live step + the linear policy (immediate goal, 531 parameters): '
+          f'{policy_ms:.2f} ms (target <= 3 ms: {"met" if policy_ms <= 3 else "MISSED"})')
     print(f'  of which the VAE encode (downsample + encoder): {encode_ms:.2f} ms')
     print(f'  HPPN step alone: numpy {np_ms * 1e3:.0f} us, torch {torch_ms * 1e3:.0f} us '
           f'(torch / numpy = {torch_ms / np_ms:.1f}x)')
     print(f'  numpy step at batch 512 (a CMA-ES population x paths): {batch_ms:.2f} ms, '
           f'{batch_ms * 1e3 / 512:.1f} us per simulated person-step')
+    print(json.dumps({'live_step_ms': live_ms, 'live_step_and_policy_ms': policy_ms,
+                      'vae_encode_ms': encode_ms, 'numpy_step_us': np_ms * 1e3,
+                      'torch_step_us': torch_ms * 1e3, 'batch512_step_ms': batch_ms}))
 
 
 if __name__ == '__main__':
