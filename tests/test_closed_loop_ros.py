@@ -1,0 +1,215 @@
+"""The closed loop over DDS: policy_controller, hppn_node and a simulated world as processes.
+
+The test policy is hand-built with linear_policy.flatten, not trained: CMA-ES
+for a few generations on the tiny models does not reach the goal's end. It
+drives both wheels at the middle of the trained range (3.75 rad/s), steers by
+the immediate goal's lateral offsets (right wheel faster when the goal lies to
+the left) and never stops by itself: the controller stops it at the goal's end.
+The offline comparison runs the same guide under the same rule
+(controller.StopAtEnd) on simulate.run_guide, with the same HPPN, goal and
+start response.
+"""
+
+import json
+import signal
+import threading
+import time
+
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path
+import numpy as np
+import pytest
+
+from guide_common.geometry import relative_poses
+from guide_hppn import checkpoint
+from guide_hppn.hppn_numpy import NumpyHppn
+from guide_hppn.live import check_pair
+from guide_msgs.msg import EpisodeEvent, HppnState, WheelCommand
+from guide_policy import goal_paths, linear_policy, metrics, simulate
+from guide_policy.controller import StopAtEnd
+from guide_policy.policy import load_policy, save_linear
+from guide_policy.train_policy import TrainPolicyConfig, start_bank
+from helpers.procs import wait_for
+
+STEER_GAIN = 0.05
+"""Raw wheel action per metre of summed lateral goal offset (16 points)."""
+
+
+@pytest.fixture(scope='session')
+def closed_loop(tiny_models, tmp_path_factory):
+    """Build a hand-made test policy for the tiny HPPN; return it with the recorded starts."""
+    hppn_ckpt = checkpoint.load_raw(tiny_models['hppn'], 'hppn')
+    w = np.zeros((3, 176))
+    y_columns = 144 + 2 * np.arange(16) + 1
+    w[0, y_columns] = -STEER_GAIN
+    w[1, y_columns] = STEER_GAIN
+    b = np.array([0.0, 0.0, -5.0])
+    path = tmp_path_factory.mktemp('test_policy') / 'policy.pt'
+    save_linear(path, linear_policy.flatten(w, b), {'train': {'reward': 'hand_built'}},
+                data={'hppn_sha256': hppn_ckpt['sha256']})
+    _, vae = check_pair(tiny_models['hppn'], tiny_models['vae'])
+    bank, _ = start_bank(TrainPolicyConfig([str(tiny_models['data'])], str(tiny_models['hppn']),
+                                           str(tiny_models['vae']), ''), vae)
+    return {'policy': path, 'hppn_ckpt': hppn_ckpt, 'bank': bank, **tiny_models}
+
+
+def offline_frechet(models, goal_name, start_index=0):
+    """Return the Fréchet distance (m) and steps of the same guide on the offline simulator."""
+    model = NumpyHppn(models['hppn_ckpt'])
+    guide = StopAtEnd(load_policy(models['policy'], models['hppn_ckpt']))
+    goal = goal_paths.user_test_paths()[goal_name]
+    scores, run, _ = simulate.run_guide(model, models['bank'], guide, goal[None],
+                                        np.array([start_index]))
+    n = int(run.length[0]) + 1
+    start = models['bank'].starts(model, [start_index]).human_pose
+    path = relative_poses(start[:, None], run.human_pose[:, :n])[0, :, :2]
+    return float(metrics.frechet_distance(goal, path)), int(run.length[0])
+
+
+class Timed:
+    """Receipt times (monotonic) of every message on a topic, recorded by the probe."""
+
+    def __init__(self, probe, msg_type, topic):
+        self.items = []
+        self._lock = threading.Lock()
+        probe.node.create_subscription(msg_type, topic, self._on, 10)
+
+    def _on(self, msg):
+        with self._lock:
+            self.items.append((time.monotonic(), msg))
+
+    def since(self, t0):
+        with self._lock:
+            return [(t, m) for t, m in self.items if t >= t0]
+
+
+def _array(values):
+    return '[' + ','.join(repr(float(v)) for v in values) + ']'
+
+
+def _metrics(proc):
+    line = proc.wait_line('"completion_time_s"', 90.0)
+    return json.loads(line[line.index('{'):])
+
+
+def _hppn(launcher, models, **extra):
+    return launcher.run_node('guide_hppn', 'hppn_node', params={
+        'hppn_checkpoint': str(models['hppn']), 'vae_checkpoint': str(models['vae']),
+        **extra})
+
+
+def _controller(launcher, models):
+    return launcher.run_node('guide_policy', 'policy_controller', params={
+        'policy_checkpoint': str(models['policy']), 'hppn_checkpoint': str(models['hppn'])})
+
+
+def _still(odom, after_t, v_mps=1e-3, w_radps=1e-3):
+    return next((t for t, m in odom.since(after_t)
+                 if abs(m.twist.twist.linear.x) < v_mps and abs(m.twist.twist.angular.z) < w_radps),
+                None)
+
+
+def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, closed_loop):
+    """(a) and (d): the HPPN world over DDS; send_goal reports the three metrics."""
+    models = closed_loop
+    bank = models['bank']
+    odom = Timed(probe, Odometry, 'odom')
+    world = launcher.run_node('guide_sim', 'virtual_human', params={
+        'hppn_checkpoint': str(models['hppn']), 'vae_checkpoint': str(models['vae']),
+        'depth_output': 'latent', 'start_response': _array(bank.response[0]),
+        'start_relative_pose': _array(bank.relative_pose[0])})
+    hppn = _hppn(launcher, models, depth_latent_topic='sim/depth_latent')
+    controller = _controller(launcher, models)
+    for proc in (world, hppn, controller):
+        proc.wait_line('every' if proc is not controller else 'waiting for a goal', 60.0)
+    probe.record(HppnState, 'hppn/state')
+    probe.wait_message('hppn/state', deadline_s=30.0)
+    sender = launcher.run_node('guide_policy', 'send_goal', args=['curve1', '--timeout-s', '60'])
+    result = _metrics(sender)
+    assert sender.popen.wait(30) == 0, sender.text()
+    offline, offline_steps = offline_frechet(models, 'curve1')
+    ratio = result['frechet_m'] / offline
+    print(f'closed loop curve1: live Fréchet {result["frechet_m"]:.3f} m in '
+          f'{result["completion_time_s"]:.2f} s; offline {offline:.3f} m in {offline_steps} '
+          f'steps; ratio {ratio:.2f}; SPARC {result["sparc"]:.3f}')
+    assert result['event'] == 'STOP', result
+    assert result['completion_time_s'] <= 100 * 0.25 + 0.5
+    assert np.isfinite(result['sparc']) and result['sparc'] <= 0.0
+    assert ratio <= 1.5, result
+    stop_t = time.monotonic()
+    # The HPPN's robot part predicts a few mm/s of creep for zero wheel speeds.
+    wait_for(lambda: _still(odom, stop_t - 0.5, 0.02, 0.05), 10.0,
+             what='the virtual robot at rest')
+
+
+def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher, probe,
+                                                                         closed_loop):
+    """(b) the participant-model graph completes a path; (c) killed nodes stop the base."""
+    models = closed_loop
+    odom = Timed(probe, Odometry, 'odom')
+    cmds = Timed(probe, WheelCommand, 'wheel_cmd')
+    states = Timed(probe, HppnState, 'hppn/state')
+    events = Timed(probe, EpisodeEvent, 'episode')
+    human = Timed(probe, PoseStamped, 'mocap/human')
+    for pkg, name, params in [
+            ('guide_drivers', 'stella_b2_driver', {'backend': 'sim'}),
+            ('guide_drivers', 'omega7_spring', {'backend': 'sim', 'haptic_rate_hz': 500.0}),
+            ('guide_drivers', 'xtion_depth', {'backend': 'sim'}),
+            ('guide_sim', 'participant', {'participant_index': 2})]:
+        launcher.run_node(pkg, name, params=params)
+    hppn = _hppn(launcher, models)
+    controller = _controller(launcher, models)
+    hppn.wait_line('stepping every', 60.0)
+    controller.wait_line('waiting for a goal', 60.0)
+
+    # (b) A path completed: the controller ends it at the goal's end, the base stops.
+    mark = time.monotonic()
+    sender = launcher.run_node('guide_policy', 'send_goal', args=['straight'])
+    result = _metrics(sender)
+    print(f'participant graph straight: {result}')
+    assert result['event'] == 'STOP' and 'end reached' in result['reason'], result
+    walked = [m.pose.position for _, m in human.since(mark)]
+    start = walked[0]
+    far = max(np.hypot(p.x - start.x, p.y - start.y) for p in walked)
+    assert far > 2.5, f'the person walked only {far:.2f} m'
+    stop_t = time.monotonic()
+    wait_for(lambda: _still(odom, stop_t), 10.0, what='the base at rest after the STOP')
+
+    # (c1) hppn_node killed mid-episode: a stop within the controller's watchdog.
+    goal_pub = probe.publisher(Path, 'goal_path')
+    goal = Path()
+    goal.header.frame_id = 'goal_start'
+    for x, y in goal_paths.user_test_paths()['straight']:
+        pose = PoseStamped()
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        goal.poses.append(pose)
+    mark = time.monotonic()
+    goal_pub.publish(goal)
+    wait_for(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
+             what='the second episode moving')
+    hppn.signal(signal.SIGKILL)
+    killed = time.monotonic()
+    last_state = max(t for t, _ in states.since(mark))
+    stop = wait_for(lambda: next((t for t, m in cmds.since(killed) if m.stop_degree >= 1.0),
+                                 None), 5.0, what='a stop after hppn_node was killed')
+    print(f'hppn_node killed: stop {stop - last_state:.3f} s after the last state, '
+          f'{stop - killed:.3f} s after the kill')
+    assert stop - last_state <= 0.5 + 0.15
+    assert stop - killed <= 0.5 + 0.15
+    assert any(e.event == EpisodeEvent.ABORT for _, e in events.since(mark))
+    wait_for(lambda: _still(odom, stop), 3.0, what='the base at rest after the stop')
+
+    # (c2) policy_controller killed mid-episode: the driver's watchdog stops the base.
+    hppn = _hppn(launcher, models)
+    hppn.wait_line('stepping every', 60.0)
+    mark = time.monotonic()
+    goal_pub.publish(goal)
+    wait_for(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
+             what='the third episode moving')
+    controller.signal(signal.SIGKILL)
+    killed = time.monotonic()
+    rest = wait_for(lambda: _still(odom, killed), 5.0, what='the base at rest')
+    last_cmd = max(t for t, _ in cmds.since(mark))
+    print(f'policy_controller killed: base at rest {rest - last_cmd:.3f} s after the last '
+          'command')
+    assert rest - last_cmd <= 1.2 + 0.3
