@@ -52,13 +52,11 @@ class HapticLoop:
         """Read the handle, render the spring force, read the grip button."""
         if self.inject is not None:
             raise self.inject
-        p = self.device.position_m()
-        v = self.device.velocity_mps()
-        force, saturated = self.spring.rendered_force(p, v)
-        self.device.set_force(force)
+        sample = self.device.haptic_step(self.spring)
         gripped = bool(self.device.button())
+        p = sample.position_m
         with self._lock:
-            self._sample = (p, self.spring.user_force(p), saturated, gripped)
+            self._sample = (p, self.spring.user_force(p), sample.saturated, gripped)
             self.loops += 1
 
     def _run(self):
