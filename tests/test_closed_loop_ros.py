@@ -105,8 +105,8 @@ def _controller(launcher, models):
 
 def _still(odom, after_t, v_mps=1e-3, w_radps=1e-3):
     return next((t for t, m in odom.since(after_t)
-                 if abs(m.twist.twist.linear.x) < v_mps and abs(m.twist.twist.angular.z) < w_radps),
-                None)
+                 if abs(m.twist.twist.linear.x) < v_mps
+                 and abs(m.twist.twist.angular.z) < w_radps), None)
 
 
 def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, closed_loop):
@@ -137,9 +137,7 @@ def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, close
     assert np.isfinite(result['sparc']) and result['sparc'] <= 0.0
     assert ratio <= 1.5, result
     stop_t = time.monotonic()
-    # The HPPN's robot part predicts a few mm/s of creep for zero wheel speeds.
-    wait_for(lambda: _still(odom, stop_t - 0.5, 0.02, 0.05), 10.0,
-             what='the virtual robot at rest')
+    wait_for(lambda: _still(odom, stop_t - 0.5), 10.0, what='the virtual robot at rest')
 
 
 def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher, probe,

@@ -51,7 +51,8 @@ class VirtualHuman:
     start_response (18,): force (N) and depth latent at each episode's start;
     start_relative_pose (3,): where the person stands in the robot frame then.
     The robot keeps its world pose across episodes (like odometry); the person
-    is placed behind it and the HPPN state zeroed at each reset().
+    is placed behind it and the HPPN state zeroed at each reset(). A zero
+    action (a stop) leaves the robot where it is.
     """
 
     def __init__(self, model: NumpyHppn, start_response, start_relative_pose):
@@ -84,10 +85,17 @@ class VirtualHuman:
         if not (np.all(np.isfinite(final.robot_pose)) and np.all(np.isfinite(final.response))
                 and np.all(np.isfinite(final.human_pose))):
             raise FloatingPointError('the HPPN world produced a non-finite value')
-        self.motion = relative_poses(self.robot[None], final.robot_pose)[0]
         self.state = final.state
-        self.robot = final.robot_pose[0]
-        self.human = final.human_pose[0]
+        if np.any(actions != 0.0):
+            self.motion = relative_poses(self.robot[None], final.robot_pose)[0]
+            self.robot = final.robot_pose[0]
+            self.human = final.human_pose[0]
+        else:
+            # Stopped wheels do not move the base, whatever the robot part predicts for an
+            # action outside its trained 2.5-5 rad/s; the person moves relative to it.
+            rel = relative_poses(final.robot_pose, final.human_pose)[0]
+            self.motion = np.zeros(3)
+            self.human = compose_poses(self.robot, rel)
         self.response = final.response[0]
         self.step_index += 1
         return self.motion
