@@ -57,3 +57,11 @@ def typestore():
         store.register(types)
         _TYPESTORE = store
     return _TYPESTORE
+
+
+def record_command(storage: str = 'mcap') -> str:
+    """Return the `ros2 bag record` command that records a session bag on the robot laptop.
+
+    The README and bags/README.md show this command; a test keeps them equal to it.
+    """
+    return f'ros2 bag record -s {storage} ' + ' '.join(TOPICS)

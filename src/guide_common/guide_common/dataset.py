@@ -410,8 +410,3 @@ def load_traits(root):
     """Return the participants.json of an offline dataset (None for real sessions)."""
     path = pathlib.Path(root) / 'participants.json'
     return json.loads(path.read_text()) if path.exists() else None
-
-
-def windows(episode: Episode, length: int = 20, stride: int = 1):
-    """Start indices of the length-step training windows of an episode."""
-    return list(range(0, episode.steps - length + 1, stride))

@@ -47,12 +47,3 @@ class SimRobot:
         self.time_s += dt_s
         counts = self.motors.counts
         self.odometry.update(int(counts[1]), int(counts[0]), dt_s)
-
-    def wheel_speeds_radps(self):
-        """Left, right wheel speeds now, rad/s at the wheel."""
-        g = self.geometry.gear_ratio
-        return self.motors.speed_cv[1] / g, self.motors.speed_cv[0] / g
-
-    def is_stopped(self):
-        return all(abs(s) < 0.5 for s in self.motors.speed_cv) and \
-            not any(self.motors.target_cv)

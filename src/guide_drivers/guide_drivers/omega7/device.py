@@ -301,7 +301,6 @@ class ForceDimensionOmega7(HapticDevice):
         self.stop_retries = stop_retries
         self._dhd = None
         self._id = -1
-        self._buf = None
 
     def _sdk(self):
         try:
@@ -326,7 +325,6 @@ class ForceDimensionOmega7(HapticDevice):
         self._check(dhd.enableForce(True, ID=self._id), 'enableForce')
         self._check(dhd.setGravityCompensation(True, ID=self._id), 'setGravityCompensation')
         self._check(dhd.setForce([0.0, 0.0, 0.0], ID=self._id), 'setForce')
-        self._buf = [0.0, 0.0, 0.0]
 
     def position_m(self):
         out = [0.0, 0.0, 0.0]
