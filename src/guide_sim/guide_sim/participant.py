@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from guide_common.geometry import Pose2D, wrap_angle
+from guide_common.geometry import Pose2D, points_in_frame, wrap_angle
 from guide_drivers.depth_render import Body, Scene, figure_scene
 
 HANDLE_MOUNT_X_M = -0.25
@@ -200,9 +200,8 @@ class Participant:
 
     def hand_force_on_handle(self, robot: Pose2D) -> np.ndarray:
         """Force the hand puts on the handle, in the robot frame (x forward, y left), N."""
-        c, s = math.cos(robot.theta_rad), math.sin(robot.theta_rad)
-        f = -self.pull_world
-        return np.array([c * f[0] + s * f[1], -s * f[0] + c * f[1]])
+        heading_only = np.array([0.0, 0.0, robot.theta_rad])
+        return points_in_frame(heading_only, -self.pull_world[None])[0]
 
     # --- behaviour -------------------------------------------------------------
     def step(self, robot: Pose2D):
