@@ -11,8 +11,11 @@ follow (the robot dead-reckoned from the commanded wheel speeds, the person at
 the mean offset they kept during the warm-up); and the delayed follower (the
 "Delayed Harness" of Kim et al. 2023: the person walks the robot's own path a
 fixed delay behind at a lateral offset, both fitted per start on the 2 s before
-it). Writes a markdown table, a JSON file and plots of predicted against true
-paths.
+it). From every start it also runs the HPPN as a simulator for 100 steps and
+checks the person against where the handle lets them be (handle_bounds: no
+nearer the robot than 0.365 m, never further forward than 0.146 m behind its
+centre), reporting the nearest distance from each start. Writes a markdown
+table, a JSON file and plots of predicted against true paths.
 """
 
 import argparse

@@ -80,6 +80,9 @@ class TrainHppnConfig:
     validation: list = field(default_factory=list)
     """Training participants set aside to score the closed-loop error after each epoch
     (for choosing hyper-parameters; not trained on; empty: none)."""
+    teacher_forced_out: str = ''
+    """Also write the model as it stands after the teacher-forced stage here: the same
+    checkpoint `training='teacher_forced'` gives, for comparing the two from one run."""
     model: dict = field(default_factory=lambda: HppnConfig().as_dict())
     show_progress: bool = True
 
@@ -226,6 +229,18 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
                       cfg.human_epochs, gen, 'hppn human epochs', after_epoch=score)
     metrics = {'robot_loss': robot_hist, 'human_loss': human_hist, 'windows': len(t),
                'training': cfg.training}
+    vae_ckpt = checkpoint.load_raw(cfg.vae, 'vae')
+    data = {'bags': sorted({e.bag for e in episodes}), 'participants':
+            participant_ids(train_eps), 'held_out': sorted(cfg.held_out),
+            'validation': sorted(cfg.validation), 'episodes': len(train_eps),
+            'vae': str(cfg.vae), 'vae_sha256': vae_ckpt['sha256']}
+    if cfg.teacher_forced_out:
+        _save(cfg.teacher_forced_out, model, _with(cfg, training='teacher_forced',
+                                                   teacher_forced_out=''),
+              {**metrics, 'training': 'teacher_forced',
+               'seconds': time.perf_counter() - started,
+               **({'validation_position_m': list(val_hist)} if val is not None else {})},
+              data)
     if cfg.training == 'closed_loop' and cfg.closed_loop_epochs > 0:
         longest = max(e.steps for e in train_eps)
         length = min(cfg.warmup + cfg.horizon, longest)
@@ -245,15 +260,16 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
     if val is not None:
         metrics['validation_position_m'] = val_hist
     metrics['seconds'] = time.perf_counter() - started
-    model.eval().cpu()
-    vae_ckpt = checkpoint.load_raw(cfg.vae, 'vae')
-    data = {'bags': sorted({e.bag for e in episodes}), 'participants':
-            participant_ids(train_eps), 'held_out': sorted(cfg.held_out),
-            'validation': sorted(cfg.validation), 'episodes': len(train_eps),
-            'vae': str(cfg.vae), 'vae_sha256': vae_ckpt['sha256']}
-    checkpoint.save(cfg.out, 'hppn', model, {'model': cfg.model, 'train': asdict(cfg)},
-                    metrics, data)
+    _save(cfg.out, model, cfg, metrics, data)
     return metrics
+
+
+def _save(path, model, cfg, metrics, data):
+    device = next(model.parameters()).device
+    model.eval().cpu()
+    checkpoint.save(path, 'hppn', model, {'model': cfg.model, 'train': asdict(cfg)}, metrics,
+                    data)
+    model.to(device).train()
 
 
 train = train_hppn
@@ -300,6 +316,9 @@ def main(argv=None):
     p.add_argument('--held-out', nargs='*', default=[], help='participants never trained on')
     p.add_argument('--validation', nargs='*', default=[],
                    help='training participants set aside to score the closed-loop error')
+    p.add_argument('--teacher-forced-out', default='',
+                   help='also write the model after the teacher-forced stage here (what '
+                   '--training teacher_forced gives)')
     p.add_argument('--no-progress', action='store_true', help='no progress bars')
     a = p.parse_args(argv)
     m = train_hppn(TrainHppnConfig(
@@ -308,7 +327,7 @@ def main(argv=None):
         closed_loop_epochs=a.closed_loop_epochs, closed_loop_lr=a.closed_loop_lr,
         warmup=a.warmup, horizon=a.horizon, closed_loop_stride=a.closed_loop_stride,
         seed=a.seed, device=a.device, held_out=a.held_out, validation=a.validation,
-        show_progress=not a.no_progress))
+        teacher_forced_out=a.teacher_forced_out, show_progress=not a.no_progress))
     cl = (f', closed-loop loss {m["closed_loop_loss"][0]:.4f} -> '
           f'{m["closed_loop_loss"][-1]:.4f}' if 'closed_loop_loss' in m else '')
     print(f'train_hppn ({m["training"]}): {m["windows"]} windows; robot loss '
