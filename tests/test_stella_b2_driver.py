@@ -152,18 +152,117 @@ def moved_since(b2, n):
     return [p for _, p in b2.received(n) if p.startswith('CV') and p[:9] != 'CVF000F00']
 
 
-def test_odometry_matches_the_commanded_motion(probe, cmd, b2, driver):
+def stamp_s(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def steady_steps(motion, since_s, n):
+    """Return the first n robot_motion steps that began at or after since_s (driver stamps)."""
+    steps = [m for m in list(motion) if stamp_s(m) - m.dt_s >= since_s]
+    return steps[:n] if len(steps) >= n else None
+
+
+def pose_rates(odom, after, n):
+    """Return speed and yaw rate from the odometry poses of n samples (None until there).
+
+    The path length and the heading change over the samples' stamps: over 1 s a few ms of
+    scheduling jitter in the stamps is a few per cent, where one sample's twist spans one
+    50 ms tick.
+    """
+    samples = list(odom)[after:after + n]
+    if len(samples) < n:
+        return None
+    poses = [(m.pose.pose.position.x, m.pose.pose.position.y,
+              2.0 * math.atan2(m.pose.pose.orientation.z, m.pose.pose.orientation.w))
+             for m in samples]
+    length = sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(poses, poses[1:]))
+    turned = sum(math.remainder(b[2] - a[2], math.tau) for a, b in zip(poses, poses[1:]))
+    dt = stamp_s(samples[-1]) - stamp_s(samples[0])
+    return length / dt, turned / dt
+
+
+class Starvation:
+    """Wall-clock spans in which this test process got no CPU for more than limit_s.
+
+    The simulated controller and the commander run in this process: while it is starved the
+    simulated base answers nothing and no command goes out, so the driver (rightly) stops
+    the base. A measurement that overlaps such a span judges the test rig, not the driver.
+    """
+
+    def __init__(self, limit_s=0.1, period_s=0.005):
+        self.limit_s, self.period_s = limit_s, period_s
+        self.spans = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._watch, daemon=True)
+        self._thread.start()
+
+    def _watch(self):
+        last = time.time()
+        while not self._stop.wait(self.period_s):
+            now = time.time()
+            if now - last > self.limit_s:
+                self.spans.append((last, now))
+            last = now
+
+    def overlaps(self, t0, t1):
+        return [(a, b) for a, b in list(self.spans) if a < t1 and b > t0]
+
+    def close(self):
+        self._stop.set()
+        self._thread.join(1.0)
+
+
+@pytest.fixture
+def starvation():
+    watch = Starvation()
+    yield watch
+    watch.close()
+
+
+def unstarved(starvation, measure, attempts=3):
+    """Run measure() -> (t0, t1, result) until its span overlaps no starvation; return result."""
+    spoiled = []
+    for _ in range(attempts):
+        t0, t1, result = measure()
+        stalls = starvation.overlaps(t0, t1)
+        if not stalls:
+            return result
+        spoiled.append([round(b - a, 2) for a, b in stalls])
+    pytest.fail(f'every measurement overlapped a stall of the test process (s): {spoiled}')
+
+
+# The simulated controller answers from this test process, which shares a loaded 2-core CI
+# machine with the driver; a 0.1 s reply timeout there reads a briefly starved process as a
+# link fault (and stops the base, as it must). This test is about odometry, so its driver
+# allows a slow reply; the link faults themselves are the fault tests' subject, with the
+# defaults.
+SLOW_HOST = {'reply_timeout_s': 0.5, 'supervisor_timeout_s': 1.0}
+
+
+def test_odometry_matches_the_commanded_motion(launcher, probe, b2, starvation):
+    driver = start_driver(launcher, b2, **SLOW_HOST)
+    cmd = Commander(probe)
+    probe.wait_subscribers(cmd.pub)
     odom = probe.record(Odometry, 'odom')
     motion = probe.record(RobotMotion, 'robot_motion')
     cmd.set(4.0, 4.0)
     v_expected = R * 4.0
-    wait_for(lambda: odom and abs(odom[-1].twist.twist.linear.x - v_expected) < 0.02,
-             what='odometry speed to settle at the commanded 0.30 m/s')
-    start, count = odom[-1], len(motion)
-    wait_for(lambda: len(motion) >= count + 4, what='four robot_motion steps')
-    steps = motion[count:count + 4]
+
+    def straight():
+        after = len(odom)
+        start = wait_for(lambda: len(odom) > after and abs(odom[-1].twist.twist.linear.x -
+                                                           v_expected) < 0.02 and odom[-1],
+                         what='odometry speed to settle at the commanded 0.30 m/s')
+        # Steps that began once the speed had settled: the step in progress at that moment
+        # still holds the acceleration (it failed with dx 0.0635 m for 0.0752 m when it began
+        # a few ms after the wheels started).
+        steps = wait_for(lambda: steady_steps(motion, stamp_s(start), 4),
+                         what='four robot_motion steps after the speed settled')
+        return stamp_s(start) - 0.5, stamp_s(steps[-1]), (start, steps)
+    start, steps = unstarved(starvation, straight)
     for step in steps:
-        assert step.dx_m == pytest.approx(v_expected * step.dt_s, rel=0.15), driver.text()
+        assert step.dx_m == pytest.approx(v_expected * step.dt_s, rel=0.15), \
+            f'{[(m.dx_m, m.dt_s) for m in steps]}\n{driver.text()}'
         assert abs(step.dy_m) < 1e-3 and abs(step.dtheta_rad) < 1e-3
     assert odom[-1].pose.pose.position.x > start.pose.pose.position.x + 0.2
     cv = 4.0 * GEAR
@@ -171,9 +270,20 @@ def test_odometry_matches_the_commanded_motion(probe, cmd, b2, driver):
 
     cmd.set(3.0, 5.0)
     w_expected = R * (5.0 - 3.0) / B
-    wait_for(lambda: abs(odom[-1].twist.twist.angular.z - w_expected) < 0.03,
-             what=f'odometry yaw rate to settle at {w_expected:.2f} rad/s')
-    assert odom[-1].twist.twist.linear.x == pytest.approx(R * 4.0, abs=0.02)
+
+    def turning():
+        after = len(odom)
+        wait_for(lambda: len(odom) > after and
+                 abs(odom[-1].twist.twist.angular.z - w_expected) < 0.03,
+                 what=f'odometry yaw rate to settle at {w_expected:.2f} rad/s')
+        # One sample's twist spans one 50 ms tick, whose timing jitters on a loaded host (it
+        # read 0.27 m/s there): the settled motion is asserted on the poses over 1 s.
+        after = len(odom)
+        rates = wait_for(lambda: pose_rates(odom, after, 21), what='a second more of odometry')
+        return stamp_s(odom[after]) - 0.5, stamp_s(odom[after + 20]), rates
+    v, w = unstarved(starvation, turning)
+    assert v == pytest.approx(R * 4.0, abs=0.02), driver.text()
+    assert w == pytest.approx(w_expected, abs=0.03), driver.text()
     assert_watchdog_stop(cmd, b2)
 
 

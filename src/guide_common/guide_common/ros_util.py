@@ -1,7 +1,9 @@
 """Small rclpy helpers shared by the guide nodes: parameters, QoS, diagnostics, main()."""
 
+import contextlib
 import math
 import signal
+import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
@@ -25,8 +27,7 @@ LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """Status that a late subscriber must still see."""
 
-OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
-                          DiagnosticStatus.STALE)
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
 
 def declare(node, name, default, description):
@@ -60,46 +61,123 @@ class StopRequested(BaseException):
     """SIGINT or SIGTERM arrived: leave spin and shut down in order."""
 
 
-def _raise_stop(signum, frame):
-    raise StopRequested(signal.Signals(signum).name)
+class _Signals:
+    """spin_node's SIGINT/SIGTERM handling.
+
+    The first signal raises StopRequested in the main thread (at once, or at the end of a
+    deferred_stop() block), which leaves spin. Once a stop was requested or the shutdown
+    has begun, every further signal is logged and ignored: a second Ctrl-C, or a
+    supervisor's SIGTERM after its SIGINT, must not raise inside the shutdown hook
+    (that would skip the base's stop or the bag's close).
+    """
+
+    def __init__(self, name='node'):
+        self.name = name
+        self.stopping = False
+        self._defer = 0
+        self._pending = None
+
+    def install(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum, frame):
+        name = signal.Signals(signum).name
+        if self.stopping or self._pending is not None:
+            print(f'[WARN] {self.name}: {name} during shutdown ignored; the shutdown '
+                  f'completes', file=sys.stderr, flush=True)
+            return
+        if self._defer:
+            self._pending = name
+            return
+        self.stopping = True
+        raise StopRequested(name)
+
+    def begin_shutdown(self):
+        self.stopping = True
+
+    @contextlib.contextmanager
+    def deferred(self):
+        self._defer += 1
+        try:
+            yield
+        finally:
+            self._defer -= 1
+            if not self._defer and self._pending is not None and not self.stopping:
+                self.stopping = True
+                raise StopRequested(self._pending)
 
 
-def spin_node(node_factory, args=None):
+_signals = None
+
+
+@contextlib.contextmanager
+def deferred_stop():
+    """Run a block that a SIGINT/SIGTERM must not cut in half (a bag write, a serial frame).
+
+    Under spin_node a stop signal that arrives inside the block is raised at its end.
+    """
+    if _signals is None:
+        yield
+    else:
+        with _signals.deferred():
+            yield
+
+
+def spin_node(node_factory, args=None, name=None):
     """Run a node until SIGINT/SIGTERM; call its shutdown() hook before destroying it.
 
     A node with a `done` future runs until it completes, and its result is the
     exit code. Returns the process exit code: 0 on a clean stop, 1 when the
-    node raised.
+    node (or its shutdown hook) raised. Signals after the first are logged and
+    ignored, so the shutdown hook always runs to its end.
     """
+    global _signals
     # Own handlers, so the context stays valid while shutdown() stops devices and logs.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, _raise_stop)
+    signals = _signals = _Signals(name or getattr(node_factory, '__name__', 'node'))
+    signals.install()
     node = None
     code = 0
     try:
-        node = node_factory()
-        done = getattr(node, 'done', None)
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        # Wake at least every WAKE_S so the signal handlers run even on a quiet graph.
-        while rclpy.ok() and (done is None or not done.done()):
-            executor.spin_once(timeout_sec=WAKE_S)
-        if done is not None and done.done():
-            code = int(done.result() or 0)
-    except (KeyboardInterrupt, ExternalShutdownException, StopRequested):
+        try:
+            node = node_factory()
+            signals.name = node.get_name()
+            done = getattr(node, 'done', None)
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            # Wake at least every WAKE_S so the signal handlers run even on a quiet graph.
+            while rclpy.ok() and (done is None or not done.done()):
+                executor.spin_once(timeout_sec=WAKE_S)
+            if done is not None and done.done():
+                code = int(done.result() or 0)
+        except (KeyboardInterrupt, ExternalShutdownException, StopRequested):
+            pass
+        except Exception as err:  # the error text goes to the log before the exit code
+            signals.begin_shutdown()
+            _fatal(node, err)
+            code = 1
+    except StopRequested:  # the first signal came while an error was being logged
         pass
-    except Exception as err:  # the error text goes to the log before the exit code
-        if node is not None:
-            node.get_logger().fatal(f'{type(err).__name__}: {err}')
-        else:
-            print(f'[FATAL] {type(err).__name__}: {err}', flush=True)
-        code = 1
     finally:
+        signals.begin_shutdown()
         if node is not None:
-            hook = getattr(node, 'shutdown', None)
-            if hook is not None:
-                hook()
-            node.destroy_node()
+            try:
+                hook = getattr(node, 'shutdown', None)
+                if hook is not None:
+                    hook()
+            except Exception as err:
+                _fatal(node, err, 'shutdown: ')
+                code = 1
+            finally:
+                node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def _fatal(node, err, prefix=''):
+    text = f'{prefix}{type(err).__name__}: {err}'
+    if node is not None:
+        node.get_logger().fatal(text)
+    else:
+        print(f'[FATAL] {text}', flush=True)

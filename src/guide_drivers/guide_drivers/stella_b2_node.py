@@ -12,12 +12,12 @@ holds the port and stops the base if this process freezes or dies.
 """
 
 import math
-import signal
 import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import Bool
@@ -113,9 +113,8 @@ class StellaB2Node(Node):
         # Validates every parameter before any port or pty is opened.
         self.driver = StellaB2Driver(self.config, self._log)
 
-        self._stopping = False
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, self._on_signal)
+        # SIGINT/SIGTERM: spin_node leaves spin on the first and ignores (logs) the later
+        # ones, so shutdown() below always sends the stop.
         self.sim = None
         if backend == 'sim':
             self.sim = SimB2Controller().start()
@@ -137,15 +136,6 @@ class StellaB2Node(Node):
         self.create_timer(1.0 / rate_hz, self._tick)
         self.create_timer(self.step_s, self._publish_step)
         self.create_timer(1.0, self._publish_diagnostics)
-
-    def _on_signal(self, signum, frame):
-        """Leave spin on the first SIGINT/SIGTERM; ignore later ones, so the shutdown completes."""
-        name = signal.Signals(signum).name
-        if not self._stopping:
-            self._stopping = True
-            raise ros_util.StopRequested(name)
-        print(f'stella_b2_driver: {name} during shutdown ignored; the stop is still sent',
-              file=sys.stderr, flush=True)
 
     def _log(self, level, text, cause):
         # rclpy fixes one severity per call site, hence three calls.
@@ -175,7 +165,13 @@ class StellaB2Node(Node):
     def _publish_odom(self):
         odo = self.driver.odometry
         msg = Odometry()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        # Stamped when the encoders behind it were read, not when published: on a loaded host
+        # the two can be many ms apart, and a consumer's rates would inherit that jitter.
+        stamp = self.get_clock().now()
+        read_s = self.driver.odometry_time_s
+        if read_s is not None:
+            stamp -= Duration(nanoseconds=int(max(0.0, time.monotonic() - read_s) * 1e9))
+        msg.header.stamp = stamp.to_msg()
         msg.header.frame_id = self.odom_frame
         msg.child_frame_id = self.base_frame
         msg.pose.pose.position.x = odo.pose.x_m
@@ -217,8 +213,7 @@ class StellaB2Node(Node):
                                                   message, values))
 
     def shutdown(self):
-        """Stop the base and close everything; safe to call twice, and signals are ignored."""
-        self._stopping = True
+        """Stop the base and close everything; safe to call twice (spin_node ignores signals)."""
         try:
             self.driver.shutdown()
         finally:

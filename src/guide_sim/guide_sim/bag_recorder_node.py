@@ -3,7 +3,9 @@
 Subscribes every topic of guide_sim.bag_layout in serialised form and writes
 the CDR bytes as received, with the receive time as log time; the same topics
 `ros2 bag record` takes on the robot laptop. The bag is closed cleanly on
-SIGINT, SIGTERM or an error, so nothing recorded is lost.
+SIGINT, SIGTERM or an error, so nothing recorded is lost: a stop signal never
+cuts a write in half (ros_util.deferred_stop), and signals during the shutdown
+are ignored (ros_util.spin_node), so the close always runs to its end.
 """
 
 import sys
@@ -27,15 +29,21 @@ class BagRecorderNode(Node):
         d = ros_util.declare
         path = d(self, 'path', 'bags/session', 'bag folder to create (must not exist)')
         storage = d(self, 'storage', 'mcap', "'mcap' or 'sqlite3'")
-        self.writer = SessionWriter(path, storage).open()
+        self._closed = False
         self.counts = dict.fromkeys(bag_layout.TOPICS, 0)
-        for topic, msgtype in bag_layout.TOPICS.items():
-            qos = ros_util.SENSOR_QOS if topic == bag_layout.DEPTH else ros_util.COMMAND_QOS
-            self.create_subscription(_message_class(msgtype), topic.lstrip('/'),
-                                     self._callback(topic), qos, raw=True)
-        self.path = path
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self.writer = SessionWriter(path, storage).open()
+        try:
+            for topic, msgtype in bag_layout.TOPICS.items():
+                qos = ros_util.SENSOR_QOS if topic == bag_layout.DEPTH else \
+                    ros_util.COMMAND_QOS
+                self.create_subscription(_message_class(msgtype), topic.lstrip('/'),
+                                         self._callback(topic), qos, raw=True)
+            self.path = path
+            self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            self.create_timer(1.0, self._publish_diagnostics)
+        except BaseException:
+            self.writer.close()  # spin_node has no node to shut down: close the bag here
+            raise
         self.get_logger().info(f'recording {len(bag_layout.TOPICS)} topics to {path} '
                                f'({storage})')
 
@@ -47,11 +55,18 @@ class BagRecorderNode(Node):
 
     def _callback(self, topic):
         def write(data: bytes):
-            self.writer.write(topic, self.get_clock().now().nanoseconds, data)
-            self.counts[topic] += 1
+            if self._closed:
+                return
+            with ros_util.deferred_stop():  # a signal here is raised after the write
+                self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+                self.counts[topic] += 1
         return write
 
     def shutdown(self):
+        """Close the bag (idempotent) and say what it holds."""
+        if self._closed:
+            return
+        self._closed = True
         self.writer.close()
         summary = ', '.join(f'{t} {n}' for t, n in self.counts.items())
         self.get_logger().info(f'bag closed: {self.writer.messages} messages ({summary})')

@@ -1,9 +1,15 @@
 """live_session: one data-collection session on the live graph, every node its own process.
 
 Starts the three drivers with their simulated devices, a simulated
-participant, the bag recorder and random guidance, waits for the session to
-end, then stops the recorder (closing the bag) and the rest. On the robot
-laptop the same nodes run with real backends and `ros2 bag record`.
+participant and the bag recorder; waits until the recorder has a message of
+every sensor topic in its bag and the participant and the recorder subscribe
+episode; then starts random guidance, waits for the session to end, and stops
+the recorder (closing the bag) and the rest. On the robot laptop the same nodes
+run with real backends and `ros2 bag record`.
+
+Waiting on the recorder's own counts, not a fixed delay, is what keeps a loaded
+machine (where a node takes seconds to start and discover the others) from
+starting the first episode before its sensors are in the bag.
 """
 
 import argparse
@@ -29,8 +35,65 @@ def ros_args(params):
     return out
 
 
+RECORDED_BEFORE_START = ('/odom', '/handle/force', '/camera/depth/image_raw/compressedDepth',
+                         '/mocap/robot', '/mocap/human')
+"""Topics the bag must hold a message of before random guidance starts."""
+EPISODE_SUBSCRIBERS = ('participant', 'bag_recorder')
+"""Nodes that must receive every START (the participant resets its person on it)."""
+
+
+def wait_until_recording(deadline_s, log=print, recorder='bag_recorder',
+                         topics=RECORDED_BEFORE_START, subscribers=EPISODE_SUBSCRIBERS,
+                         alive=lambda: True):
+    """Wait until the recorder's diagnostics count every topic and subscribers take episode.
+
+    Returns True when ready, False after deadline_s or when alive() turns False.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    context = Context()
+    # This process keeps its own SIGINT behaviour (stop the session's children in order).
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('live_session', context=context)
+    recorded = set()
+
+    def on_diagnostics(msg):
+        for status in msg.status:
+            if status.name == f'{recorder}: bag':
+                recorded.update(kv.key for kv in status.values if kv.key in topics
+                                and kv.value.isdigit() and int(kv.value) > 0)
+
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diagnostics, 10)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    start = time.monotonic()
+
+    def missing():
+        names = {i.node_name for i in node.get_subscriptions_info_by_topic('/episode')}
+        return ([f'{t} in the bag' for t in topics if t not in recorded]
+                + [f'{n} on /episode' for n in subscribers if n not in names])
+    try:
+        while missing():
+            if time.monotonic() - start > deadline_s or not alive():
+                log(f'live_session: not ready after {time.monotonic() - start:.0f} s; '
+                    f'still waiting for {", ".join(missing())}')
+                return False
+            executor.spin_once(timeout_sec=0.1)
+        log(f'live_session: recording every sensor after {time.monotonic() - start:.1f} s')
+        return True
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
 def run_session(out, seed=0, participant_index=0, episodes=2, storage='mcap',
-                episode_min_s=15.0, episode_max_s=30.0, rest_s=2.0, log=print):
+                episode_min_s=15.0, episode_max_s=30.0, rest_s=2.0, log=print,
+                ready_timeout_s=120.0):
     traits = participant_traits(seed, participant_index)
     nodes = [
         ('guide_drivers', 'stella_b2_driver', {'backend': 'sim'}),
@@ -47,6 +110,9 @@ def run_session(out, seed=0, participant_index=0, episodes=2, storage='mcap',
         for package, name, params in nodes:
             procs.append((name, subprocess.Popen([executable(package, name),
                                                   *ros_args(params)])))
+        if not wait_until_recording(ready_timeout_s, log,
+                                    alive=lambda: all(p.poll() is None for _, p in procs)):
+            return 1
         guidance = subprocess.Popen([executable('guide_sim', 'random_guidance'), *ros_args({
             'seed': seed, 'participant_index': participant_index, 'episodes': episodes,
             'episode_min_s': episode_min_s, 'episode_max_s': episode_max_s,
@@ -79,9 +145,12 @@ def main(argv=None):
     parser.add_argument('--episode-min-s', type=float, default=15.0)
     parser.add_argument('--episode-max-s', type=float, default=30.0)
     parser.add_argument('--rest-s', type=float, default=2.0)
+    parser.add_argument('--ready-timeout-s', type=float, default=120.0,
+                        help='how long the nodes may take to be recording every sensor')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
     sys.exit(run_session(args.out, args.seed, args.participant, args.episodes, args.storage,
-                         args.episode_min_s, args.episode_max_s, args.rest_s))
+                         args.episode_min_s, args.episode_max_s, args.rest_s,
+                         ready_timeout_s=args.ready_timeout_s))
 
 
 if __name__ == '__main__':

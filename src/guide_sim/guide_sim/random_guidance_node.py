@@ -4,6 +4,14 @@ Publishes wheel_cmd (guide_msgs/WheelCommand) every 250 ms with the random
 wheel-speed pairs of guide_sim.random_guidance, and episode
 (guide_msgs/EpisodeEvent) START/STOP with participant and episode ids. Between
 episodes it commands a stop for rest_s. Exits 0 after `episodes` episodes.
+
+The first START waits until the session can record it: something subscribes
+wheel_cmd (the driver) and episode, and a first message arrived here on every
+sensor topic an episode's first step samples (SENSOR_TOPICS: the handle force,
+the depth image, both motion-capture poses); then settle_s more. On a loaded
+machine a node can take seconds to start or to discover the others, and a fixed
+delay let the first episode start before the participant's mocap existed (the
+reader then skips it: "/mocap/robot has no message before START").
 """
 
 import sys
@@ -12,10 +20,19 @@ import time
 from rclpy.node import Node
 from rclpy.task import Future
 
-from guide_common import paper, ros_util
+from guide_common import bag_layout, paper, ros_util
 from guide_msgs.msg import EpisodeEvent, WheelCommand
 from guide_sim.participant import participant_traits
 from guide_sim.random_guidance import GuidanceConfig, episode_actions, session_rng
+
+SENSOR_TOPICS = tuple(t for t in bag_layout.REQUIRED if t != bag_layout.WHEEL_CMD)
+"""The streams an episode's first step samples as their last message before START."""
+
+
+def _message_class(msgtype: str):
+    package, _, name = msgtype.split('/')
+    module = __import__(f'{package}.msg', fromlist=[name])
+    return getattr(module, name)
 
 
 class RandomGuidanceNode(Node):
@@ -29,9 +46,10 @@ class RandomGuidanceNode(Node):
         self.episodes = d(self, 'episodes', 10, 'episodes to run, then exit')
         self.rest_s = d(self, 'rest_s', 2.0, 'stopped time between episodes, s')
         self.wait_s = d(self, 'wait_for_subscribers_s', 30.0,
-                        'how long to wait for the driver (and a recorder) to subscribe, s')
-        self.settle_s = d(self, 'settle_s', 2.0, 'wait after they subscribed, so every sensor '
-                          'is publishing before the first episode, s')
+                        'how long to wait for the subscribers and a first message on every '
+                        'sensor topic, s')
+        self.settle_s = d(self, 'settle_s', 2.0, 'wait after that, before the first '
+                          'episode, s')
         self.config = GuidanceConfig(
             wheel_min_radps=d(self, 'wheel_min_radps', paper.COLLECT_WHEEL_MIN_RADPS,
                               'slowest wheel speed drawn, rad/s'),
@@ -55,20 +73,49 @@ class RandomGuidanceNode(Node):
         self._k = 0
         self._rest_until = None
         self._started = time.monotonic()
-        self._subscribed_at = None
+        self._ready_at = None
+        self._last_missing = None
+        self._seen = set()
+        self._waits = []
+        for topic in SENSOR_TOPICS:
+            # Raw: the bytes are never deserialised; dropped once the session is ready.
+            qos = ros_util.SENSOR_QOS if topic == bag_layout.DEPTH else ros_util.COMMAND_QOS
+            self._waits.append(self.create_subscription(
+                _message_class(bag_layout.TOPICS[topic]), topic.lstrip('/'),
+                lambda _data, topic=topic: self._seen.add(topic), qos, raw=True))
         self.create_timer(self.config.step_s, self._tick)
 
+    def _missing(self):
+        """Return what the first START still waits for, one phrase each."""
+        out = []
+        if self.cmd_pub.get_subscription_count() == 0:
+            out.append('a subscriber of wheel_cmd')
+        if self.event_pub.get_subscription_count() == 0:
+            out.append('a subscriber of episode')
+        silent = [t for t in SENSOR_TOPICS if t not in self._seen]
+        if silent:
+            out.append(f'a first message on {", ".join(silent)}')
+        return out
+
     def _ready(self):
-        subscribed = self.cmd_pub.get_subscription_count() > 0 and \
-            self.event_pub.get_subscription_count() > 0
-        if subscribed:
-            if self._subscribed_at is None:
-                self._subscribed_at = time.monotonic()
-                self.get_logger().info(f'subscribers present; starting in {self.settle_s:.1f} s')
-            return time.monotonic() - self._subscribed_at >= self.settle_s
+        if self._ready_at is not None:
+            return time.monotonic() - self._ready_at >= self.settle_s
+        missing = self._missing()
+        if not missing:
+            self._ready_at = time.monotonic()
+            for sub in self._waits:  # not from their own callbacks
+                self.destroy_subscription(sub)
+            self._waits = []
+            self.get_logger().info(f'session ready after '
+                                   f'{self._ready_at - self._started:.1f} s; starting in '
+                                   f'{self.settle_s:.1f} s')
+            return self.settle_s <= 0
+        if missing != self._last_missing:
+            self._last_missing = missing
+            self.get_logger().info(f'waiting for {"; ".join(missing)}')
         if time.monotonic() - self._started > self.wait_s:
-            self.get_logger().error(f'nobody subscribed to wheel_cmd and episode within '
-                                    f'{self.wait_s:.0f} s; giving up')
+            self.get_logger().error(f'session not ready within {self.wait_s:.0f} s, still '
+                                    f'waiting for {"; ".join(missing)}; giving up')
             self.done.set_result(1)
         return False
 
