@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 ENV := source scripts/env.sh
 
-.PHONY: setup demo test lint unit bench clean
+.PHONY: setup demo test lint unit bench mutation clean
 
 setup:
 	@bash scripts/setup.sh
@@ -19,6 +19,13 @@ lint: setup
 
 bench: setup
 	@$(ENV) && for b in bench/bench_*.py; do python $$b || exit 1; done
+
+# Mutation testing of the safety-critical and numerical cores (not part of `make test`):
+# mutmut, pinned in requirements-mutation.txt, goes into .venv; mutation.toml lists the modules,
+# their unit tests and the equivalent mutants. MUTATION_ARGS='protocol safety' runs a few.
+mutation: setup
+	@$(ENV) && pip install --quiet --disable-pip-version-check -r requirements-mutation.txt \
+		-c constraints.txt && python scripts/mutation.py $(MUTATION_ARGS)
 
 clean:
 	rm -rf build install log

@@ -1,0 +1,80 @@
+"""The linear policy's dtypes (float32 stays float32, nothing narrower), overflow, and errors.
+
+The trainer runs the policy in float32 for 512 episodes at once and the robot in float64;
+each function must keep the caller's float precision and widen integers, never truncate.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from guide_policy import linear_policy as lp
+
+RNG = np.random.default_rng(16)
+
+
+def test_apply_keeps_float32_and_float64_and_widens_integers():
+    params = RNG.normal(size=(2, 531))
+    f64 = RNG.normal(size=(2, 4, 176))
+    assert lp.apply(params, f64).dtype == np.float64
+    out32 = lp.apply(params, f64.astype(np.float32))
+    assert out32.dtype == np.float32
+    assert out32 == pytest.approx(lp.apply(params, f64), abs=1e-3)
+    ints = RNG.integers(-3, 4, size=(2, 4, 176))
+    got = lp.apply(params, ints)
+    assert got.dtype.kind == 'f'
+    assert got == pytest.approx(lp.apply(params, ints.astype(np.float64)), rel=1e-5, abs=1e-4)
+
+
+def test_stack_gives_weights_and_biases_in_the_asked_dtype():
+    w_t, b = lp.stack(RNG.normal(size=(3, 531)))
+    assert w_t.dtype == np.float32 and b.dtype == np.float32 and b.shape == (3, 1, 3)
+    w_t, b = lp.stack(RNG.normal(size=(3, 531)), dtype=np.float64)
+    assert w_t.dtype == np.float64 and b.dtype == np.float64
+
+
+def test_features_take_the_wider_of_the_two_dtypes():
+    hidden, goal = np.zeros(144), np.zeros((16, 2))
+    assert lp.features(hidden, goal.astype(np.float32)).dtype == np.float64
+    assert lp.features(hidden.astype(np.float32), goal).dtype == np.float64
+    assert lp.features(hidden.astype(np.float32), goal.astype(np.float32)).dtype == np.float32
+
+
+@pytest.mark.parametrize('hidden, goal', [((143,), (16, 2)), ((144,), (15, 2)),
+                                          ((144,), (16, 3))])
+def test_feature_shape_errors_say_what_is_expected(hidden, goal):
+    with pytest.raises(ValueError, match=r'^hidden must be \(\.\.\., 144\) and goal points '
+                                         r'\(\.\.\., 16, 2\)$'):
+        lp.features(np.zeros(hidden), np.zeros(goal))
+
+
+def test_layout_errors_say_what_is_expected():
+    with pytest.raises(ValueError, match='^a policy has 531 parameters, not 530$'):
+        lp.unflatten(np.zeros(530))
+    with pytest.raises(ValueError, match=r'^W must be \(\.\.\., 3, 176\) and b \(\.\.\., 3\)$'):
+        lp.flatten(np.zeros((3, 176)), np.zeros(2))
+
+
+@pytest.mark.parametrize('dtype, want', [(np.float32, np.float32), (np.float64, np.float64),
+                                         (np.int64, np.float64), (np.float16, np.float32)])
+def test_map_action_returns_the_float_dtype_of_its_input(dtype, want):
+    raw = np.array([[0, 0, 0], [1, -1, 2]], dtype=dtype)
+    wheels, stop = lp.map_action(raw)
+    assert wheels.dtype == want and stop.dtype == want
+    assert wheels[0].tolist() == [3.75, 3.75] and stop[0] == 0.5
+    assert wheels[1] == pytest.approx(3.75 + 1.25 * np.tanh([1.0, -1.0]), rel=1e-3)
+
+
+def test_map_action_computes_float32_in_float32():
+    raw = RNG.normal(scale=2.0, size=(2000, 3)).astype(np.float32)
+    wheels, stop = lp.map_action(raw)
+    np.testing.assert_array_equal(wheels, 3.75 + 1.25 * np.tanh(raw[:, :2]))
+    np.testing.assert_array_equal(stop, 1.0 / (1.0 + np.exp(-raw[:, 2])))
+
+
+def test_map_action_does_not_warn_when_exp_overflows():
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        _, stop = lp.map_action(np.array([[0.0, 0.0, -1e4], [0.0, 0.0, -800.0]]))
+    assert stop.tolist() == [0.0, 0.0]

@@ -1,0 +1,275 @@
+"""Metrics edges the value tests let through: dtypes, batches, corners, boundaries, messages.
+
+The CMA-ES reward runs these in float32 on (512, M, 2) batches; the user test in float64
+on single paths. Each function must keep the caller's precision exactly, batch over its
+leading axis, keep (only) the corners asked for, and name what is wrong with its input.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from guide_policy.metrics import (
+    _discrete_frechet_sq,
+    arc_length,
+    frechet_distance,
+    frechet_distance_batch,
+    path_speed,
+    resample,
+    spectral_arc_length,
+    spectral_arc_length_batch,
+    turning_rad,
+)
+
+RNG = np.random.default_rng(16)
+L_PATH = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+TENT = np.array([[0.0, 0.0], [0.5, 0.5], [1.0, 0.0]])
+
+
+def brute_frechet_sq(a, b):
+    """Discrete Fréchet distance, squared, with the squares taken as the DP takes them."""
+    dx = a[:, None, 0] - b[None, :, 0]
+    dy = a[:, None, 1] - b[None, :, 1]
+    d = dx * dx + dy * dy
+    table = np.full(d.shape, np.inf, d.dtype)
+    for i in range(len(a)):
+        for j in range(len(b)):
+            prev = d.dtype.type(0) if i == j == 0 else min(
+                table[i - 1, j] if i else np.inf, table[i, j - 1] if j else np.inf,
+                table[i - 1, j - 1] if i and j else np.inf)
+            table[i, j] = max(prev, d[i, j])
+    return table[-1, -1]
+
+
+@pytest.mark.parametrize('dtype', [np.float32, np.float64])
+def test_the_dp_is_exact_in_the_inputs_precision(dtype):
+    a = RNG.normal(size=(40, 5, 2)).astype(dtype)
+    b = RNG.normal(size=(40, 7, 2)).astype(dtype)
+    got = _discrete_frechet_sq(a, b)
+    assert got.dtype == dtype
+    np.testing.assert_array_equal(got, [brute_frechet_sq(a[k], b[k]) for k in range(40)])
+    np.testing.assert_array_equal(_discrete_frechet_sq(b, a), got)
+
+
+def test_the_dp_widens_mixed_precision():
+    a32 = RNG.normal(size=(2, 4, 2)).astype(np.float32)
+    b64 = RNG.normal(size=(2, 6, 2))
+    assert _discrete_frechet_sq(a32, b64).dtype == np.float64
+    assert _discrete_frechet_sq(b64, a32).dtype == np.float64
+
+
+def test_arc_length_batches_over_leading_axes_in_the_inputs_precision():
+    paths = RNG.normal(size=(3, 4, 6, 2))
+    got = arc_length(paths)
+    assert got.shape == (3, 4, 6)
+    for i in range(3):
+        for j in range(4):
+            steps = np.hypot(*np.diff(paths[i, j], axis=0).T)
+            assert got[i, j] == pytest.approx(np.concatenate([[0.0], np.cumsum(steps)]))
+    assert arc_length(paths.astype(np.float32)).dtype == np.float32
+    assert arc_length(np.array([[0, 0], [3, 4]])).tolist() == [0.0, 5.0]
+    assert path_speed(paths, 0.5) == pytest.approx(np.diff(got, axis=-1) / 0.5)
+
+
+def test_frechet_distance_computes_in_float64_whatever_the_input():
+    goal = (0.05 * RNG.normal(size=(30, 2))).astype(np.float32)
+    path = (0.05 * RNG.normal(size=(25, 2))).astype(np.float32)
+    assert frechet_distance(goal, path) == frechet_distance(goal.astype(np.float64),
+                                                            path.astype(np.float64))
+
+
+@pytest.mark.parametrize('goal, path', [
+    (np.zeros((4, 3)), np.zeros((4, 2))), (np.zeros((4, 2)), np.zeros((4, 3))),
+    (np.zeros(4), np.zeros((4, 2))), (np.zeros((4, 2)), np.zeros(4)),
+    (np.zeros((1, 4, 2)), np.zeros((4, 2)))])
+def test_frechet_distance_names_its_input_shape(goal, path):
+    with pytest.raises(ValueError, match=r'^polylines must be \(N, 2\)$'):
+        frechet_distance(goal, path)
+
+
+def test_frechet_distance_batch_names_its_input_shapes():
+    goal, paths = np.zeros((5, 2)), np.zeros((2, 5, 2))
+    for bad in (np.zeros((2, 5, 3)), np.zeros((5, 2)), np.zeros((1, 2, 5, 2))):
+        with pytest.raises(ValueError, match=r'^paths must be \(B, M, 2\)$'):
+            frechet_distance_batch(goal, bad)
+    for bad in (np.zeros((1, 5, 3)), np.zeros(5), np.zeros((1, 1, 5, 2)), np.zeros((5, 3))):
+        with pytest.raises(ValueError, match=r'^goals must be \(N, 2\) or \(G, N, 2\)$'):
+            frechet_distance_batch(bad, paths)
+    with pytest.raises(ValueError, match='^one goal, one per path, or goal_index$'):
+        frechet_distance_batch(np.zeros((3, 5, 2)), paths)
+
+
+def test_frechet_distance_batch_dtypes_follow_the_widest_input():
+    goal, paths = RNG.normal(size=(6, 2)), RNG.normal(size=(2, 5, 2))
+    f32, f64 = np.float32, np.float64
+    assert frechet_distance_batch(goal.astype(f32), paths.astype(f32)).dtype == f32
+    assert frechet_distance_batch(goal, paths.astype(f32)).dtype == f64
+    assert frechet_distance_batch(goal.astype(f32), paths).dtype == f64
+    assert frechet_distance_batch(goal.astype(f32), np.zeros((0, 5, 2), f32)).dtype == f32
+    assert frechet_distance_batch(goal, np.zeros((0, 5, 2), f32)).dtype == f64
+
+
+def test_frechet_distance_batch_keeps_the_goals_corners_too():
+    h = 0.70 * np.sqrt(0.5)
+    seg = np.array([[[0.0, 0.0], [1.0, 0.0]]])
+    grid = frechet_distance_batch(TENT, seg)[0]
+    assert grid == pytest.approx(np.hypot(0.5 - h, h), abs=1e-7)
+    assert frechet_distance_batch(TENT, seg, corner_rad=0.2)[0] == pytest.approx(0.5, abs=1e-7)
+
+
+def test_resample_keeps_an_exact_right_angle_only_below_its_turn():
+    assert turning_rad(L_PATH[None])[0, 1] == np.pi / 2
+    grid = resample(L_PATH[None], 0.3)
+    np.testing.assert_array_equal(resample(L_PATH[None], 0.3, corner_rad=np.pi / 2), grid)
+    kept = resample(L_PATH[None], 0.3, corner_rad=np.pi / 2 - 1e-9)[0]
+    assert kept.shape == (grid.shape[1] + 1, 2)
+    assert kept[4].tolist() == [1.0, 0.0] and kept[3] == pytest.approx([0.9, 0.0])
+
+
+def test_resample_keeps_each_corner_once_at_its_place():
+    got = resample(TENT[None], 0.5, corner_rad=0.2)[0]
+    a, b = 0.5 * np.sqrt(0.5), (1.0 - np.sqrt(0.5)) * np.sqrt(0.5)
+    # Grid at s = 0, 0.5, 1.0 and the end (sqrt 2), and the apex at s = 0.707 between.
+    want = [[0.0, 0.0], [a, a], [0.5, 0.5], [0.5 + b, 0.5 - b], [1.0, 0.0]]
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    two = resample(np.stack([TENT, TENT[::-1]]), 0.5, corner_rad=0.2)
+    assert two.shape == (2, len(want), 2)
+
+
+def test_resample_keeps_no_straight_vertex_and_nothing_past_a_paths_end():
+    straight = np.column_stack([np.linspace(0, 1, 11), np.zeros(11)])
+    np.testing.assert_array_equal(resample(straight[None], 0.3, corner_rad=0.2),
+                                  resample(straight[None], 0.3))
+    padded = np.vstack([straight[:6], [[5.0, 5.0], [-3.0, 2.0], [7.0, -1.0]]])[None]
+    got = resample(padded, 0.2, lengths=[6], corner_rad=0.2)
+    np.testing.assert_array_equal(got, resample(straight[None, :6], 0.2, corner_rad=0.2))
+
+
+def test_resample_ends_exactly_at_the_paths_end():
+    path = np.array([[[0.0, 0.0], [1.0 + 1e-8, 0.0]]])
+    out = resample(path, 0.25)[0]
+    assert out[-1].tolist() == [1.0 + 1e-8, 0.0]
+    assert out[:5, 0].tolist() == [0.0, 0.25, 0.5, 0.75, 1.0]
+
+
+@pytest.mark.parametrize('m', [1, 4])
+def test_resample_keeps_float32(m):
+    path = RNG.normal(size=(2, m, 2)).astype(np.float32)
+    assert resample(path, 0.1).dtype == np.float32
+    assert resample(path, 0.1, corner_rad=0.2).dtype == np.float32
+
+
+def test_resample_takes_whole_lengths_given_as_floats():
+    path = RNG.normal(size=(2, 5, 2))
+    np.testing.assert_array_equal(resample(path, 0.1, lengths=np.array([5.0, 3.0])),
+                                  resample(path, 0.1, lengths=[5, 3]))
+
+
+@pytest.mark.parametrize('lengths', [[0, 3], [3, 6], [-1, 2]])
+def test_resample_names_bad_lengths(lengths):
+    with pytest.raises(ValueError, match='^every path needs at least one and at most M valid '
+                                         'points$'):
+        resample(np.zeros((2, 5, 2)), 0.1, lengths=lengths)
+
+
+def test_turning_rad_of_corners_reversals_and_still_segments():
+    paths = np.array([
+        [[0, 0], [1, 0], [1, 1], [0, 1], [0, 1]],         # two left turns, then standing
+        [[0, 0], [1, 0], [0, 0], [0, 0], [0, -1]],        # a reversal, standing, a step
+        [[0, 0], [1, 1], [2, 0], [3, 1], [4, 0]],         # a zigzag
+    ], dtype=float)
+    got = turning_rad(paths)
+    assert got.shape == (3, 5)
+    np.testing.assert_allclose(got[0], [0, np.pi / 2, np.pi / 2, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(got[1], [0, np.pi, 0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(got[2], [0, np.pi / 2, np.pi / 2, np.pi / 2, 0], atol=1e-12)
+    assert turning_rad(paths.astype(np.float32)).dtype == np.float32
+    small = turning_rad(np.array([[[0, 0], [1, 0], [2, 0.1], [3, 0.1]]]))[0]
+    np.testing.assert_allclose(small, [0, np.arctan(0.1), np.arctan(0.1), 0], atol=1e-12)
+
+
+def reference_sparc(speed, fs, padlevel=4, fc=10.0, amp_th=0.05):
+    """Balasubramanian et al.'s published code, cut-off clipped to Nyquist (test_metrics')."""
+    nfft = int(pow(2, np.ceil(np.log2(len(speed))) + padlevel))
+    f = np.arange(0, fs, fs / nfft)
+    mf = abs(np.fft.fft(speed, nfft))
+    mf = mf / max(mf)
+    sel = (f <= min(fc, fs / 2)).nonzero()[0]
+    f_sel, mf_sel = f[sel], mf[sel]
+    inx = (mf_sel >= amp_th).nonzero()[0]
+    f_sel, mf_sel = f_sel[inx[0]:inx[-1] + 1], mf_sel[inx[0]:inx[-1] + 1]
+    return -sum(np.sqrt((np.diff(f_sel) / (f_sel[-1] - f_sel[0])) ** 2 + np.diff(mf_sel) ** 2))
+
+
+def test_sparc_cuts_off_at_fc_when_fast_content_is_above_it():
+    t = np.arange(300) / 100.0
+    speed = 1.0 + 0.5 * np.sin(2 * np.pi * 20.0 * t) + 0.3 * np.sin(2 * np.pi * 0.8 * t)
+    got = spectral_arc_length(speed, 100.0)
+    assert got == pytest.approx(reference_sparc(speed, 100.0), abs=1e-9)
+    assert got != pytest.approx(reference_sparc(speed, 100.0, fc=50.0), abs=1e-3)
+
+
+def test_sparc_passes_its_parameters_on():
+    speed = np.abs(np.cumsum(RNG.normal(size=60))) + 0.5
+    for kwargs in ({'amp_threshold': 0.2}, {'pad_level': 2}, {'fc_hz': 1.0}):
+        ref = {'amp_th': kwargs.get('amp_threshold', 0.05), 'padlevel': kwargs.get('pad_level', 4),
+               'fc': kwargs.get('fc_hz', 10.0)}
+        assert spectral_arc_length(speed, 4.0, **kwargs) == pytest.approx(
+            reference_sparc(speed, 4.0, **ref), abs=1e-9)
+        assert spectral_arc_length(speed, 4.0, **kwargs) != pytest.approx(
+            spectral_arc_length(speed, 4.0), abs=1e-6)
+
+
+def test_sparc_keeps_a_magnitude_exactly_at_the_threshold():
+    speed = np.abs(np.cumsum(RNG.normal(size=50))) + 0.5
+    mag = np.abs(np.fft.rfft(speed, n=1024))
+    mag /= mag[:1]
+    f = np.arange(513) * (4.0 / 1024)
+    inside = mag[f <= 2.0]
+    threshold = float(np.sort(inside)[-40])
+    last = np.flatnonzero(inside >= threshold)[-1]
+    assert spectral_arc_length(speed, 4.0, amp_threshold=threshold) == pytest.approx(
+        reference_sparc(speed, 4.0, amp_th=threshold), abs=1e-12)
+    assert spectral_arc_length(speed, 4.0, amp_threshold=threshold) != pytest.approx(
+        spectral_arc_length(speed, 4.0, amp_threshold=float(inside[last]) * (1 + 1e-12)),
+        abs=1e-9)
+
+
+def test_a_spectrum_with_only_dc_above_the_threshold_scores_zero_without_warnings():
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        assert spectral_arc_length(np.full(16, 0.5), 4.0, amp_threshold=0.9999) == 0.0
+
+
+def test_the_stillness_threshold_scales_with_the_number_of_samples():
+    assert spectral_arc_length(np.full(100, 1e-10), 4.0) == 0.0
+    assert spectral_arc_length([1.5e-9], 4.0) == pytest.approx(-1.0)
+    assert spectral_arc_length([0.5e-9], 4.0) == 0.0
+    assert spectral_arc_length(np.full(100, 2e-9), 4.0) < 0.0
+
+
+def test_sparc_batch_computes_in_float64_and_takes_float_lengths():
+    speeds = np.abs(RNG.normal(size=(3, 40))) + 0.1
+    want = spectral_arc_length_batch(speeds, 4.0, [40, 30, 20])
+    np.testing.assert_array_equal(
+        spectral_arc_length_batch(speeds.astype(np.float32), 4.0, [40, 30, 20]),
+        spectral_arc_length_batch(speeds.astype(np.float32).astype(np.float64), 4.0,
+                                  [40, 30, 20]))
+    np.testing.assert_array_equal(spectral_arc_length_batch(speeds, 4.0, np.array([40.0, 30.0,
+                                                                                   20.0])), want)
+
+
+@pytest.mark.parametrize('lengths', [[-1, 3], [3, 41], [41, -1]])
+def test_sparc_batch_names_bad_lengths(lengths):
+    with pytest.raises(ValueError, match=r'^lengths must be within 0\.\.T$'):
+        spectral_arc_length_batch(np.ones((2, 40)), 4.0, lengths)
+
+
+def test_sparc_input_errors_say_what_is_wrong():
+    with pytest.raises(ValueError, match=r'^speed must be \(T,\)$'):
+        spectral_arc_length(np.ones((2, 3)), 4.0)
+    with pytest.raises(ValueError, match=r'^speeds must be \(B, T\)$'):
+        spectral_arc_length_batch(np.ones(3), 4.0)
+    with pytest.raises(ValueError, match='^speeds must be finite$'):
+        spectral_arc_length_batch(np.array([[1.0, np.inf]]), 4.0)
