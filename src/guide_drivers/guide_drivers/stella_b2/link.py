@@ -53,6 +53,11 @@ class B2Link:
         while True:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
+                # A driver descheduled past its deadline may find the reply already waiting:
+                # read it before calling the link dead (a false fault stops the guide).
+                payload = self._drain(decoder)
+                if payload is not None:
+                    return payload
                 if decoder.garbage_bytes:
                     raise MalformedReply(
                         f'{decoder.garbage_bytes} bytes of garbage and no frame in reply '
@@ -68,6 +73,18 @@ class B2Link:
                     raise MalformedReply(f'{decoder.garbage_bytes} garbage bytes around the '
                                          f'reply to {data!r}')
                 return payloads[0]
+
+    def _drain(self, decoder: FrameDecoder):
+        """Feed what is already waiting on the port, without blocking; return a payload."""
+        try:
+            waiting = self.port.in_waiting
+            chunk = self.port.read(waiting) if waiting else b''
+        except Exception as err:
+            raise LinkLost(f'read failed: {err}') from err
+        payloads = decoder.feed(chunk) if chunk else []
+        if payloads and not decoder.garbage_bytes:
+            return payloads[0]
+        return None
 
     def drive(self, right_cv: int, left_cv: int) -> EncoderReply:
         """CV with encoder read-back: the one exchange of a moving control tick."""
