@@ -22,7 +22,7 @@ from guide_common.depth_codec import encode_png
 from guide_common.messages import MessageFactory
 from guide_drivers.depth_render import CameraModel, render_scene
 from guide_sim.participant import episode_rng, participant_traits
-from guide_sim.random_guidance import GuidanceConfig, episode_actions, session_rng
+from guide_sim.random_guidance import GuidanceConfig, session_rng, session_ticks
 from guide_sim.world import World
 
 SUBSTEPS = 5
@@ -88,37 +88,36 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
     step_ns = int(round(paper.STEP_S * 1e9))
     summary = Summary(participants=1)
     t_ns = start_ns
+    rest_steps = int(round(REST_S / paper.STEP_S))
     with SessionWriter(path, storage) as writer:
-        for episode in range(episodes):
-            world.start_episode(episode_rng(seed, participant_index, episode))
-            actions = episode_actions(actions_rng, guidance)
-            writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
-                t_ns, event.START, episode, traits.participant_id), layout.EPISODE))
-            last = None
-            for left, right in actions:
+        last = None
+        for tick in session_ticks(actions_rng, episodes, guidance, rest_steps):
+            if tick.done:
+                break
+            if tick.event == 'start':
+                world.start_episode(episode_rng(seed, participant_index, tick.episode))
+                writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
+                    t_ns, event.START, tick.episode, traits.participant_id), layout.EPISODE))
+                last = None
+            left, right, stop_degree = tick.command
+            if tick.step >= 0 or tick.event == 'stop':
                 last = record_state(writer, factory, world, t_ns, depth_rng, depth_step, camera,
                                     last)
                 summary.frames += 1
                 writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
-                    factory.wheel_command(t_ns, left, right), layout.WHEEL_CMD))
-                world.robot.command(left, right)
-                for _ in range(SUBSTEPS):
-                    world.step()
-                t_ns += step_ns
-            record_state(writer, factory, world, t_ns, depth_rng, depth_step, camera, last)
-            summary.frames += 1
-            writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
-                factory.wheel_command(t_ns, 0.0, 0.0, 1.0), layout.WHEEL_CMD))
-            writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
-                t_ns, event.STOP, episode, traits.participant_id), layout.EPISODE))
-            world.robot.command(0.0, 0.0, 1.0)
-            for _ in range(int(REST_S / world.dt_s)):
+                    factory.wheel_command(t_ns, left, right, stop_degree), layout.WHEEL_CMD))
+                world.robot.command(left, right, stop_degree)
+            if tick.event == 'stop':
+                writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
+                    t_ns, event.STOP, tick.episode, traits.participant_id), layout.EPISODE))
+                summary.episodes += 1
+                summary.steps += tick.steps
+                if progress is not None:
+                    progress(1)
+                continue
+            for _ in range(SUBSTEPS):
                 world.step()
-            t_ns += int(REST_S * 1e9)
-            summary.episodes += 1
-            summary.steps += len(actions)
-            if progress is not None:
-                progress(1)
+            t_ns += step_ns
     summary.bytes = writer.bytes
     return summary
 

@@ -40,3 +40,43 @@ def episode_actions(rng: np.random.Generator, config: GuidanceConfig = GuidanceC
 def session_rng(seed: int, participant_index: int) -> np.random.Generator:
     """Return the generator of one participant's session of random guidance."""
     return np.random.default_rng([seed, participant_index, 7])
+
+
+STOP_COMMAND = (0.0, 0.0, 1.0)
+"""(left rad/s, right rad/s, stop degree) of a stop."""
+
+
+@dataclass(frozen=True)
+class Tick:
+    """What one 250 ms tick of a random-guidance session does.
+
+    command: (left, right, stop degree) sent this tick; event: 'start' (before the
+    command), 'stop' (with it) or None; step: the command's index in its episode (-1 when
+    it is a stop); steps: the episode's length; done: the session is over.
+    """
+
+    command: tuple
+    event: str | None
+    episode: int
+    step: int
+    steps: int
+    done: bool = False
+
+
+def session_ticks(rng: np.random.Generator, episodes: int,
+                  config: GuidanceConfig = GuidanceConfig(), rest_steps: int = 8):
+    """Yield the ticks of a session: each episode's commands, its STOP, then a rest.
+
+    The one schedule of data collection: the live node publishes a tick per timer call,
+    the offline collector steps its world a tick at a time, so both record the same
+    session. An episode's actions are drawn from rng at its START.
+    """
+    for episode in range(episodes):
+        actions = episode_actions(rng, config)
+        for k, (left, right) in enumerate(actions):
+            yield Tick((float(left), float(right), 0.0), 'start' if k == 0 else None, episode,
+                       k, len(actions))
+        yield Tick(STOP_COMMAND, 'stop', episode, -1, len(actions))
+        for _ in range(rest_steps):
+            yield Tick(STOP_COMMAND, None, episode, -1, len(actions))
+    yield Tick(STOP_COMMAND, None, episodes - 1, -1, 0, done=True)

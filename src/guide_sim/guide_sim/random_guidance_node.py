@@ -23,7 +23,7 @@ from rclpy.task import Future
 from guide_common import bag_layout, paper, ros_util
 from guide_msgs.msg import EpisodeEvent, WheelCommand
 from guide_sim.participant import participant_traits
-from guide_sim.random_guidance import GuidanceConfig, episode_actions, session_rng
+from guide_sim.random_guidance import GuidanceConfig, session_rng, session_ticks
 
 SENSOR_TOPICS = tuple(t for t in bag_layout.REQUIRED if t != bag_layout.WHEEL_CMD)
 """The streams an episode's first step samples as their last message before START."""
@@ -64,14 +64,12 @@ class RandomGuidanceNode(Node):
             episode_max_s=d(self, 'episode_max_s', paper.COLLECT_EPISODE_MAX_S,
                             'longest episode, s'),
             step_s=d(self, 'step_s', paper.STEP_S, 'control period, s'))
-        self.rng = session_rng(seed, index)
+        self._ticks = session_ticks(session_rng(seed, index), self.episodes, self.config,
+                                    int(round(self.rest_s / self.config.step_s)))
         self.cmd_pub = self.create_publisher(WheelCommand, 'wheel_cmd', ros_util.COMMAND_QOS)
         self.event_pub = self.create_publisher(EpisodeEvent, 'episode', ros_util.COMMAND_QOS)
         self.done = Future()
         self._episode = -1
-        self._actions = None
-        self._k = 0
-        self._rest_until = None
         self._started = time.monotonic()
         self._ready_at = None
         self._last_missing = None
@@ -137,29 +135,20 @@ class RandomGuidanceNode(Node):
             return
         if self._episode < 0 and not self._ready():
             return
-        if self._actions is None:
-            if self._rest_until is not None and time.monotonic() < self._rest_until:
-                self._command(0.0, 0.0, 1.0)
-                return
-            if self._episode + 1 >= self.episodes:
-                self._command(0.0, 0.0, 1.0)
-                self.get_logger().info(f'session done: {self.episodes} episodes')
-                self.done.set_result(0)
-                return
-            self._episode += 1
-            self._actions = episode_actions(self.rng, self.config)
-            self._k = 0
-            self._event(EpisodeEvent.START)
-            self.get_logger().info(f'episode {self._episode} start: {len(self._actions)} steps')
-        if self._k < len(self._actions):
-            self._command(*self._actions[self._k])
-            self._k += 1
+        tick = next(self._ticks)
+        if tick.done:
+            self._command(*tick.command)
+            self.get_logger().info(f'session done: {self.episodes} episodes')
+            self.done.set_result(0)
             return
-        self._command(0.0, 0.0, 1.0)
-        self._event(EpisodeEvent.STOP)
-        self.get_logger().info(f'episode {self._episode} stop')
-        self._actions = None
-        self._rest_until = time.monotonic() + self.rest_s
+        self._episode = tick.episode
+        if tick.event == 'start':
+            self._event(EpisodeEvent.START)
+            self.get_logger().info(f'episode {self._episode} start: {tick.steps} steps')
+        self._command(*tick.command)
+        if tick.event == 'stop':
+            self._event(EpisodeEvent.STOP)
+            self.get_logger().info(f'episode {self._episode} stop')
 
     def shutdown(self):
         self._command(0.0, 0.0, 1.0)
