@@ -87,9 +87,42 @@ def _array(values):
     return '[' + ','.join(repr(float(v)) for v in values) + ']'
 
 
-def _metrics(proc):
-    line = proc.wait_line('"completion_time_s"', 90.0)
-    return json.loads(line[line.index('{'):])
+def _metrics(proc, deadline_s=90.0):
+    """send_goal's JSON line; fail at once, with its output, when it exits without one."""
+    def line():
+        return next((ln for ln in proc.output() if '"completion_time_s"' in ln), None)
+
+    try:
+        wait_for(lambda: line() or proc.popen.poll() is not None, deadline_s,
+                 what='send_goal to print its metrics')
+    except TimeoutError as err:
+        raise TimeoutError(f'{err}\n--- send_goal ---\n{proc.text()}') from None
+    if line() is None:  # exited: its last lines may still be in the pipe
+        proc.stop()
+    assert line() is not None, f'send_goal exited without metrics:\n{proc.text()}'
+    return json.loads(line()[line().index('{'):])
+
+
+def _logs(*procs):
+    return '\n'.join(f'--- {p.name} ---\n' + '\n'.join(p.output()[-30:]) for p in procs)
+
+
+def _wait(condition, deadline_s, what, procs):
+    """wait_for, with the last lines of procs in the error on a timeout."""
+    try:
+        return wait_for(condition, deadline_s, what=what)
+    except TimeoutError as err:
+        raise TimeoutError(f'{err}\n{_logs(*procs)}') from None
+
+
+def _fresh_states(states, after_t, count):
+    """Return when count states in a row after after_t were stepped on fresh inputs."""
+    run = 0
+    for t, m in states.since(after_t):
+        run = run + 1 if not (m.depth_stale or m.force_stale) else 0
+        if run >= count:
+            return t
+    return None
 
 
 def _hppn(launcher, models, **extra):
@@ -149,23 +182,38 @@ def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher
     states = Timed(probe, HppnState, 'hppn/state')
     events = Timed(probe, EpisodeEvent, 'episode')
     human = Timed(probe, PoseStamped, 'mocap/human')
+    # The graph's own load kept down where it changes nothing the test looks at: no
+    # handle/force_fast (nobody here takes it), no PNG copy of the depth (no recorder), and
+    # the simulated Xtion in its 320 x 240 mode (the VAE sees the same 60 x 80 grid). A
+    # 640 x 480 16UC1 image is 614 KB, more than Fast DDS's default 512 KB shared-memory
+    # segment; sent best effort, about a third of them were lost at a load of 10 on 2 cores
+    # (none at 320 x 240), and the HPPN stepped on stale depth.
+    depth_px = {'width_px': 320, 'height_px': 240}
     for pkg, name, params in [
             ('guide_drivers', 'stella_b2_driver', {'backend': 'sim'}),
-            ('guide_drivers', 'omega7_spring', {'backend': 'sim', 'haptic_rate_hz': 500.0}),
-            ('guide_drivers', 'xtion_depth', {'backend': 'sim'}),
+            ('guide_drivers', 'omega7_spring', {'backend': 'sim', 'haptic_rate_hz': 500.0,
+                                                'fast_rate_hz': 0.0}),
+            ('guide_drivers', 'xtion_depth', {'backend': 'sim', 'publish_compressed': False,
+                                              **depth_px}),
             ('guide_sim', 'participant', {'participant_index': 2})]:
         launcher.run_node(pkg, name, params=params)
-    hppn = _hppn(launcher, models)
+    hppn_params = {'depth_width_px': depth_px['width_px'],
+                   'depth_height_px': depth_px['height_px']}
+    hppn = _hppn(launcher, models, **hppn_params)
     controller = _controller(launcher, models)
     hppn.wait_line('stepping every', 60.0)
     controller.wait_line('waiting for a goal', 60.0)
+    # The graph up: a second of HPPN steps on fresh depth and force (every sensor discovered).
+    _wait(lambda: _fresh_states(states, 0.0, 4), 60.0, 'hppn/state on fresh depth and force',
+          launcher.procs)
 
     # (b) A path completed: the controller ends it at the goal's end, the base stops.
     mark = time.monotonic()
     sender = launcher.run_node('guide_policy', 'send_goal', args=['straight'])
     result = _metrics(sender)
     print(f'participant graph straight: {result}')
-    assert result['event'] == 'STOP' and 'end reached' in result['reason'], result
+    assert result['event'] == 'STOP' and 'end reached' in result['reason'], (
+        f'{result}\n{_logs(controller, hppn)}')
     walked = [m.pose.position for _, m in human.since(mark)]
     start = walked[0]
     far = max(np.hypot(p.x - start.x, p.y - start.y) for p in walked)
@@ -181,10 +229,11 @@ def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher
         pose = PoseStamped()
         pose.pose.position.x, pose.pose.position.y = float(x), float(y)
         goal.poses.append(pose)
+    probe.wait_subscribers(goal_pub)
     mark = time.monotonic()
     goal_pub.publish(goal)
-    wait_for(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
-             what='the second episode moving')
+    _wait(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
+          'the second episode moving', [controller, hppn])
     hppn.signal(signal.SIGKILL)
     killed = time.monotonic()
     last_state = max(t for t, _ in states.since(mark))
@@ -198,12 +247,15 @@ def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher
     wait_for(lambda: _still(odom, stop), 3.0, what='the base at rest after the stop')
 
     # (c2) policy_controller killed mid-episode: the driver's watchdog stops the base.
-    hppn = _hppn(launcher, models)
+    restarted = time.monotonic()
+    hppn = _hppn(launcher, models, **hppn_params)
     hppn.wait_line('stepping every', 60.0)
+    _wait(lambda: _fresh_states(states, restarted, 4), 60.0,
+          'the new hppn_node on fresh depth and force', [hppn])
     mark = time.monotonic()
     goal_pub.publish(goal)
-    wait_for(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
-             what='the third episode moving')
+    _wait(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
+          'the third episode moving', [controller, hppn])
     controller.signal(signal.SIGKILL)
     killed = time.monotonic()
     rest = wait_for(lambda: _still(odom, killed), 5.0, what='the base at rest')

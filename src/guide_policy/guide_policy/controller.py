@@ -4,7 +4,10 @@ policy_controller_node wires it to topics; the tests drive it with plain
 arrays. One episode runs like this:
 
 1. No goal: every decision is a stop (wheels 0, stop degree 1).
-2. A goal arrives (set_goal). With a fresh HPPN state at hand the core
+2. A goal arrives (set_goal). With a fresh HPPN state at hand (and, with
+   stop_on_stale_input, one that the HPPN stepped on fresh depth and force:
+   an episode started on stale input would only abort at its first step, as
+   it does while the camera or the handle is still starting) the core
    starts an episode: it emits START (hppn_node resets its state and its
    episode frame to the robot's pose at that moment), places the goal and
    acts at once on the state the HPPN resets to (zero hidden values, the
@@ -223,6 +226,9 @@ class ControllerCore:
                 return self._stop(now_s, WARN, 'goal waiting for a fresh hppn/state')
             if not state.finite():
                 return self._stop(now_s, ERROR, 'goal waiting: non-finite hppn/state')
+            stale = self._stale_inputs(state)
+            if stale:
+                return self._stop(now_s, WARN, f'goal waiting: the HPPN steps on stale {stale}')
             return self._start(state, now_s)
         if self.phase == 'starting':
             if fresh and self._after_reset(state):
@@ -257,8 +263,19 @@ class ControllerCore:
 
     # Episode steps.
 
+    def state_recent(self, now_s):
+        """Whether the newest state taken is at most stale_steps steps old at now_s."""
+        return self._recent(self.latest, now_s)
+
     def _recent(self, state, now_s):
         return state is not None and now_s - state.stamp_s <= self.stale_s
+
+    def _stale_inputs(self, state):
+        """Name the stale inputs a state was stepped on, when they stop us ('': none)."""
+        if not self.stop_on_stale_input:
+            return ''
+        return ', '.join(n for n, s in (('depth', state.depth_stale),
+                                        ('force', state.force_stale)) if s)
 
     def _after_reset(self, state):
         """Whether a state comes from the HPPN after this episode's START (step restarted)."""
@@ -288,9 +305,8 @@ class ControllerCore:
     def _act(self, state, now_s, absolute=False):
         if not state.finite():
             return self._end(ABORT, ERROR, 'non-finite hppn/state', now_s)
-        if self.stop_on_stale_input and (state.depth_stale or state.force_stale):
-            which = ', '.join(n for n, s in (('depth', state.depth_stale),
-                                             ('force', state.force_stale)) if s)
+        which = self._stale_inputs(state)
+        if which:
             return self._end(ABORT, WARN, f'the HPPN stepped on stale input: {which}', now_s)
         human = state.human_pose if absolute else compose_poses(
             np.asarray(state.robot_pose, dtype=np.float64),

@@ -121,10 +121,14 @@ class PolicyController(Node):
         self._apply(self.core.on_state(state, self._now()))
 
     def _tick(self):
-        if self.pending is not None and self._now() - self.pending_t >= RESPONSE_WAIT_S:
+        now = self._now()
+        # A state waiting for its response is newer than the core's: act on it rather than
+        # judge the older one stale (a response a little late is no reason to abort).
+        if self.pending is not None and (now - self.pending_t >= RESPONSE_WAIT_S
+                                         or not self.core.state_recent(now)):
             self._act_pending()
         else:
-            self._apply(self.core.update(self._now()))
+            self._apply(self.core.update(now))
 
     def _apply(self, decision):
         stamp = self.get_clock().now().to_msg()

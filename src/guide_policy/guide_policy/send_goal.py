@@ -13,8 +13,10 @@ mocap/human (geometry_msgs/PoseStamped) between them:
 - SPARC of the person's speed resampled at the 4 Hz step
   (guide_policy.metrics.spectral_arc_length).
 
-Prints them, then one JSON line with the same figures. Exit 0 on STOP, 1 on
-ABORT or a timeout, 2 on bad arguments (checked before any ROS work).
+Prints them, then one JSON line with the same figures (an episode that ended
+before two mocap/human poses came gets the line too, its figures null and an
+`error`). Exit 0 on STOP, 1 on ABORT, an unmeasured episode or a timeout, 2 on
+bad arguments (checked before any ROS work).
 """
 
 import argparse
@@ -213,17 +215,21 @@ def run(args):
         stop_s = end.header.stamp.sec + 1e-9 * end.header.stamp.nanosec
         kind = 'STOP' if end.event == EpisodeEvent.STOP else 'ABORT'
         print(f'send_goal: episode {start.episode_id} {kind}: {end.reason}')
+        report = {'goal': args.name, 'episode_id': int(start.episode_id), 'event': kind,
+                  'reason': end.reason}
         try:
             time_s, frechet, sparc = measure(args.xy, args.frame, start_s, stop_s, human, robot)
         except ValueError as err:
+            # An episode that ended too soon to measure is still reported, with no figures.
             print(f'send_goal: {err}', file=sys.stderr)
+            print(json.dumps({**report, 'completion_time_s': None, 'frechet_m': None,
+                              'sparc': None, 'error': str(err)}), flush=True)
             return 1
         print(f'completion time: {time_s:.2f} s')
         print(f'Fréchet distance: {frechet:.3f} m')
         print(f'SPARC: {sparc:.3f}')
-        print(json.dumps({'goal': args.name, 'episode_id': int(start.episode_id),
-                          'event': kind, 'reason': end.reason, 'completion_time_s': time_s,
-                          'frechet_m': frechet, 'sparc': sparc}), flush=True)
+        print(json.dumps({**report, 'completion_time_s': time_s, 'frechet_m': frechet,
+                          'sparc': sparc}), flush=True)
         return 0 if kind == 'STOP' else 1
     except KeyboardInterrupt:
         return 130

@@ -167,6 +167,16 @@ def test_a_goal_waits_for_a_fresh_state_and_an_empty_goal_cancels():
     assert decision.command == STOP_COMMAND and [e.kind for e in decision.events] == [STOP]
 
 
+def test_a_goal_waits_while_the_hppn_steps_on_stale_depth_or_force():
+    core = ControllerCore(forward_guide())
+    core.set_goal(STRAIGHT, '', 1.0)
+    decision = core.on_state(state(1.2, step=9, force_stale=True), 1.2)
+    assert decision.level == WARN and 'stale force' in decision.message
+    assert not decision.events and core.phase == 'pending'
+    decision = core.on_state(state(1.45, step=10), 1.45)
+    assert [e.kind for e in decision.events] == [START]
+
+
 def test_start_is_resent_then_the_episode_aborts_when_hppn_node_never_resets():
     core = ControllerCore(forward_guide(), start_timeout_s=1.0, start_retries=2)
     start_episode(core)
