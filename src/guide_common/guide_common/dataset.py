@@ -5,7 +5,9 @@ are the wheel commands (one per 250 ms). At each step boundary every other
 stream is sampled at its latest message up to SAMPLE_TOLERANCE_NS after the
 boundary. Memory stays bounded: a bag is read in time order and each episode
 is assembled and handed on at its STOP event; depth frames are decoded, and
-optionally reduced (e.g. to a VAE latent), one at a time.
+optionally reduced (e.g. to a VAE latent), one at a time. Only what was asked
+is decoded: a participant filter passes over everyone else's bags and episodes
+before any of their data is read.
 
 Bad input never passes silently: a bag that cannot be read raises
 DatasetError naming the bag; an episode is skipped, and recorded in the
@@ -28,6 +30,7 @@ import json
 import math
 import pathlib
 import struct
+import sys
 
 import numpy as np
 from rosbags.rosbag2 import Reader
@@ -302,12 +305,15 @@ def _decode(store, topic, raw, msgtype):
 
 
 def read_bag(path, depth_transform=None, report: Report | None = None,
-             limits: ReadLimits = ReadLimits()):
+             limits: ReadLimits = ReadLimits(), participants=None):
     """Yield the good episodes of one bag; skipped ones go to report.
 
     depth_transform: None keeps uint16 images, False skips depth, or a function
     applied to each decoded image (e.g. downsampling, a VAE encoder).
     limits: what a kept episode must satisfy (ReadLimits).
+    participants: ids to keep (None: all). The episode of anyone else is passed
+    over from its START: none of its messages is decoded, buffered or checked,
+    and it is neither counted nor reported.
     """
     path = pathlib.Path(path)
     report = report if report is not None else Report()
@@ -327,10 +333,16 @@ def read_bag(path, depth_transform=None, report: Report | None = None,
             raise DatasetError(f'{path}: not a guide session bag: no {", ".join(missing)}')
         conns = [c for c in reader.connections if c.topic in wanted]
         buf = None
+        passed_over = None  # START time of another participant's episode, passed over
         latest = {}
         t_ns = None
         try:
             for conn, t_ns, raw in reader.messages(connections=conns):
+                if passed_over is not None:
+                    if t_ns - passed_over > max_episode_ns:
+                        passed_over = None  # as a dropped episode: what follows is state
+                    elif conn.topic != layout.EPISODE:
+                        continue
                 try:
                     value = _decode(store, conn.topic, raw, conn.msgtype)
                 except Exception as err:
@@ -350,7 +362,13 @@ def read_bag(path, depth_transform=None, report: Report | None = None,
                                         f'{path}: {layout.EPISODE} at {_stamp_text(t_ns)}: no '
                                         'STOP before the next START')
                             buf.release()
-                        buf = _EpisodeBuffer(path, value, t_ns, latest)
+                        buf, passed_over = None, None
+                        if participants is None or value.participant_id in participants:
+                            buf = _EpisodeBuffer(path, value, t_ns, latest)
+                        else:
+                            passed_over = t_ns
+                    elif passed_over is not None:
+                        passed_over = None
                     elif buf is not None:
                         done, buf = buf, None
                         if value.event == value.ABORT:
@@ -392,18 +410,94 @@ def find_bags(root):
     return sorted(p.parent for p in root.rglob('metadata.yaml'))
 
 
-def read_dataset(roots, depth_transform=None, report: Report | None = None,
-                 participants=None, limits: ReadLimits = ReadLimits()):
-    """Yield episodes from every bag under roots; participants filters by id."""
+def collected_participant(bag, _listed=None):
+    """Return the participant whose session the offline collector wrote to bag, or None.
+
+    collect writes each participant's session to <dataset>/<id>/ and lists the
+    ids in <dataset>/participants.json; a bag so named and listed holds that
+    participant's episodes only. Any other bag (a live session's) gives None.
+    _listed caches the ids listed per dataset folder.
+    """
+    bag = pathlib.Path(bag)
+    listed = {} if _listed is None else _listed
+    if bag.parent not in listed:
+        try:
+            ids = json.loads((bag.parent / 'participants.json').read_text())['participants']
+        except (OSError, ValueError, KeyError, TypeError):
+            ids = {}
+        listed[bag.parent] = set(ids) if isinstance(ids, dict) else set()
+    return bag.name if bag.name in listed[bag.parent] else None
+
+
+def bag_participants(bag, _listed=None) -> set:
+    """Return the ids of the participants with an episode in bag, without decoding any data.
+
+    A collected bag's is its name (collected_participant); for any other bag the
+    /episode events alone are read. Raises DatasetError for a bag that cannot be read.
+    """
+    named = collected_participant(bag, _listed)
+    if named is not None:
+        return {named}
+    try:
+        with Reader(pathlib.Path(bag)) as reader:
+            conns = [c for c in reader.connections if c.topic == layout.EPISODE]
+            store = layout.typestore()
+            return {store.deserialize_cdr(raw, conn.msgtype).participant_id
+                    for conn, _, raw in reader.messages(connections=conns)}
+    except Exception as err:
+        raise DatasetError(f'{bag}: cannot read the bag ({type(err).__name__}: {err})') from err
+
+
+def dataset_participants(roots) -> dict:
+    """Return {participant id: [bags]} of every bag under roots (see bag_participants).
+
+    Raises DatasetError when there is no bag under roots or one cannot be read.
+    """
     if isinstance(roots, (str, pathlib.Path)):
         roots = [roots]
     bags = [b for root in roots for b in find_bags(root)]
     if not bags:
         raise DatasetError(f'no rosbag2 bags under {", ".join(map(str, roots))}')
+    found, listed = {}, {}
     for bag in bags:
-        for episode in read_bag(bag, depth_transform, report, limits):
-            if participants is None or episode.participant_id in participants:
-                yield episode
+        for pid in sorted(bag_participants(bag, listed)):
+            found.setdefault(pid, []).append(bag)
+    return dict(sorted(found.items()))
+
+
+def _over_bags(bags, show_progress):
+    """Yield bags, with a progress bar on stderr when it is a terminal and show_progress."""
+    if not show_progress or not sys.stderr.isatty():
+        yield from bags
+        return
+    from tqdm import tqdm
+
+    with tqdm(bags, unit='bag', desc='reading bags', file=sys.stderr) as bar:
+        yield from bar
+
+
+def read_dataset(roots, depth_transform=None, report: Report | None = None,
+                 participants=None, limits: ReadLimits = ReadLimits(),
+                 show_progress: bool = True):
+    """Yield episodes from every bag under roots.
+
+    participants: ids to keep (None: all), filtered before anything is decoded:
+    a collected bag of someone else (collected_participant) is not opened, and
+    in any other bag another participant's episodes are passed over (read_bag).
+    show_progress: a progress bar over the bags on stderr, when it is a terminal.
+    """
+    if isinstance(roots, (str, pathlib.Path)):
+        roots = [roots]
+    bags = [b for root in roots for b in find_bags(root)]
+    if not bags:
+        raise DatasetError(f'no rosbag2 bags under {", ".join(map(str, roots))}')
+    if participants is not None:
+        participants = set(participants)
+        listed = {}
+        bags = [b for b in bags
+                if collected_participant(b, listed) in participants | {None}]
+    for bag in _over_bags(bags, show_progress):
+        yield from read_bag(bag, depth_transform, report, limits, participants)
 
 
 def load_traits(root):

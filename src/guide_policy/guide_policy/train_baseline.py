@@ -228,38 +228,93 @@ def train_baseline(cfg: TrainBaselineConfig, episodes=None) -> dict:
 
 
 def main(argv=None):
+    """Check the arguments, data and checkpoints, then train; user errors exit 2."""
+    import math
+    import pathlib
+
+    from guide_common.dataset import DatasetError, dataset_participants
+    from guide_hppn.live import check_pair
+
     d = TrainBaselineConfig([], '', '')
     p = argparse.ArgumentParser(
         prog='train_baseline', description=__doc__.splitlines()[0],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog='example:\n  ros2 run guide_policy train_baseline --data bags/sim '
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog='example: ros2 run guide_policy train_baseline --data bags/sim '
         '--vae runs/vae.pt --hppn runs/hppn.pt --out runs/baseline.pt --held-out P10 P11')
-    p.add_argument('--data', nargs='+', required=True,
-                   help='bag folders (datasets or single bags) of random-guidance sessions')
-    p.add_argument('--vae', required=True, help='VAE checkpoint that encodes depth (train_vae)')
-    p.add_argument('--hppn', required=True,
-                   help='HPPN checkpoint the baseline is paired with (its SHA-256 is recorded)')
-    p.add_argument('--out', required=True, help='policy checkpoint to write')
-    p.add_argument('--epochs', type=int, default=d.epochs,
-                   help='passes over the windows (default %(default)s)')
-    p.add_argument('--lr', type=float, default=d.lr,
-                   help='Adam learning rate (default %(default)s)')
-    p.add_argument('--batch', type=int, default=d.batch,
-                   help='windows per batch (default %(default)s)')
+    required = {'required': True, 'default': argparse.SUPPRESS}
+    p.add_argument('--data', nargs='+', metavar='FOLDER', **required,
+                   help='folders of session bags (collect, live_session) of random guidance')
+    p.add_argument('--vae', **required, help='VAE checkpoint that encodes depth (train_vae)')
+    p.add_argument('--hppn', **required,
+                   help='HPPN checkpoint (train_hppn) the baseline is paired with, trained '
+                   'with --vae (its SHA-256 is recorded)')
+    p.add_argument('--out', **required, help='policy checkpoint file to write')
+    p.add_argument('--epochs', type=int, default=d.epochs, help='passes over the windows')
+    p.add_argument('--lr', type=float, default=d.lr, help='Adam learning rate')
+    p.add_argument('--batch', type=int, default=d.batch, help='windows per batch')
     p.add_argument('--window', type=int, default=d.window,
-                   help='decisions per window, steps of 0.25 s (default %(default)s)')
+                   help='decisions per window, steps of 0.25 s')
     p.add_argument('--lead', type=int, default=d.lead,
-                   help='steps from a decision to the movement fed as its target; 0 estimates '
-                   'it from the turn-to-heading lag of the data (default %(default)s)')
+                   help='steps of 0.25 s from a decision to the movement fed as its target; 0 '
+                   'estimates it from the turn-to-heading lag of the data')
     p.add_argument('--stride', type=int, default=d.stride,
-                   help='steps between window starts (default %(default)s)')
-    p.add_argument('--seed', type=int, default=d.seed, help='seed (default %(default)s)')
-    p.add_argument('--held-out', nargs='*', default=[],
-                   help='participants never trained on (default: none)')
-    p.add_argument('--device', default=d.device, choices=['cpu', 'cuda'],
-                   help='torch device (default %(default)s)')
-    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+                   help='steps of 0.25 s between window starts')
+    p.add_argument('--seed', type=int, default=d.seed,
+                   help='seed of the weights and the batch order (>= 0)')
+    p.add_argument('--held-out', nargs='*', default=[], metavar='ID',
+                   help="participants never trained on, e.g. P10 P11 (the HPPN's held-out "
+                   'ones)')
+    p.add_argument('--device', default=d.device, choices=['cpu', 'cuda'], help='torch device')
+    p.add_argument('--no-progress', action='store_true',
+                   help='no progress bar (it shows on stderr when that is a terminal)')
     a = p.parse_args(argv)
+    for name in ('epochs', 'batch', 'window', 'stride'):
+        if getattr(a, name) < 1:
+            p.error(f'--{name} must be at least 1, not {getattr(a, name)}')
+    for name in ('lead', 'seed'):
+        if getattr(a, name) < 0:
+            p.error(f'--{name} must be 0 or more, not {getattr(a, name)}')
+    if not (a.lr > 0 and math.isfinite(a.lr)):
+        p.error(f'--lr must be positive, not {a.lr}')
+    if a.device == 'cuda' and not torch.cuda.is_available():
+        p.error('--device cuda: no CUDA device here; use --device cpu')
+    for root in a.data:
+        if not pathlib.Path(root).is_dir():
+            p.error(f'--data {root} does not exist; give a folder of session bags '
+                    '(collect or live_session writes them)')
+    try:
+        known = dataset_participants(a.data)
+    except DatasetError as err:
+        p.error(f'--data: {err}; give a folder of session bags (collect or live_session '
+                'writes them)')
+    unknown = [pid for pid in a.held_out if pid not in known]
+    if unknown:
+        p.error(f'--held-out {", ".join(unknown)}: not in {" ".join(a.data)}, whose '
+                f'participants are {", ".join(known)}')
+    if not set(known) - set(a.held_out):
+        p.error(f'--held-out leaves no participant to train on (the data has only '
+                f'{", ".join(known)})')
+    for option, path, kind, what in (('--hppn', a.hppn, 'hppn', 'train_hppn'),
+                                     ('--vae', a.vae, 'vae', 'train_vae')):
+        if not pathlib.Path(path).is_file():
+            p.error(f'{option}: {path} does not exist; give the checkpoint {what} wrote')
+        try:
+            checkpoint.load_raw(path, kind)
+        except checkpoint.CheckpointError as err:
+            p.error(f'{option} {err}; give the checkpoint {what} wrote')
+    try:
+        check_pair(a.hppn, a.vae)
+    except checkpoint.CheckpointError as err:
+        p.error(f'{err}; give --vae the VAE that --hppn was trained with')
+    out = pathlib.Path(a.out)
+    if out.is_dir():
+        p.error(f'--out {out} is a folder; give the checkpoint file to write, e.g. '
+                f'{out / "baseline.pt"}')
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        p.error(f'cannot create the folder of --out {out} ({err.strerror}); give a folder you '
+                'can write to')
     m = train_baseline(TrainBaselineConfig(
         a.data, a.vae, a.out, epochs=a.epochs, lr=a.lr, batch=a.batch, window=a.window,
         seed=a.seed, held_out=a.held_out, device=a.device, show_progress=not a.no_progress,

@@ -224,48 +224,106 @@ def _progress(iterable, cfg):
 
 
 def main(argv=None):
+    """Check the arguments, data and checkpoints, then train; user errors exit 2."""
+    import math
+
+    from guide_common.dataset import DatasetError, dataset_participants
+
     p = argparse.ArgumentParser(
         prog='train_policy', description=__doc__.splitlines()[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         epilog='example: train_policy --reward g_plus_h --data bags/sim --hppn runs/hppn.pt '
                '--vae runs/vae.pt --held-out P10 P11 --out runs/policy_g_plus_h')
     d = TrainPolicyConfig
-    p.add_argument('--data', nargs='+', required=True, help='session bag folders')
-    p.add_argument('--hppn', required=True, help='HPPN checkpoint (train_hppn)')
-    p.add_argument('--vae', required=True, help='the VAE the HPPN was trained with')
-    p.add_argument('--out', required=True, help='output folder')
+    required = {'required': True, 'default': argparse.SUPPRESS}
+    p.add_argument('--data', nargs='+', metavar='FOLDER', **required,
+                   help='folders of session bags (collect, live_session): the recorded '
+                   'episode starts are drawn from their training participants')
+    p.add_argument('--hppn', **required, help='HPPN checkpoint (train_hppn): the simulator')
+    p.add_argument('--vae', **required, help='the VAE checkpoint the HPPN was trained with')
+    p.add_argument('--out', **required,
+                   help=f'output folder: {CHECKPOINT}, {STATE}, {LOG}, {PLOT}')
     p.add_argument('--reward', default=d.reward, choices=['g_only', 'g_plus_h'],
                    help='g_only: -time - 100 x Frechet; g_plus_h: adds 30 x SPARC')
     p.add_argument('--generations', type=int, default=d.generations,
                    help='most CMA-ES generations')
-    p.add_argument('--population', type=int, default=d.population, help='candidates per '
-                   'generation')
+    p.add_argument('--population', type=int, default=d.population,
+                   help='candidates per generation (>= 2)')
     p.add_argument('--paths', type=int, default=d.paths,
-                   help='goal paths per candidate per generation')
-    p.add_argument('--sigma', type=float, default=d.sigma, help='initial CMA-ES step size')
+                   help='goal paths (4 m, with recorded starts) per candidate per generation')
+    p.add_argument('--sigma', type=float, default=d.sigma,
+                   help='initial CMA-ES step size, policy-parameter units (the policy starts '
+                   'at zero)')
     p.add_argument('--patience', type=int, default=d.patience,
                    help='generations without min-improvement before stopping (0: never)')
     p.add_argument('--min-improvement', type=float, default=d.min_improvement,
-                   help='reward units')
-    p.add_argument('--seed', type=int, default=d.seed, help='seed of goals, starts, CMA-ES')
-    p.add_argument('--held-out', nargs='*', default=[], help='participants never used')
-    p.add_argument('--no-resume', action='store_true', help='start over even if a state '
-                   'exists in --out')
-    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+                   help='improvement of the mean fitness that resets patience, reward units '
+                   '(rewards are about -50 to -900)')
+    p.add_argument('--seed', type=int, default=d.seed,
+                   help='seed of goals, starts and CMA-ES (>= 0)')
+    p.add_argument('--held-out', nargs='*', default=[], metavar='ID',
+                   help="participants never used, e.g. P10 P11 (the evaluation's)")
+    p.add_argument('--no-resume', action='store_true', help=f'start over even if --out holds '
+                   f'a {STATE}')
+    p.add_argument('--no-progress', action='store_true',
+                   help='no progress bar (it shows on stderr when that is a terminal)')
     a = p.parse_args(argv)
-    for name in ('generations', 'population', 'paths'):
+    for name in ('generations', 'paths'):
         if getattr(a, name) < 1:
-            p.error(f'--{name} must be at least 1')
-    if not a.sigma > 0:
-        p.error('--sigma must be positive')
-    for path in (a.hppn, a.vae, *a.data):
-        if not pathlib.Path(path).exists():
-            p.error(f'{path} does not exist')
+            p.error(f'--{name} must be at least 1, not {getattr(a, name)}')
+    if a.population < 2:
+        p.error(f'--population must be at least 2 (CMA-ES ranks candidates), not '
+                f'{a.population}')
+    if not (a.sigma > 0 and math.isfinite(a.sigma)):
+        p.error(f'--sigma must be positive, not {a.sigma}')
+    if a.patience < 0:
+        p.error(f'--patience must be 0 (never stop early) or more, not {a.patience}')
+    if not (a.min_improvement >= 0 and math.isfinite(a.min_improvement)):
+        p.error(f'--min-improvement must be 0 or more reward units, not {a.min_improvement}')
+    if a.seed < 0:
+        p.error(f'--seed must be 0 or more, not {a.seed}')
+    for root in a.data:
+        if not pathlib.Path(root).is_dir():
+            p.error(f'--data {root} does not exist; give a folder of session bags '
+                    '(collect or live_session writes them)')
     try:
-        checkpoint.load_raw(a.hppn, 'hppn')
-        checkpoint.load_raw(a.vae, 'vae')
+        known = dataset_participants(a.data)
+    except DatasetError as err:
+        p.error(f'--data: {err}; give a folder of session bags (collect or live_session '
+                'writes them)')
+    unknown = [pid for pid in a.held_out if pid not in known]
+    if unknown:
+        p.error(f'--held-out {", ".join(unknown)}: not in {" ".join(a.data)}, whose '
+                f'participants are {", ".join(known)}')
+    if not set(known) - set(a.held_out):
+        p.error(f'--held-out leaves no participant to train on (the data has only '
+                f'{", ".join(known)})')
+    for option, path, what in (('--hppn', a.hppn, 'train_hppn'), ('--vae', a.vae, 'train_vae')):
+        if not pathlib.Path(path).is_file():
+            p.error(f'{option}: {path} does not exist; give the checkpoint {what} wrote')
+    for option, path, kind, what in (('--hppn', a.hppn, 'hppn', 'train_hppn'),
+                                     ('--vae', a.vae, 'vae', 'train_vae')):
+        try:
+            checkpoint.load_raw(path, kind)
+        except checkpoint.CheckpointError as err:
+            p.error(f'{option} {err}; give the checkpoint {what} wrote')
+    try:
+        check_pair(a.hppn, a.vae)
     except checkpoint.CheckpointError as err:
-        p.error(str(err))
+        p.error(f'{err}; give --vae the VAE that --hppn was trained with')
+    out = pathlib.Path(a.out)
+    if out.exists() and not out.is_dir():
+        p.error(f'--out {out} is a file; give a folder')
+    state = out / STATE
+    if not a.no_resume and state.exists():
+        try:
+            train = checkpoint.load_raw(state, 'cma_state')['config'].get('train', {})
+        except checkpoint.CheckpointError as err:
+            p.error(f'{err}; remove it, or start over with --no-resume')
+        if train.get('seed') != a.seed or train.get('reward') != a.reward:
+            p.error(f'{state} is of another run (seed {train.get("seed")}, reward '
+                    f'{train.get("reward")}); start over with --no-resume or give another '
+                    '--out')
     m = train_policy(TrainPolicyConfig(
         a.data, a.hppn, a.vae, a.out, a.reward, a.generations, a.population, a.paths, a.sigma,
         a.patience, a.min_improvement, a.seed, a.held_out, not a.no_resume,

@@ -206,26 +206,67 @@ def collect(out_dir, participants: int, episodes: int, seed: int = 0, storage='m
 
 
 def main(argv=None):
+    """Check the arguments, then collect; a user error is one line and exit status 2."""
+    from guide_common.dataset import DEPTH_SHAPES
+
     parser = argparse.ArgumentParser(
-        prog='guide-collect', description='Offline random-guidance sessions with simulated '
-        'participants, written as rosbag2 bags (no DDS).')
-    parser.add_argument('out', help='dataset folder, e.g. bags/sim_train')
-    parser.add_argument('--participants', type=int, default=paper.PAPER_PARTICIPANTS)
+        prog='collect', description='Offline random-guidance sessions with simulated '
+        'participants, written as rosbag2 bags (no DDS): one bag per participant, '
+        'OUT/<id>/, and OUT/participants.json with their traits.',
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog='example: ros2 run guide_sim collect bags/sim --participants 12 --episodes 6 '
+        '--depth-step 8 --jobs 2')
+    parser.add_argument('out', help='dataset folder to write, e.g. bags/sim (created; it must '
+                        'not hold a bag of these participants yet)')
+    parser.add_argument('--participants', type=int, default=paper.PAPER_PARTICIPANTS,
+                        help='simulated participants, one session bag each')
     parser.add_argument('--episodes', type=int, default=paper.PAPER_EPISODES_PER_PARTICIPANT,
-                        help='episodes per participant')
+                        help='random-guidance episodes per participant (15 to 30 s each)')
     parser.add_argument('--first-participant', type=int, default=0,
-                        help='index of the first participant (held-out sets use others)')
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--storage', choices=['mcap', 'sqlite3'], default='mcap')
+                        help='index of the first participant: ids P<index> on (held-out sets '
+                        'use others)')
+    parser.add_argument('--seed', type=int, default=0,
+                        help='seed of the population, their traits and the guidance (>= 0)')
+    parser.add_argument('--storage', choices=['mcap', 'sqlite3'], default='mcap',
+                        help='rosbag2 storage plugin')
+    steps = {paper.DEPTH_HEIGHT_PX // h: (w, h) for h, w in DEPTH_SHAPES
+             if paper.DEPTH_HEIGHT_PX % h == 0}
     parser.add_argument('--depth-step', type=int, default=1,
-                        help='render every n-th pixel (1: full 640 x 480)')
-    parser.add_argument('--jobs', type=int, default=1, help='sessions written in parallel')
-    parser.add_argument('--no-progress', action='store_true')
+                        help='render every n-th depth pixel: ' + ', '.join(
+                            f'{n} ({w} x {h} px)' for n, (w, h) in sorted(steps.items())))
+    parser.add_argument('--jobs', type=int, default=1,
+                        help='sessions written in parallel (worker processes)')
+    parser.add_argument('--no-progress', action='store_true',
+                        help='no progress bar (it shows on stderr when that is a terminal)')
     args = parser.parse_args(argv)
+    for name in ('participants', 'episodes', 'jobs'):
+        if getattr(args, name) < 1:
+            parser.error(f'--{name.replace("_", "-")} must be at least 1, not '
+                         f'{getattr(args, name)}')
+    for name in ('first_participant', 'seed'):
+        if getattr(args, name) < 0:
+            parser.error(f'--{name.replace("_", "-")} must be 0 or more, not '
+                         f'{getattr(args, name)}')
+    if args.depth_step not in steps:
+        parser.error(f'--depth-step {args.depth_step}: the dataset reader accepts only '
+                     + ' or '.join(f'{n} ({w} x {h} px)' for n, (w, h) in sorted(steps.items())))
+    out = pathlib.Path(args.out)
+    if out.exists() and not out.is_dir():
+        parser.error(f'{out} is a file, not a folder; give a dataset folder to write')
+    ids = [participant_traits(args.seed, i).participant_id
+           for i in range(args.first_participant, args.first_participant + args.participants)]
+    taken = [pid for pid in ids if (out / pid).exists()]
+    if taken:
+        parser.error(f'{out} already holds {", ".join(taken)}; remove them or write to another '
+                     'folder (or collect others with --first-participant)')
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        parser.error(f'cannot create {out} ({err.strerror}); give a folder you can write to')
     summary = collect(args.out, args.participants, args.episodes, args.seed, args.storage,
-                      args.depth_step, args.first_participant, not args.no_progress,
-                      args.jobs)
-    print(f'guide-collect: {summary.line()}')
+                      args.depth_step, args.first_participant,
+                      not args.no_progress and sys.stderr.isatty(), args.jobs)
+    print(f'collect: {summary.line()}')
 
 
 if __name__ == '__main__':

@@ -135,19 +135,71 @@ def run_session(out, seed=0, participant_index=0, episodes=2, storage='mcap',
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description='Record one simulated data-collection '
-                                     'session on the live DDS graph.')
-    parser.add_argument('out', help='bag folder to create')
-    parser.add_argument('--seed', type=int, default=0)
-    parser.add_argument('--participant', type=int, default=0, help='participant index')
-    parser.add_argument('--episodes', type=int, default=2)
-    parser.add_argument('--storage', choices=['mcap', 'sqlite3'], default='mcap')
-    parser.add_argument('--episode-min-s', type=float, default=15.0)
-    parser.add_argument('--episode-max-s', type=float, default=30.0)
-    parser.add_argument('--rest-s', type=float, default=2.0)
+    """Check the arguments, then record the session; a user error is one line, exit status 2."""
+    from guide_common import paper
+    from guide_common.dataset import MAX_EPISODE_S
+
+    parser = argparse.ArgumentParser(
+        prog='live_session', description='Record one simulated data-collection session on '
+        'the live DDS graph: the drivers, a simulated participant, the bag recorder and '
+        'random guidance, each its own process.',
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog='example: ros2 run guide_sim live_session bags/live/P00 --participant 0 '
+        '--episodes 2')
+    parser.add_argument('out', help='rosbag2 bag folder to create (it must not exist; its '
+                        'parent is created)')
+    parser.add_argument('--seed', type=int, default=0,
+                        help='seed of the participant population and the guidance (>= 0)')
+    parser.add_argument('--participant', type=int, default=0,
+                        help='participant index (0 is P00) in the seeded population')
+    parser.add_argument('--episodes', type=int, default=2, help='random-guidance episodes')
+    parser.add_argument('--storage', choices=['mcap', 'sqlite3'], default='mcap',
+                        help='rosbag2 storage plugin')
+    parser.add_argument('--episode-min-s', type=float, default=15.0,
+                        help='shortest episode, s')
+    parser.add_argument('--episode-max-s', type=float, default=30.0,
+                        help=f'longest episode, s (the dataset reader drops one past '
+                        f'{MAX_EPISODE_S:.0f} s)')
+    parser.add_argument('--rest-s', type=float, default=2.0,
+                        help='stopped time between episodes, s')
     parser.add_argument('--ready-timeout-s', type=float, default=120.0,
-                        help='how long the nodes may take to be recording every sensor')
+                        help='how long the nodes may take to be recording every sensor, s')
     args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    for name in ('seed', 'participant'):
+        if getattr(args, name) < 0:
+            parser.error(f'--{name} must be 0 or more, not {getattr(args, name)}')
+    if args.episodes < 1:
+        parser.error(f'--episodes must be at least 1, not {args.episodes}')
+    shortest = 2 * paper.STEP_S
+    if not args.episode_min_s >= shortest:
+        parser.error(f'--episode-min-s must be at least {shortest} s (two 0.25 s steps), not '
+                     f'{args.episode_min_s}')
+    if not args.episode_min_s <= args.episode_max_s <= MAX_EPISODE_S:
+        parser.error(f'--episode-max-s must be from --episode-min-s ({args.episode_min_s} s) '
+                     f'to {MAX_EPISODE_S:.0f} s, not {args.episode_max_s}')
+    if not 0.0 <= args.rest_s < float('inf'):
+        parser.error(f'--rest-s must be 0 s or more, not {args.rest_s}')
+    if not 0.0 < args.ready_timeout_s < float('inf'):
+        parser.error(f'--ready-timeout-s must be positive, not {args.ready_timeout_s}')
+    out = os.path.abspath(args.out)
+    if os.path.lexists(out):
+        parser.error(f'{args.out} already exists; remove it or give a new bag folder')
+    needed = [('guide_drivers', 'stella_b2_driver'), ('guide_drivers', 'omega7_spring'),
+              ('guide_drivers', 'xtion_depth'), ('guide_sim', 'participant'),
+              ('guide_sim', 'bag_recorder'), ('guide_sim', 'random_guidance')]
+    for package, name in needed:
+        try:
+            path = executable(package, name)
+        except Exception:  # PackageNotFoundError, or no ament_index at all
+            path = None
+        if path is None or not os.access(path, os.X_OK):
+            parser.error(f'{package} {name} is not installed here; run make setup and '
+                         'source scripts/env.sh')
+    try:
+        os.makedirs(os.path.dirname(out), exist_ok=True)
+    except OSError as err:
+        parser.error(f'cannot create the folder of {args.out} ({err.strerror}); give a '
+                     'folder you can write to')
     sys.exit(run_session(args.out, args.seed, args.participant, args.episodes, args.storage,
                          args.episode_min_s, args.episode_max_s, args.rest_s,
                          ready_timeout_s=args.ready_timeout_s))

@@ -253,44 +253,81 @@ def _policy_arg(text):
 
 
 def main(argv=None):
+    """Check the arguments and checkpoints, then run the user test; user errors exit 2."""
+    from guide_policy import goal_paths
+
+    known = list(goal_paths.user_test_paths())
     p = argparse.ArgumentParser(
         prog='user_test', description=__doc__.splitlines()[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         epilog='example: user_test --hppn runs/demo/hppn.pt --vae runs/demo/vae.pt --policy '
                'baseline=runs/demo/baseline.pt g_only=runs/demo/g_only/policy.pt '
                'g_plus_h=runs/demo/g_plus_h/policy.pt --out runs/demo/user_test')
-    p.add_argument('--hppn', required=True, help='HPPN checkpoint the policies were trained on')
-    p.add_argument('--vae', required=True, help="the HPPN's VAE")
+    p.add_argument('--hppn', required=True, default=argparse.SUPPRESS,
+                   help='HPPN checkpoint (train_hppn) the policies were trained on')
+    p.add_argument('--vae', required=True, default=argparse.SUPPRESS,
+                   help="the HPPN's VAE checkpoint (train_vae)")
     p.add_argument('--policy', nargs='+', type=_policy_arg, required=True,
-                   help='NAME=CHECKPOINT for each of baseline, g_only, g_plus_h')
-    p.add_argument('--out', required=True, help='folder for episodes.json and the report')
-    p.add_argument('--participants', type=int, default=8, help='simulated test participants')
+                   default=argparse.SUPPRESS, metavar='NAME=CHECKPOINT',
+                   help=f'a policy checkpoint by name, each name once; names: '
+                   f'{", ".join(POLICIES)}')
+    p.add_argument('--out', required=True, default=argparse.SUPPRESS,
+                   help='folder for episodes.json and the report (created)')
+    p.add_argument('--participants', type=int, default=8,
+                   help='simulated test participants (T00, T01, ...)')
     p.add_argument('--trials', type=int, default=3, help='trials per policy and path')
-    p.add_argument('--paths', nargs='*', default=None,
-                   help='goal paths by name (default: all seven)')
-    p.add_argument('--seed', type=int, default=0, help='seed of the test population and order')
-    p.add_argument('--jobs', type=int, default=2, help='participants run in parallel')
-    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--paths', nargs='+', default=known, metavar='PATH',
+                   help='goal paths by name (4 m each)')
+    p.add_argument('--seed', type=int, default=0,
+                   help='seed of the test population and order (>= 0)')
+    p.add_argument('--jobs', type=int, default=2,
+                   help='participants run in parallel (worker processes)')
+    p.add_argument('--no-progress', action='store_true',
+                   help='no progress bar (it shows on stderr when that is a terminal)')
     a = p.parse_args(argv)
     from guide_hppn import checkpoint
-    from guide_policy import goal_paths
+    from guide_hppn.live import check_pair
     from guide_policy.policy import load_policy
 
     for name in ('participants', 'trials', 'jobs'):
         if getattr(a, name) < 1:
-            p.error(f'--{name} must be at least 1')
-    known = goal_paths.user_test_paths()
-    for name in a.paths or []:
+            p.error(f'--{name} must be at least 1, not {getattr(a, name)}')
+    if a.seed < 0:
+        p.error(f'--seed must be 0 or more, not {a.seed}')
+    for name in a.paths:
         if name not in known:
             p.error(f'unknown path {name!r}; the seven are {", ".join(known)}')
+    names = [name for name, _ in a.policy]
+    twice = sorted({name for name in names if names.count(name) > 1})
+    if twice:
+        p.error(f'--policy {", ".join(twice)} given more than once; give each name once')
     policies = dict(a.policy)
+    for option, path, what in [('--hppn', a.hppn, 'train_hppn'), ('--vae', a.vae, 'train_vae'),
+                               *[(f'--policy {k}', v, 'train_policy or train_baseline')
+                                 for k, v in policies.items()]]:
+        if not pathlib.Path(path).is_file():
+            p.error(f'{option}: {path} does not exist; give the checkpoint {what} wrote')
+    for option, path, kind, what in (('--hppn', a.hppn, 'hppn', 'train_hppn'),
+                                     ('--vae', a.vae, 'vae', 'train_vae')):
+        try:
+            checkpoint.load_raw(path, kind)
+        except checkpoint.CheckpointError as err:
+            p.error(f'{option} {err}; give the checkpoint {what} wrote')
     try:
-        hppn_ckpt = checkpoint.load_raw(a.hppn, 'hppn')
-        checkpoint.load_raw(a.vae, 'vae')
-        for path in policies.values():
-            load_policy(path, hppn_ckpt)
+        check_pair(a.hppn, a.vae)
     except checkpoint.CheckpointError as err:
-        p.error(str(err))
+        p.error(f'{err}; give --vae the VAE that --hppn was trained with')
+    hppn_ckpt = checkpoint.load_raw(a.hppn, 'hppn')
+    for name, path in policies.items():
+        try:
+            load_policy(path, hppn_ckpt)
+        except checkpoint.CheckpointError as err:
+            p.error(f'--policy {name}: {err}; give a policy trained on {a.hppn}')
+    out = pathlib.Path(a.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        p.error(f'cannot create --out {out} ({err.strerror}); give a folder you can write to')
     result = run_user_test(a.hppn, a.vae, policies, a.out, a.participants, a.trials, a.paths,
                            a.seed, a.jobs, not a.no_progress)
     from guide_sim.user_test_report import write_report
