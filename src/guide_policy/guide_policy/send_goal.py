@@ -78,15 +78,17 @@ def parse_args(argv):
     paths = sorted(goal_paths.user_test_paths())
     parser = _Parser(prog='send_goal', description='Send a goal path to policy_controller, '
                      'wait for the episode to end and print its completion time, Fréchet '
-                     'distance and SPARC measured from mocap/human.')
+                     'distance and SPARC measured from mocap/human.',
+                     epilog='example: send_goal curve2 --timeout-s 60')
     parser.add_argument('goal', nargs='?', choices=paths, metavar='GOAL',
                         help=f'one of the seven user-test paths: {", ".join(paths)}')
     parser.add_argument('--csv', metavar='FILE',
-                        help='a goal path from a CSV file of x,y rows in metres instead')
+                        help='a goal path from a CSV file of x,y rows in metres instead '
+                        '(default: none, give GOAL)')
     parser.add_argument('--frame', choices=FRAMES, default='goal_start',
                         help="frame of the path: 'goal_start' (its own frame, placed at the "
                         "person's predicted pose; the seven paths) or 'hppn_episode' (as "
-                        'is, the robot at START the origin; CSV only)')
+                        'is, the robot at START the origin; CSV only) (default: goal_start)')
     parser.add_argument('--timeout-s', type=_positive, default=60.0,
                         help='longest wait for the episode to end, s (default 60)')
     parser.add_argument('--wait-s', type=_positive, default=30.0,
