@@ -16,6 +16,9 @@ mutmut derives from the file path (guide_drivers.stella_b2.protocol.x_frame__mut
 then the names the tests import, and mutmut's own checks hold: the forced-fail run (every
 trampoline raising) must fail the tests, and the trampolines must record test hits.
 
+--survivors re-tests only the mutants that survived the last run of a module, with its test
+files as they are now: the quick loop while adding tests.
+
 Prints one row per module (killed, survived, equivalent, score) and one JSON line; exits 1
 when a module scores below the threshold of mutation.toml, 2 when mutmut itself failed.
 """
@@ -103,9 +106,24 @@ def prepare(name, module):
     return work, relative
 
 
-def run_mutmut(work, jobs):
+def refresh_tests(work, module):
+    """Copy the module's (edited) test files over those of the last run, for --survivors."""
+    for test in module['tests']:
+        relative = pathlib.Path('ws') / pathlib.Path(test).relative_to('src')
+        for base in (work, work / 'mutants'):
+            (base / relative).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / test, base / relative)
+
+
+def not_killed(work, relative):
+    codes = json.loads((work / 'mutants' / (str(relative) + '.meta')).read_text())
+    return sorted(m for m, c in codes['exit_code_by_key'].items()
+                  if c not in KILLED_CODES and c not in SKIPPED_CODES)
+
+
+def run_mutmut(work, jobs, names=()):
     mutmut = pathlib.Path(sys.executable).with_name('mutmut')
-    command = ['nice', '-n', '19', str(mutmut), 'run', '--max-children', str(jobs)]
+    command = ['nice', '-n', '19', str(mutmut), 'run', '--max-children', str(jobs), *names]
     env = dict(os.environ, PYTHONDONTWRITEBYTECODE='1')
     with open(work / 'mutmut.log', 'w') as log:
         done = subprocess.run(command, cwd=work, stdout=log, stderr=subprocess.STDOUT, env=env)
@@ -164,6 +182,9 @@ def main():
     parser.add_argument('--jobs', type=int, default=2, help='mutants tested at once')
     parser.add_argument('--rescore', action='store_true',
                         help='score the last run again (after editing the equivalents)')
+    parser.add_argument('--survivors', action='store_true',
+                        help='test only the survivors of the last run again, with the tests as '
+                             'they are now (after adding tests; a full run is the reference)')
     args = parser.parse_args()
     config, modules, equivalents = load_config(args.config)
     threshold = float(config.get('threshold', 0.9))
@@ -174,9 +195,13 @@ def main():
     results, failed = [], []
     for name in names:
         print(f'[mutation] {name}: {modules[name]["path"]}', flush=True)
-        if args.rescore:
+        if args.rescore or args.survivors:
             work, code = SCRATCH / name, 0
             relative = package_of(modules[name]['path'])[1]
+            if args.survivors:
+                refresh_tests(work, modules[name])
+                names = not_killed(work, relative)
+                code = run_mutmut(work, args.jobs, names) if names else 0
         else:
             work, relative = prepare(name, modules[name])
             code = run_mutmut(work, args.jobs)

@@ -17,6 +17,7 @@ from guide_common.bag_writer import SessionWriter
 from guide_common.dataset import (
     ReadLimits,
     Report,
+    _stamp_text,
     find_bags,
     load_traits,
     read_bag,
@@ -132,6 +133,7 @@ def test_an_abort_skips_its_episode_and_reading_goes_on(tmp_path):
     assert [e.episode_id for e in episodes] == [1]
     assert reason_of(report) == f'{tmp_path / "b"}: {layout.EPISODE} at 10.750 s: aborted: ' \
                                 'operator stop'
+    assert report.skipped[0][:2] == (str(tmp_path / 'b'), 0)
 
 
 def test_a_stream_missing_from_an_episode_is_named_even_without_depth(tmp_path):
@@ -253,7 +255,7 @@ def test_a_drop_out_names_its_length_and_time(tmp_path):
 
 
 def test_a_stream_that_starts_late_is_named_with_the_first_boundary(tmp_path):
-    extra = [(T0 + STEP + 100 * MS, (1.0, 0.0)), (T0 + 4 * STEP, (2.0, 0.0))]
+    extra = [(T0 + STEP + 50 * MS, (1.0, 0.0)), (T0 + 4 * STEP, (2.0, 0.0))]
     _, report = sampled_episode(tmp_path, extra)
     assert reason_of(report).endswith(f'{layout.HANDLE_FORCE} has no message before 10.000 s')
 
@@ -332,7 +334,7 @@ def test_an_episode_reads_back_as_written(tmp_path):
 def test_a_folder_that_is_not_a_bag_cannot_be_opened(tmp_path):
     (tmp_path / 'x').mkdir()
     (tmp_path / 'x' / 'metadata.yaml').write_text('not: a bag')
-    with pytest.raises(Exception, match=f'^{tmp_path / "x"}: cannot open the bag '):
+    with pytest.raises(Exception, match=f'^{tmp_path / "x"}: cannot open the bag \\(\\w+Error: '):
         list(read_bag(tmp_path / 'x'))
 
 
@@ -355,3 +357,73 @@ def test_a_truncated_bag_cannot_be_opened(tmp_path):
     mcap.write_bytes(data[:len(data) // 2])
     with pytest.raises(Exception, match=f'^{path}: cannot open the bag '):
         list(read_bag(path))
+
+
+def test_times_are_written_in_seconds_to_the_millisecond():
+    assert _stamp_text(1_700_000_000_123_000_000) == '1700000000.123 s'
+
+
+def test_an_episode_of_exactly_the_maximum_length_is_kept(tmp_path):
+    bag = Bag()
+    bag.episode(T0, steps=4)                         # START at 10 s, STOP at exactly 11 s
+    episodes, report = read(bag.write(tmp_path / 'a'), limits=ReadLimits(max_episode_s=1.0))
+    assert len(episodes) == 1 and not report.skipped
+    late = Bag()
+    late.episode(T0, steps=4, stop_event=False)
+    late.event(T0 + 4 * STEP + 1, EV.STOP)           # one nanosecond past the maximum
+    episodes, report = read(late.write(tmp_path / 'b'), limits=ReadLimits(max_episode_s=1.0))
+    assert episodes == [] and 'no STOP 1 s after START' in reason_of(report)
+
+
+def test_the_report_counts_every_episode_and_step(tmp_path):
+    bag = Bag()
+    t = bag.episode(T0, steps=3)
+    bag.episode(t, steps=5, ep=1)
+    _, report = read(bag.write(tmp_path / 'b'))
+    assert (report.episodes, report.steps) == (2, 8)
+
+
+def test_a_bag_cut_short_says_so(tmp_path):
+    bag = Bag()
+    bag.episode(T0, stop_event=False)
+    _, report = read(bag.write(tmp_path / 'b'))
+    assert reason_of(report) == (f'{tmp_path / "b"}: {layout.EPISODE} after START at 10.000 s: '
+                                 'the episode never stopped (recording cut short?)')
+
+
+def test_a_non_finite_pose_names_its_topic_and_time(tmp_path):
+    bag = Bag()
+    bag.event(T0, EV.START)
+    for k in range(4):
+        bag.sensors(T0 + k * STEP)
+        if k == 2:
+            bag.add(layout.MOCAP_ROBOT, T0 + k * STEP,
+                    F.pose_stamped(T0 + k * STEP, Pose2D(float('nan'), 0.0, 0.0)))
+        bag.command(T0 + k * STEP)
+    bag.sensors(T0 + 4 * STEP)
+    bag.command(T0 + 4 * STEP, 0.0, 0.0, 1.0)
+    bag.event(T0 + 4 * STEP, EV.STOP)
+    _, report = read(bag.write(tmp_path / 'b'))
+    assert reason_of(report).endswith(f'non-finite {layout.MOCAP_ROBOT} value at 10.500 s')
+
+
+@pytest.mark.parametrize('topic', [layout.MOCAP_ROBOT, layout.MOCAP_HUMAN, layout.DEPTH])
+def test_each_stream_that_drops_out_is_named(tmp_path, topic):
+    bag = Bag()
+    bag.episode(T0, steps=4, skip=lambda k: (topic,) if 1 <= k <= 3 else ())
+    _, report = read(bag.write(tmp_path / 'b'))
+    assert reason_of(report).endswith(f'{topic} dropped out: 0.75 s without a message at '
+                                      '10.750 s')
+
+
+def test_header_stamps_one_nanosecond_apart_are_in_order(tmp_path):
+    bag = Bag()
+    bag.event(T0, EV.START)
+    for k in range(4):
+        bag.sensors(T0 + k * STEP)
+        bag.command(T0 + k * STEP, stamp=T0 + k)
+    bag.sensors(T0 + 4 * STEP)
+    bag.command(T0 + 4 * STEP, 0.0, 0.0, 1.0)
+    bag.event(T0 + 4 * STEP, EV.STOP)
+    episodes, report = read(bag.write(tmp_path / 'b'))
+    assert len(episodes) == 1 and not report.skipped

@@ -96,3 +96,12 @@ def test_dead_reckon_computes_in_float64_from_float32_wheels():
                                atol=1e-13, rtol=0)
     assert dead_reckon(np.zeros(3), [[3, 3], [3, 5]], 0.25) == pytest.approx(
         dead_reckon(np.zeros(3), [[3.0, 3.0], [3.0, 5.0]], 0.25))
+
+
+def test_dead_reckon_of_straight_steps_raises_no_warning():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        poses = dead_reckon(np.zeros(3), np.full((3, 2), 4.0), 0.25)
+    assert poses[-1] == pytest.approx([3 * GEOM.wheel_radius_m, 0.0, 0.0])

@@ -62,8 +62,9 @@ def test_invert_poses_gives_the_pose_that_undoes_each_pose():
 
 
 def test_points_in_frame_matches_pose2d():
+    rng = np.random.default_rng(16)
     frames = POSES[:4]
-    points = RNG.uniform(-2, 2, (4, 5, 2))
+    points = rng.uniform(-2, 2, (4, 5, 2))
     out = points_in_frame(frames, points)
     assert out.shape == (4, 5, 2)
     for frame, pts, got in zip(frames, points, out):

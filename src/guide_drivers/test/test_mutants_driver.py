@@ -344,6 +344,7 @@ def test_failed_exchanges_are_counted_logged_every_time_and_blocked_once():
     assert len([t for t in fails if t.startswith('link fault: ')]) == 1
     failed = [t for t in fails if t.startswith('failed exchange (1/3 before reconnecting): ')]
     assert len(failed) == 2 and failed[0] == failed[1]
+    assert failed[0].endswith("bytes of garbage and no frame in reply to b'\\x02GENC\\x03'")
     assert d.gate.blocked_reason.startswith('link fault: ')
 
 
@@ -558,6 +559,8 @@ def test_refusals_and_clamps_are_counted_one_each():
     rig.command(left=50.0)
     s = rig.driver.status
     assert (s.clamps, s.refusals) == (2, 1)
+    rig.command(left=math.nan)
+    assert (s.clamps, s.refusals) == (2, 2)
 
 
 def test_own_refusals_and_clamps_are_logged_every_time_block_refusals_once():
@@ -655,3 +658,40 @@ def test_shutdown_says_what_it_did_and_leaves_the_driver_disconnected():
     assert rig.logs[-1] == (Level.ERROR, 'shutdown: could not send stop: write failed: stop '
                             'write failed', Cause.LINK_LOST)
     assert rig.driver.status.connected is False and rig.port.closed
+
+
+def test_a_tick_gap_of_exactly_the_supervisor_timeout_is_not_a_stall():
+    rig = ready(dataclasses.replace(CONFIG, supervisor_timeout_s=0.25))
+    rig.command()
+    rig.driver.tick(1.0)
+    rig.driver.tick(1.25)
+    assert rig.driver.status.stalls == 1, 'only the jump from the rig clock to 1.0'
+    rig.driver.tick(1.5000001)
+    assert rig.driver.status.stalls == 2
+
+
+def test_repeated_link_faults_escalate_with_their_reason():
+    rig = ready()
+    for _ in range(3):
+        rig.port.garbage = True
+        rig.tick()
+        rig.port.garbage = False
+        rig.tick()
+    d = rig.driver
+    assert d.gate.blocked('link') is Cause.LINK_ESCALATED
+    cause, text = d.condition()
+    assert cause is Cause.LINK_ESCALATED
+    assert text.startswith('blocked: repeated link faults (3 within 10 s), last: ')
+    assert text.endswith('; stopped until 2.0 s pass without a fault')
+
+
+def test_the_same_unconfirmed_stop_after_a_confirmed_one_is_logged_again():
+    rig = ready()
+    for _ in range(2):
+        rig.command()
+        rig.tick(2)
+        rig.port.drop_stops = 1
+        rig.command(stop_degree=1.0)
+        rig.tick(30)
+    texts = rig.texts(Cause.STOP_UNCONFIRMED)
+    assert len(texts) == 2 and texts[0] == texts[1] and texts[0].endswith('again (1)')

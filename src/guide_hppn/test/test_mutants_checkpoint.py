@@ -111,6 +111,13 @@ def test_verify_messages_name_the_default_path_the_kinds_and_the_entries():
         checkpoint.verify(altered, 'tiny')
 
 
+def test_model_config_takes_an_int_field_of_one():
+    assert checkpoint.model_config(tiny_ckpt(width=1), 'tiny', TinyConfig).width == 1
+    with pytest.raises(CheckpointError, match='^checkpoint: config width = 0, expected an int '
+                                              '> 0$'):
+        checkpoint.model_config(tiny_ckpt(width=0), 'tiny', TinyConfig)
+
+
 def test_model_config_rules_for_float_and_other_fields():
     assert checkpoint.model_config(tiny_ckpt(scale=0.0), 'tiny', TinyConfig).scale == 0.0
     assert checkpoint.model_config(tiny_ckpt(scale=2), 'tiny', TinyConfig).scale == 2

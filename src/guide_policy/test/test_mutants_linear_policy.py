@@ -11,26 +11,26 @@ import pytest
 
 from guide_policy import linear_policy as lp
 
-RNG = np.random.default_rng(16)
-
 
 def test_apply_keeps_float32_and_float64_and_widens_integers():
-    params = RNG.normal(size=(2, 531))
-    f64 = RNG.normal(size=(2, 4, 176))
+    rng = np.random.default_rng(16)
+    params = rng.normal(size=(2, 531))
+    f64 = rng.normal(size=(2, 4, 176))
     assert lp.apply(params, f64).dtype == np.float64
     out32 = lp.apply(params, f64.astype(np.float32))
     assert out32.dtype == np.float32
     assert out32 == pytest.approx(lp.apply(params, f64), abs=1e-3)
-    ints = RNG.integers(-3, 4, size=(2, 4, 176))
+    ints = rng.integers(-3, 4, size=(2, 4, 176))
     got = lp.apply(params, ints)
     assert got.dtype.kind == 'f'
     assert got == pytest.approx(lp.apply(params, ints.astype(np.float64)), rel=1e-5, abs=1e-4)
 
 
 def test_stack_gives_weights_and_biases_in_the_asked_dtype():
-    w_t, b = lp.stack(RNG.normal(size=(3, 531)))
+    rng = np.random.default_rng(16)
+    w_t, b = lp.stack(rng.normal(size=(3, 531)))
     assert w_t.dtype == np.float32 and b.dtype == np.float32 and b.shape == (3, 1, 3)
-    w_t, b = lp.stack(RNG.normal(size=(3, 531)), dtype=np.float64)
+    w_t, b = lp.stack(rng.normal(size=(3, 531)), dtype=np.float64)
     assert w_t.dtype == np.float64 and b.dtype == np.float64
 
 
@@ -67,7 +67,8 @@ def test_map_action_returns_the_float_dtype_of_its_input(dtype, want):
 
 
 def test_map_action_computes_float32_in_float32():
-    raw = RNG.normal(scale=2.0, size=(2000, 3)).astype(np.float32)
+    rng = np.random.default_rng(16)
+    raw = rng.normal(scale=2.0, size=(2000, 3)).astype(np.float32)
     wheels, stop = lp.map_action(raw)
     np.testing.assert_array_equal(wheels, 3.75 + 1.25 * np.tanh(raw[:, :2]))
     np.testing.assert_array_equal(stop, 1.0 / (1.0 + np.exp(-raw[:, 2])))

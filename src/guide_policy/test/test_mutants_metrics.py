@@ -22,7 +22,6 @@ from guide_policy.metrics import (
     turning_rad,
 )
 
-RNG = np.random.default_rng(16)
 L_PATH = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
 TENT = np.array([[0.0, 0.0], [0.5, 0.5], [1.0, 0.0]])
 
@@ -44,8 +43,9 @@ def brute_frechet_sq(a, b):
 
 @pytest.mark.parametrize('dtype', [np.float32, np.float64])
 def test_the_dp_is_exact_in_the_inputs_precision(dtype):
-    a = RNG.normal(size=(40, 5, 2)).astype(dtype)
-    b = RNG.normal(size=(40, 7, 2)).astype(dtype)
+    rng = np.random.default_rng(16)
+    a = rng.normal(size=(40, 5, 2)).astype(dtype)
+    b = rng.normal(size=(40, 7, 2)).astype(dtype)
     got = _discrete_frechet_sq(a, b)
     assert got.dtype == dtype
     np.testing.assert_array_equal(got, [brute_frechet_sq(a[k], b[k]) for k in range(40)])
@@ -53,14 +53,16 @@ def test_the_dp_is_exact_in_the_inputs_precision(dtype):
 
 
 def test_the_dp_widens_mixed_precision():
-    a32 = RNG.normal(size=(2, 4, 2)).astype(np.float32)
-    b64 = RNG.normal(size=(2, 6, 2))
+    rng = np.random.default_rng(16)
+    a32 = rng.normal(size=(2, 4, 2)).astype(np.float32)
+    b64 = rng.normal(size=(2, 6, 2))
     assert _discrete_frechet_sq(a32, b64).dtype == np.float64
     assert _discrete_frechet_sq(b64, a32).dtype == np.float64
 
 
 def test_arc_length_batches_over_leading_axes_in_the_inputs_precision():
-    paths = RNG.normal(size=(3, 4, 6, 2))
+    rng = np.random.default_rng(16)
+    paths = rng.normal(size=(3, 4, 6, 2))
     got = arc_length(paths)
     assert got.shape == (3, 4, 6)
     for i in range(3):
@@ -73,8 +75,9 @@ def test_arc_length_batches_over_leading_axes_in_the_inputs_precision():
 
 
 def test_frechet_distance_computes_in_float64_whatever_the_input():
-    goal = (0.05 * RNG.normal(size=(30, 2))).astype(np.float32)
-    path = (0.05 * RNG.normal(size=(25, 2))).astype(np.float32)
+    rng = np.random.default_rng(16)
+    goal = (0.05 * rng.normal(size=(30, 2))).astype(np.float32)
+    path = (0.05 * rng.normal(size=(25, 2))).astype(np.float32)
     assert frechet_distance(goal, path) == frechet_distance(goal.astype(np.float64),
                                                             path.astype(np.float64))
 
@@ -101,7 +104,8 @@ def test_frechet_distance_batch_names_its_input_shapes():
 
 
 def test_frechet_distance_batch_dtypes_follow_the_widest_input():
-    goal, paths = RNG.normal(size=(6, 2)), RNG.normal(size=(2, 5, 2))
+    rng = np.random.default_rng(16)
+    goal, paths = rng.normal(size=(6, 2)), rng.normal(size=(2, 5, 2))
     f32, f64 = np.float32, np.float64
     assert frechet_distance_batch(goal.astype(f32), paths.astype(f32)).dtype == f32
     assert frechet_distance_batch(goal, paths.astype(f32)).dtype == f64
@@ -155,13 +159,15 @@ def test_resample_ends_exactly_at_the_paths_end():
 
 @pytest.mark.parametrize('m', [1, 4])
 def test_resample_keeps_float32(m):
-    path = RNG.normal(size=(2, m, 2)).astype(np.float32)
+    rng = np.random.default_rng(16)
+    path = rng.normal(size=(2, m, 2)).astype(np.float32)
     assert resample(path, 0.1).dtype == np.float32
     assert resample(path, 0.1, corner_rad=0.2).dtype == np.float32
 
 
 def test_resample_takes_whole_lengths_given_as_floats():
-    path = RNG.normal(size=(2, 5, 2))
+    rng = np.random.default_rng(16)
+    path = rng.normal(size=(2, 5, 2))
     np.testing.assert_array_equal(resample(path, 0.1, lengths=np.array([5.0, 3.0])),
                                   resample(path, 0.1, lengths=[5, 3]))
 
@@ -211,7 +217,8 @@ def test_sparc_cuts_off_at_fc_when_fast_content_is_above_it():
 
 
 def test_sparc_passes_its_parameters_on():
-    speed = np.abs(np.cumsum(RNG.normal(size=60))) + 0.5
+    t = np.arange(60) / 4.0
+    speed = 1.0 + 0.4 * np.sin(2 * np.pi * 0.3 * t) + 0.3 * np.sin(2 * np.pi * 1.5 * t)
     for kwargs in ({'amp_threshold': 0.2}, {'pad_level': 2}, {'fc_hz': 1.0}):
         ref = {'amp_th': kwargs.get('amp_threshold', 0.05), 'padlevel': kwargs.get('pad_level', 4),
                'fc': kwargs.get('fc_hz', 10.0)}
@@ -222,7 +229,8 @@ def test_sparc_passes_its_parameters_on():
 
 
 def test_sparc_keeps_a_magnitude_exactly_at_the_threshold():
-    speed = np.abs(np.cumsum(RNG.normal(size=50))) + 0.5
+    rng = np.random.default_rng(16)
+    speed = np.abs(np.cumsum(rng.normal(size=50))) + 0.5
     mag = np.abs(np.fft.rfft(speed, n=1024))
     mag /= mag[:1]
     f = np.arange(513) * (4.0 / 1024)
@@ -250,7 +258,8 @@ def test_the_stillness_threshold_scales_with_the_number_of_samples():
 
 
 def test_sparc_batch_computes_in_float64_and_takes_float_lengths():
-    speeds = np.abs(RNG.normal(size=(3, 40))) + 0.1
+    rng = np.random.default_rng(16)
+    speeds = np.abs(rng.normal(size=(3, 40))) + 0.1
     want = spectral_arc_length_batch(speeds, 4.0, [40, 30, 20])
     np.testing.assert_array_equal(
         spectral_arc_length_batch(speeds.astype(np.float32), 4.0, [40, 30, 20]),
