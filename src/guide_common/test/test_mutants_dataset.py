@@ -427,3 +427,77 @@ def test_header_stamps_one_nanosecond_apart_are_in_order(tmp_path):
     bag.event(T0 + 4 * STEP, EV.STOP)
     episodes, report = read(bag.write(tmp_path / 'b'))
     assert len(episodes) == 1 and not report.skipped
+
+
+def collected(tmp_path, ids, listed=('P00', 'P01')):
+    """Write a collected dataset: one bag per id, participants.json listing `listed`."""
+    for pid in ids:
+        bag = Bag()
+        bag.add(layout.EPISODE, T0, F.episode_event(T0, EV.START, 0, pid))
+        for k in range(3):
+            bag.sensors(T0 + k * STEP)
+            bag.command(T0 + k * STEP)
+        bag.sensors(T0 + 3 * STEP)
+        bag.command(T0 + 3 * STEP, 0.0, 0.0, 1.0)
+        bag.add(layout.EPISODE, T0 + 3 * STEP, F.episode_event(T0 + 3 * STEP, EV.STOP, 0, pid))
+        bag.write(tmp_path / pid)
+    (tmp_path / 'participants.json').write_text(json.dumps(
+        {'participants': {pid: {} for pid in listed}}))
+
+
+def test_collected_participant_is_a_listed_bag_name(tmp_path):
+    from guide_common.dataset import collected_participant
+
+    collected(tmp_path, ['P00', 'P02'])
+    listed = {}
+    assert collected_participant(tmp_path / 'P00', listed) == 'P00'
+    assert listed == {tmp_path: {'P00', 'P01'}}
+    assert collected_participant(tmp_path / 'P02', listed) is None, 'not listed'
+    assert collected_participant(tmp_path / 'P00') == 'P00'
+    (tmp_path / 'participants.json').write_text('[1, 2]')
+    assert collected_participant(tmp_path / 'P00') is None
+    (tmp_path / 'participants.json').write_text(json.dumps({'participants': ['P00']}))
+    assert collected_participant(tmp_path / 'P00') is None, 'not a dict of traits'
+
+
+def test_bag_and_dataset_participants(tmp_path):
+    from guide_common.dataset import DatasetError, bag_participants, dataset_participants
+
+    collected(tmp_path / 'set', ['P00', 'P01'])
+    live = tmp_path / 'live'
+    live.mkdir()
+    collected(live, ['P05', 'P03'], listed=())
+    assert bag_participants(tmp_path / 'set' / 'P01') == {'P01'}
+    assert bag_participants(live / 'P05') == {'P05'}, 'read from its /episode events'
+    assert dataset_participants([tmp_path / 'set', live]) == {
+        'P00': [tmp_path / 'set' / 'P00'], 'P01': [tmp_path / 'set' / 'P01'],
+        'P03': [live / 'P03'], 'P05': [live / 'P05']}
+    assert list(dataset_participants(live)) == ['P03', 'P05']
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(DatasetError, match=f'^no rosbag2 bags under {tmp_path / "empty"}$'):
+        dataset_participants(tmp_path / 'empty')
+    (live / 'P05' / 'metadata.yaml').write_text('not: a bag')
+    with pytest.raises(DatasetError, match=f'^{live / "P05"}: cannot read the bag \\(\\w+'):
+        bag_participants(live / 'P05')
+
+
+def test_read_dataset_filters_collected_bags_before_opening_them(tmp_path):
+    collected(tmp_path, ['P00', 'P01'])
+    (tmp_path / 'P01' / 'metadata.yaml').write_text('not: a bag')   # never opened for P00
+    episodes = list(read_dataset(tmp_path, participants=['P00'], show_progress=False))
+    assert [e.participant_id for e in episodes] == ['P00']
+    with pytest.raises(Exception, match='cannot open the bag'):
+        list(read_dataset(tmp_path, show_progress=False))
+
+
+def test_over_bags_shows_progress_only_on_a_terminal(monkeypatch, capsys):
+    import sys
+
+    from guide_common.dataset import _over_bags
+
+    assert list(_over_bags([1, 2], True)) == [1, 2]
+    monkeypatch.setattr(sys.stderr, 'isatty', lambda: True)
+    assert list(_over_bags([1, 2], False)) == [1, 2]
+    assert capsys.readouterr().err == ''
+    assert list(_over_bags([1, 2], True)) == [1, 2]
+    assert 'reading bags' in capsys.readouterr().err

@@ -191,6 +191,8 @@ def test_turning_rad_of_corners_reversals_and_still_segments():
     np.testing.assert_allclose(got[1], [0, np.pi, 0, 0, 0], atol=1e-12)
     np.testing.assert_allclose(got[2], [0, np.pi / 2, np.pi / 2, np.pi / 2, 0], atol=1e-12)
     assert turning_rad(paths.astype(np.float32)).dtype == np.float32
+    seam = turning_rad(np.array([[[0.0, 0.0], [-1.0, 1.0], [-2.0, 0.0]]]))[0]
+    np.testing.assert_allclose(seam, [0, np.pi / 2, 0], atol=1e-12)   # heading 3pi/4 to -3pi/4
     small = turning_rad(np.array([[[0, 0], [1, 0], [2, 0.1], [3, 0.1]]]))[0]
     np.testing.assert_allclose(small, [0, np.arctan(0.1), np.arctan(0.1), 0], atol=1e-12)
 
