@@ -27,7 +27,7 @@ import numpy as np
 from guide_common import paper
 from guide_common.diff_drive import dead_reckon
 from guide_common.geometry import compose_poses, relative_poses, wrap_angle
-from guide_hppn import probe
+from guide_hppn import checkpoint, probe
 from guide_hppn.data import load_episodes, responses
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.rollout import rollout, warm_start
@@ -331,24 +331,43 @@ def _plot(samples, path):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog='evaluate_hppn', description=__doc__.splitlines()[0])
-    p.add_argument('--data', nargs='+', required=True)
-    p.add_argument('--hppn', required=True)
-    p.add_argument('--vae', required=True)
-    p.add_argument('--participants', nargs='+', required=True, help='held-out participant ids')
-    p.add_argument('--out', required=True, help='folder for the table and plots')
+    """Check the arguments, data and checkpoints, then evaluate; user errors exit 2."""
+    from guide_hppn import cli
+
+    p = argparse.ArgumentParser(
+        prog='evaluate_hppn', description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog='example: evaluate_hppn --data bags/sim --hppn runs/hppn.pt --vae runs/vae.pt '
+        '--participants P10 P11 --out runs/eval')
+    required = {'required': True, 'default': argparse.SUPPRESS}
+    p.add_argument('--data', nargs='+', metavar='FOLDER', **required,
+                   help='folders of session bags (collect, live_session)')
+    p.add_argument('--hppn', **required, help='HPPN checkpoint (train_hppn)')
+    p.add_argument('--vae', **required, help='the VAE the HPPN was trained with (train_vae)')
+    p.add_argument('--participants', nargs='+', metavar='ID', **required,
+                   help='held-out participant ids to evaluate on, e.g. P10 P11')
+    p.add_argument('--out', **required, help='folder for the table, JSON and plots')
     p.add_argument('--probe-episodes', type=int, default=200,
                    help='training-participant episodes to fit the latent probe on (0: none)')
     a = p.parse_args(argv)
+    cli.check_counts(p, a, non_negative=('probe_episodes',))
+    cli.check_data(p, a.data, a.participants, option='--participants', need_others=False)
+    cli.check_pair(p, a.hppn, a.vae)
+    trained_on = set(checkpoint.load_raw(a.hppn, 'hppn')['data'].get('participants', []))
+    seen = sorted(trained_on & set(a.participants))
+    if seen:
+        p.error(f'--participants {", ".join(seen)}: the HPPN was trained on them; evaluate on '
+                'held-out participants')
     train_eps = None
     if a.probe_episodes:
-        from guide_hppn.checkpoint import load_raw
-
-        trained_on = set(load_raw(a.vae, 'vae')['data'].get('participants', []))
+        trained_on = set(checkpoint.load_raw(a.vae, 'vae')['data'].get('participants', []))
         train_eps, _ = load_episodes(a.data, participants=trained_on)
         train_eps = train_eps[:a.probe_episodes]
-    report = evaluate(a.hppn, a.vae, a.data, a.participants, a.out,
-                      probe_train_episodes=train_eps)
+    try:
+        report = evaluate(a.hppn, a.vae, a.data, a.participants, a.out,
+                          probe_train_episodes=train_eps)
+    except ValueError as err:
+        p.error(f'{err}; episodes must be longer than the warm-up and the 1 s horizon')
     print(markdown(report))
 
 

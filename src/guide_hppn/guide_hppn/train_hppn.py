@@ -281,38 +281,45 @@ def _with(cfg, **changes):
 
 def main(argv=None):
     d = TrainHppnConfig([], '', '')
-    p = argparse.ArgumentParser(prog='train_hppn', description=__doc__.splitlines()[0])
-    p.add_argument('--data', nargs='+', required=True, help='bag folders (datasets or bags)')
-    p.add_argument('--vae', required=True, help='VAE checkpoint (train_vae)')
-    p.add_argument('--out', required=True, help='HPPN checkpoint to write')
+    p = argparse.ArgumentParser(
+        prog='train_hppn', description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog='example: train_hppn --data bags/sim --vae runs/vae.pt --out runs/hppn.pt '
+        '--held-out P10 P11')
+    p.add_argument('--data', nargs='+', required=True, default=argparse.SUPPRESS,
+                   help='bag folders (datasets or bags)')
+    p.add_argument('--vae', required=True, default=argparse.SUPPRESS,
+                   help='VAE checkpoint (train_vae)')
+    p.add_argument('--out', required=True, default=argparse.SUPPRESS,
+                   help='HPPN checkpoint to write')
     p.add_argument('--training', choices=TRAININGS, default=d.training,
                    help='closed_loop: teacher-forced stage, then free-running fine-tuning '
-                   '(default); teacher_forced: the paper')
+                   '; teacher_forced: the paper')
     p.add_argument('--robot-epochs', type=int, default=d.robot_epochs,
-                   help='robot part epochs (default %(default)s)')
+                   help='robot part epochs')
     p.add_argument('--human-epochs', type=int, default=d.human_epochs,
-                   help='human part teacher-forced epochs (default %(default)s)')
+                   help='human part teacher-forced epochs')
     p.add_argument('--closed-loop-epochs', type=int, default=d.closed_loop_epochs,
-                   help='human part closed-loop epochs (default %(default)s)')
+                   help='human part closed-loop epochs')
     p.add_argument('--lr', type=float, default=d.lr,
-                   help='Adam lr, robot part and teacher-forced stage (default %(default)s)')
+                   help='Adam lr, robot part and teacher-forced stage')
     p.add_argument('--closed-loop-lr', type=float, default=d.closed_loop_lr,
                    help='Adam lr at the start of the closed-loop stage, decaying to 0 '
                    '(default %(default)s)')
     p.add_argument('--warmup', type=int, default=d.warmup,
-                   help='teacher-forced steps before a free run, steps (default %(default)s)')
+                   help='teacher-forced steps before a free run, steps')
     p.add_argument('--horizon', type=int, default=d.horizon,
                    help='free-running steps of a closed-loop window, steps of 0.25 s '
                    '(default %(default)s)')
     p.add_argument('--closed-loop-stride', type=int, default=d.closed_loop_stride,
-                   help='steps between closed-loop window starts (default %(default)s)')
+                   help='steps between closed-loop window starts')
     p.add_argument('--batch', type=int, default=d.batch, help='windows per batch')
     p.add_argument('--stride', type=int, default=d.stride,
-                   help='steps between teacher-forced window starts (default %(default)s)')
+                   help='steps between teacher-forced window starts')
     p.add_argument('--response-noise', type=float, default=d.response_noise,
-                   help='std of noise on the normalised responses fed (default %(default)s)')
-    p.add_argument('--seed', type=int, default=d.seed)
-    p.add_argument('--device', default='cpu', choices=['cpu', 'cuda'])
+                   help='std of noise on the normalised responses fed')
+    p.add_argument('--seed', type=int, default=d.seed, help='seed of weights and batch order')
+    p.add_argument('--device', default='cpu', choices=['cpu', 'cuda'], help='torch device')
     p.add_argument('--held-out', nargs='*', default=[], help='participants never trained on')
     p.add_argument('--validation', nargs='*', default=[],
                    help='training participants set aside to score the closed-loop error')
@@ -321,6 +328,15 @@ def main(argv=None):
                    '--training teacher_forced gives)')
     p.add_argument('--no-progress', action='store_true', help='no progress bars')
     a = p.parse_args(argv)
+    from guide_hppn import cli
+
+    cli.check_counts(p, a, at_least_one=('robot_epochs', 'human_epochs', 'batch', 'stride',
+                                         'horizon', 'closed_loop_stride'),
+                     non_negative=('seed', 'closed_loop_epochs', 'warmup'),
+                     positive_floats=('lr', 'closed_loop_lr'))
+    cli.check_data(p, a.data, [*a.held_out, *a.validation])
+    cli.check_checkpoint(p, '--vae', a.vae, 'vae')
+    cli.check_out_file(p, a.out)
     m = train_hppn(TrainHppnConfig(
         a.data, a.vae, a.out, a.robot_epochs, a.human_epochs, a.lr, a.batch,
         stride=a.stride, response_noise=a.response_noise, training=a.training,

@@ -76,17 +76,34 @@ def train_vae(cfg: TrainVaeConfig, episodes=None) -> dict:
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog='train_vae', description=__doc__.splitlines()[0])
-    p.add_argument('--data', nargs='+', required=True)
-    p.add_argument('--out', required=True)
-    p.add_argument('--epochs', type=int, default=paper.VAE_EPOCHS)
-    p.add_argument('--lr', type=float, default=paper.VAE_LR)
-    p.add_argument('--batch', type=int, default=64)
-    p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--device', default='cpu', choices=['cpu', 'cuda'])
-    p.add_argument('--held-out', nargs='*', default=[])
-    p.add_argument('--no-progress', action='store_true')
+    """Check the arguments and the data, then train; user errors exit 2."""
+    from guide_hppn import cli
+
+    d = TrainVaeConfig([], '')
+    p = argparse.ArgumentParser(
+        prog='train_vae', description=__doc__.splitlines()[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog='example: train_vae --data bags/sim --out runs/vae.pt --epochs 12 '
+        '--held-out P10 P11')
+    required = {'required': True, 'default': argparse.SUPPRESS}
+    p.add_argument('--data', nargs='+', metavar='FOLDER', **required,
+                   help='folders of session bags (collect, live_session)')
+    p.add_argument('--out', **required, help='VAE checkpoint file to write')
+    p.add_argument('--epochs', type=int, default=d.epochs,
+                   help='passes over the depth frames (the paper: 200)')
+    p.add_argument('--lr', type=float, default=d.lr, help='Adam learning rate')
+    p.add_argument('--batch', type=int, default=d.batch, help='frames per batch')
+    p.add_argument('--seed', type=int, default=d.seed, help='seed of weights and batch order')
+    p.add_argument('--device', default=d.device, choices=['cpu', 'cuda'], help='torch device')
+    p.add_argument('--held-out', nargs='*', default=[], metavar='ID',
+                   help='participants never trained on, e.g. P10 P11')
+    p.add_argument('--no-progress', action='store_true',
+                   help='no progress bar (it shows on stderr when that is a terminal)')
     a = p.parse_args(argv)
+    cli.check_counts(p, a, at_least_one=('epochs', 'batch'), non_negative=('seed',),
+                     positive_floats=('lr',))
+    cli.check_data(p, a.data, a.held_out)
+    cli.check_out_file(p, a.out)
     metrics = train_vae(TrainVaeConfig(a.data, a.out, a.epochs, a.lr, a.batch, a.seed,
                                        a.device, a.held_out, show_progress=not a.no_progress))
     val = f', held-out loss {metrics["val_loss"]:.5f}' if 'val_loss' in metrics else ''
