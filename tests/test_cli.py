@@ -431,3 +431,35 @@ def test_a_progress_bar_over_the_bags_on_a_terminal_only(tiny_dataset):
     os.close(master)
     assert proc.wait(120) == 0
     assert b'3/3' in shown and b'bag' in shown, shown
+
+
+# --- train_vae, train_hppn, evaluate_hppn -------------------------------------------------
+
+def test_the_hppn_trainers_refuse_bad_data_and_counts(tiny_models, tmp_path):
+    data, vae = tiny_models['data'], tiny_models['vae']
+    assert_refused('guide_hppn', 'train_hppn', ['--data', tmp_path / 'none', '--vae', vae,
+                                                '--out', tmp_path / 'h.pt'], 'does not exist')
+    assert_refused('guide_hppn', 'train_hppn', ['--data', data, '--vae', tiny_models['hppn'],
+                                                '--out', tmp_path / 'h.pt'],
+                   "a 'hppn' checkpoint, expected 'vae'")
+    assert_refused('guide_hppn', 'train_hppn', ['--data', data, '--vae', vae, '--out',
+                                                tmp_path / 'h.pt', '--robot-epochs', '0'],
+                   '--robot-epochs must be at least 1')
+    assert_refused('guide_hppn', 'train_vae', ['--data', data, '--out', tmp_path / 'v.pt',
+                                               '--held-out', 'P99'], 'P99', 'P00')
+    assert_refused('guide_hppn', 'train_vae', ['--data', data, '--out', tmp_path / 'v.pt',
+                                               '--epochs', '-1'], '--epochs must be at least 1')
+
+
+def test_evaluate_hppn_refuses_a_vae_for_an_hppn_and_unknown_participants(tiny_models,
+                                                                           tmp_path):
+    data, vae, hppn = tiny_models['data'], tiny_models['vae'], tiny_models['hppn']
+    assert_refused('guide_hppn', 'evaluate_hppn', ['--data', data, '--hppn', vae, '--vae', vae,
+                                                   '--participants', 'P02', '--out', tmp_path],
+                   "a 'vae' checkpoint, expected 'hppn'")
+    assert_refused('guide_hppn', 'evaluate_hppn', ['--data', data, '--hppn', hppn, '--vae',
+                                                   vae, '--participants', 'P99', '--out',
+                                                   tmp_path], 'P99', 'P00, P01, P02')
+    assert_refused('guide_hppn', 'evaluate_hppn', ['--data', data, '--hppn', hppn, '--vae',
+                                                   vae, '--participants', 'P00', '--out',
+                                                   tmp_path], 'trained on them')
