@@ -76,3 +76,10 @@ def make_windows(episodes, latents, length: int = paper.HPPN_WINDOW_STEPS,
     if not parts['action']:
         raise ValueError(f'no episode is {length} steps long')
     return Windows(**{k: np.asarray(v, dtype=np.float32) for k, v in parts.items()})
+
+
+def provenance(episodes, train_episodes, held_out, **extra) -> dict:
+    """Return what a checkpoint was trained on: bags, participants, who was held out, extra."""
+    return {'bags': sorted({e.bag for e in episodes}),
+            'participants': participant_ids(train_episodes), 'held_out': sorted(held_out),
+            'episodes': len(train_episodes), **extra}

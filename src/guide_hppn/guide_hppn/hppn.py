@@ -19,7 +19,6 @@ from torch import nn
 from guide_common import paper
 
 ACTION = paper.ACTION_SIZE
-RESPONSE = paper.RESPONSE_SIZE
 ROBOT_OUT = 3
 POSE_OUT = 3
 

@@ -29,7 +29,7 @@ from torch.nn import functional
 
 from guide_common import paper
 from guide_hppn import checkpoint
-from guide_hppn.data import load_episodes, make_windows, participant_ids, split_by_participant
+from guide_hppn.data import load_episodes, make_windows, provenance, split_by_participant
 from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.training import batches, device_of, progress, seed_everything
 from guide_hppn.vae import encode_frames, load_vae
@@ -230,10 +230,8 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
     metrics = {'robot_loss': robot_hist, 'human_loss': human_hist, 'windows': len(t),
                'training': cfg.training}
     vae_ckpt = checkpoint.load_raw(cfg.vae, 'vae')
-    data = {'bags': sorted({e.bag for e in episodes}), 'participants':
-            participant_ids(train_eps), 'held_out': sorted(cfg.held_out),
-            'validation': sorted(cfg.validation), 'episodes': len(train_eps),
-            'vae': str(cfg.vae), 'vae_sha256': vae_ckpt['sha256']}
+    data = provenance(episodes, train_eps, cfg.held_out, validation=sorted(cfg.validation),
+                      vae=str(cfg.vae), vae_sha256=vae_ckpt['sha256'])
     if cfg.teacher_forced_out:
         _save(cfg.teacher_forced_out, model, _with(cfg, training='teacher_forced',
                                                    teacher_forced_out=''),

@@ -13,7 +13,7 @@ import torch
 
 from guide_common import paper
 from guide_hppn import checkpoint
-from guide_hppn.data import frames, load_episodes, participant_ids, split_by_participant
+from guide_hppn.data import frames, load_episodes, provenance, split_by_participant
 from guide_hppn.training import batches, device_of, progress, seed_everything
 from guide_hppn.vae import VAE, VaeConfig
 
@@ -67,9 +67,7 @@ def train_vae(cfg: TrainVaeConfig, episodes=None) -> dict:
         with torch.no_grad():
             metrics['val_loss'] = float(np.mean([model.loss(x_val[i:i + 256].to(device))[0]
                                                  .item() for i in range(0, len(x_val), 256)]))
-    data = {'bags': sorted({e.bag for e in episodes}), 'participants':
-            participant_ids(train_eps), 'held_out': sorted(cfg.held_out),
-            'episodes': len(train_eps)}
+    data = provenance(episodes, train_eps, cfg.held_out)
     checkpoint.save(cfg.out, 'vae', model.cpu(), {'model': cfg.model, 'train': asdict(cfg)},
                     metrics, data)
     return metrics

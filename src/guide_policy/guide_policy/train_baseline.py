@@ -35,7 +35,7 @@ from torch.nn import functional
 from guide_common import paper
 from guide_common.geometry import relative_poses
 from guide_hppn import checkpoint
-from guide_hppn.data import load_episodes, participant_ids, responses, split_by_participant
+from guide_hppn.data import load_episodes, provenance, responses, split_by_participant
 from guide_hppn.training import batches, device_of, progress, seed_everything
 from guide_hppn.vae import encode_frames, load_vae
 from guide_policy import linear_policy
@@ -218,9 +218,8 @@ def train_baseline(cfg: TrainBaselineConfig, episodes=None) -> dict:
             pass
     metrics['seconds'] = time.perf_counter() - started
     model.cpu()
-    data = {'bags': sorted({e.bag for e in episodes}), 'participants': participant_ids(train_eps),
-            'held_out': sorted(cfg.held_out), 'episodes': len(train_eps), 'vae': str(cfg.vae),
-            'vae_sha256': vae_sha, 'hppn': str(cfg.hppn), 'hppn_sha256': hppn_sha}
+    data = provenance(episodes, train_eps, cfg.held_out, vae=str(cfg.vae), vae_sha256=vae_sha,
+                      hppn=str(cfg.hppn), hppn_sha256=hppn_sha)
     checkpoint.save(cfg.out, 'policy', model,
                     {'model': {'type': 'baseline', **model.config.as_dict()},
                      'train': asdict(cfg)}, metrics, data)
