@@ -227,6 +227,15 @@ def _finding_numbers(fnd):
         f'{k} {v:.1f}' for k, v in fnd['slowdown_steps'].items()) + ')'
 
 
+def _in_goal_frame(goal_xy, path_xy):
+    """Return the goal and a path in the goal's own frame (start at 0, heading +x)."""
+    d = goal_xy[1] - goal_xy[0]
+    theta = np.arctan2(d[1], d[0])
+    c, s = np.cos(theta), np.sin(theta)
+    rot = np.array([[c, s], [-s, c]])
+    return (goal_xy - goal_xy[0]) @ rot.T, (path_xy - goal_xy[0]) @ rot.T
+
+
 def _figures(out, episodes, policies, policy_paths):
     import matplotlib
 
@@ -253,10 +262,9 @@ def _figures(out, episodes, policies, policy_paths):
         for pol, colour in zip(policies, ('tab:gray', 'tab:blue', 'tab:red')):
             for e in episodes:
                 if e['participant'] == first and e['path'] == path and e['policy'] == pol:
-                    g = np.array(e['goal_xy'])
-                    h = np.array(e['human_xy']) - g[0]
+                    g, h = _in_goal_frame(np.array(e['goal_xy']), np.array(e['human_xy']))
                     if not shown:
-                        ax.plot(*(g - g[0]).T, 'k:', label='goal')
+                        ax.plot(*g.T, 'k:', label='goal')
                         shown = True
                     ax.plot(*h.T, color=colour, label=pol)
                     break
