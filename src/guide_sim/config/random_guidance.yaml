@@ -8,6 +8,7 @@ random_guidance:
     rest_s: 2.0                    # stopped time between episodes, s
     wait_for_subscribers_s: 30.0   # how long to wait for the subscribers and a first message on every sensor topic, s
     settle_s: 2.0                  # wait after that, before the first episode, s
+    episode_subscribers: 1         # subscribers of episode to wait for (recorder + participant: 2), so no START is lost
     wheel_min_radps: 2.5           # slowest wheel speed drawn, rad/s (the paper: 2.5)
     wheel_max_radps: 5.0           # fastest wheel speed drawn, rad/s (the paper: 5)
     hold_min_steps: 4              # shortest hold of a speed pair, steps (1 s)

@@ -116,7 +116,7 @@ def run_session(out, seed=0, participant_index=0, episodes=2, storage='mcap',
         guidance = subprocess.Popen([executable('guide_sim', 'random_guidance'), *ros_args({
             'seed': seed, 'participant_index': participant_index, 'episodes': episodes,
             'episode_min_s': episode_min_s, 'episode_max_s': episode_max_s,
-            'rest_s': rest_s})])
+            'rest_s': rest_s, 'episode_subscribers': 2})])
         code = guidance.wait()
         log(f'live_session: random_guidance exited with {code}')
         return code

@@ -50,6 +50,9 @@ class RandomGuidanceNode(Node):
                         'sensor topic, s')
         self.settle_s = d(self, 'settle_s', 2.0, 'wait after that, before the first '
                           'episode, s')
+        self.episode_subscribers = d(self, 'episode_subscribers', 1,
+                                     'subscribers of episode to wait for (the recorder and '
+                                     'the participant: 2), so no START is lost')
         self.config = GuidanceConfig(
             wheel_min_radps=d(self, 'wheel_min_radps', paper.COLLECT_WHEEL_MIN_RADPS,
                               'slowest wheel speed drawn, rad/s'),
@@ -88,8 +91,9 @@ class RandomGuidanceNode(Node):
         out = []
         if self.cmd_pub.get_subscription_count() == 0:
             out.append('a subscriber of wheel_cmd')
-        if self.event_pub.get_subscription_count() == 0:
-            out.append('a subscriber of episode')
+        have = self.event_pub.get_subscription_count()
+        if have < self.episode_subscribers:
+            out.append(f'{self.episode_subscribers} subscribers of episode (have {have})')
         silent = [t for t in SENSOR_TOPICS if t not in self._seen]
         if silent:
             out.append(f'a first message on {", ".join(silent)}')
