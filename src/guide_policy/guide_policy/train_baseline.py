@@ -231,8 +231,7 @@ def main(argv=None):
     import math
     import pathlib
 
-    from guide_common.dataset import DatasetError, dataset_participants
-    from guide_hppn.live import check_pair
+    from guide_hppn import cli
 
     d = TrainBaselineConfig([], '', '')
     p = argparse.ArgumentParser(
@@ -277,34 +276,8 @@ def main(argv=None):
         p.error(f'--lr must be positive, not {a.lr}')
     if a.device == 'cuda' and not torch.cuda.is_available():
         p.error('--device cuda: no CUDA device here; use --device cpu')
-    for root in a.data:
-        if not pathlib.Path(root).is_dir():
-            p.error(f'--data {root} does not exist; give a folder of session bags '
-                    '(collect or live_session writes them)')
-    try:
-        known = dataset_participants(a.data)
-    except DatasetError as err:
-        p.error(f'--data: {err}; give a folder of session bags (collect or live_session '
-                'writes them)')
-    unknown = [pid for pid in a.held_out if pid not in known]
-    if unknown:
-        p.error(f'--held-out {", ".join(unknown)}: not in {" ".join(a.data)}, whose '
-                f'participants are {", ".join(known)}')
-    if not set(known) - set(a.held_out):
-        p.error(f'--held-out leaves no participant to train on (the data has only '
-                f'{", ".join(known)})')
-    for option, path, kind, what in (('--hppn', a.hppn, 'hppn', 'train_hppn'),
-                                     ('--vae', a.vae, 'vae', 'train_vae')):
-        if not pathlib.Path(path).is_file():
-            p.error(f'{option}: {path} does not exist; give the checkpoint {what} wrote')
-        try:
-            checkpoint.load_raw(path, kind)
-        except checkpoint.CheckpointError as err:
-            p.error(f'{option} {err}; give the checkpoint {what} wrote')
-    try:
-        check_pair(a.hppn, a.vae)
-    except checkpoint.CheckpointError as err:
-        p.error(f'{err}; give --vae the VAE that --hppn was trained with')
+    cli.check_data(p, a.data, a.held_out)
+    cli.check_pair(p, a.hppn, a.vae)
     out = pathlib.Path(a.out)
     if out.is_dir():
         p.error(f'--out {out} is a folder; give the checkpoint file to write, e.g. '

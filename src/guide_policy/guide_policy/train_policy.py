@@ -227,7 +227,7 @@ def main(argv=None):
     """Check the arguments, data and checkpoints, then train; user errors exit 2."""
     import math
 
-    from guide_common.dataset import DatasetError, dataset_participants
+    from guide_hppn import cli
 
     p = argparse.ArgumentParser(
         prog='train_policy', description=__doc__.splitlines()[0],
@@ -282,35 +282,8 @@ def main(argv=None):
         p.error(f'--min-improvement must be 0 or more reward units, not {a.min_improvement}')
     if a.seed < 0:
         p.error(f'--seed must be 0 or more, not {a.seed}')
-    for root in a.data:
-        if not pathlib.Path(root).is_dir():
-            p.error(f'--data {root} does not exist; give a folder of session bags '
-                    '(collect or live_session writes them)')
-    try:
-        known = dataset_participants(a.data)
-    except DatasetError as err:
-        p.error(f'--data: {err}; give a folder of session bags (collect or live_session '
-                'writes them)')
-    unknown = [pid for pid in a.held_out if pid not in known]
-    if unknown:
-        p.error(f'--held-out {", ".join(unknown)}: not in {" ".join(a.data)}, whose '
-                f'participants are {", ".join(known)}')
-    if not set(known) - set(a.held_out):
-        p.error(f'--held-out leaves no participant to train on (the data has only '
-                f'{", ".join(known)})')
-    for option, path, what in (('--hppn', a.hppn, 'train_hppn'), ('--vae', a.vae, 'train_vae')):
-        if not pathlib.Path(path).is_file():
-            p.error(f'{option}: {path} does not exist; give the checkpoint {what} wrote')
-    for option, path, kind, what in (('--hppn', a.hppn, 'hppn', 'train_hppn'),
-                                     ('--vae', a.vae, 'vae', 'train_vae')):
-        try:
-            checkpoint.load_raw(path, kind)
-        except checkpoint.CheckpointError as err:
-            p.error(f'{option} {err}; give the checkpoint {what} wrote')
-    try:
-        check_pair(a.hppn, a.vae)
-    except checkpoint.CheckpointError as err:
-        p.error(f'{err}; give --vae the VAE that --hppn was trained with')
+    cli.check_data(p, a.data, a.held_out)
+    cli.check_pair(p, a.hppn, a.vae)
     out = pathlib.Path(a.out)
     if out.exists() and not out.is_dir():
         p.error(f'--out {out} is a file; give a folder')
