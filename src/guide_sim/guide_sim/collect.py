@@ -7,6 +7,8 @@ participant session), plus participants.json with the traits that made them.
 """
 
 import argparse
+from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 import json
 import pathlib
@@ -48,6 +50,56 @@ class Summary:
                 f'{self.bytes / max(self.frames, 1):.0f} bytes/frame)')
 
 
+class EncodeAhead:
+    """A session writer whose depth frames are PNG-encoded in a thread while the world steps on.
+
+    The encode is half of a frame's CPU time and releases the GIL, so one
+    session uses a second core where one is free (a session alone, or the last
+    of an odd number on two jobs). Writes reach the bag in exactly the order
+    they were made, so the bag is byte for byte what a plain writer makes;
+    at most `ahead` frames wait, and close() writes everything before the
+    bag closes (also on an error, so what was recorded is kept).
+    """
+
+    def __init__(self, writer, ahead: int = 4):
+        self.writer = writer
+        self.ahead = ahead
+        self.pool = ThreadPoolExecutor(1, thread_name_prefix='png')
+        self.queue = deque()
+        self.frames = 0
+
+    def write(self, topic, stamp_ns, data):
+        """Queue a write; data is bytes, or a Future of bytes (a frame being encoded)."""
+        self.queue.append((topic, stamp_ns, data))
+        self._drain(block_over=self.ahead)
+
+    def encode(self, topic, stamp_ns, make):
+        """Queue a write whose bytes make() computes in the encode thread."""
+        self.frames += 1
+        self.write(topic, stamp_ns, self.pool.submit(make))
+
+    def _drain(self, block_over):
+        while self.queue:
+            topic, stamp_ns, data = self.queue[0]
+            if isinstance(data, Future):
+                if not data.done() and self.frames <= block_over:
+                    return
+                data = data.result()
+                self.frames -= 1
+            self.queue.popleft()
+            self.writer.write(topic, stamp_ns, data)
+
+    def close(self):
+        try:
+            self._drain(block_over=-1)
+        finally:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+    @property
+    def bytes(self):
+        return self.writer.bytes
+
+
 def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, last):
     """Write what the sensors see at stamp_ns: mocap, handle force, depth, odometry, motion.
 
@@ -61,8 +113,14 @@ def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, last
     writer.write(layout.HANDLE_FORCE, stamp_ns, factory.serialize(
         factory.wrench(stamp_ns, world.handle.user_force_n()), layout.HANDLE_FORCE))
     depth = render_scene(person.depth_scene(robot.pose), camera, rng=rng, step=depth_step)
-    writer.write(layout.DEPTH, stamp_ns, factory.serialize(
-        factory.compressed_depth(stamp_ns, encode_png(depth)), layout.DEPTH))
+
+    def depth_message():
+        return factory.serialize(factory.compressed_depth(stamp_ns, encode_png(depth)),
+                                 layout.DEPTH)
+    if isinstance(writer, EncodeAhead):
+        writer.encode(layout.DEPTH, stamp_ns, depth_message)
+    else:
+        writer.write(layout.DEPTH, stamp_ns, depth_message())
     odo = robot.odometry
     writer.write(layout.ODOM, stamp_ns, factory.serialize(
         factory.odometry(stamp_ns, odo.pose, odo.v_mps, odo.w_radps), layout.ODOM))
@@ -76,8 +134,13 @@ def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, last
 
 def collect_session(path, seed: int, participant_index: int, episodes: int,
                     storage='mcap', depth_step: int = 1, guidance=GuidanceConfig(),
-                    start_ns: int = 1_700_000_000 * 10 ** 9, progress=None) -> Summary:
-    """One participant's session: `episodes` random-guidance episodes into one bag."""
+                    start_ns: int = 1_700_000_000 * 10 ** 9, progress=None,
+                    encode_ahead: int = 4) -> Summary:
+    """One participant's session: `episodes` random-guidance episodes into one bag.
+
+    encode_ahead: depth frames PNG-encoded in a thread ahead of the bag (EncodeAhead;
+    0 encodes in line). The bag is the same either way.
+    """
     traits = participant_traits(seed, participant_index)
     world = World(traits, np.random.default_rng([seed, participant_index, 1]))
     actions_rng = session_rng(seed, participant_index)
@@ -89,36 +152,41 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
     summary = Summary(participants=1)
     t_ns = start_ns
     rest_steps = int(round(REST_S / paper.STEP_S))
-    with SessionWriter(path, storage) as writer:
-        last = None
-        for tick in session_ticks(actions_rng, episodes, guidance, rest_steps):
-            if tick.done:
-                break
-            if tick.event == 'start':
-                world.start_episode(episode_rng(seed, participant_index, tick.episode))
-                writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
-                    t_ns, event.START, tick.episode, traits.participant_id), layout.EPISODE))
-                last = None
-            left, right, stop_degree = tick.command
-            if tick.step >= 0 or tick.event == 'stop':
-                last = record_state(writer, factory, world, t_ns, depth_rng, depth_step, camera,
-                                    last)
-                summary.frames += 1
-                writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
-                    factory.wheel_command(t_ns, left, right, stop_degree), layout.WHEEL_CMD))
-                world.robot.command(left, right, stop_degree)
-            if tick.event == 'stop':
-                writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
-                    t_ns, event.STOP, tick.episode, traits.participant_id), layout.EPISODE))
-                summary.episodes += 1
-                summary.steps += tick.steps
-                if progress is not None:
-                    progress(1)
-                continue
-            for _ in range(SUBSTEPS):
-                world.step()
-            t_ns += step_ns
-    summary.bytes = writer.bytes
+    with SessionWriter(path, storage) as bag:
+        writer = EncodeAhead(bag, encode_ahead) if encode_ahead > 0 else bag
+        try:
+            last = None
+            for tick in session_ticks(actions_rng, episodes, guidance, rest_steps):
+                if tick.done:
+                    break
+                if tick.event == 'start':
+                    world.start_episode(episode_rng(seed, participant_index, tick.episode))
+                    writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
+                        t_ns, event.START, tick.episode, traits.participant_id), layout.EPISODE))
+                    last = None
+                left, right, stop_degree = tick.command
+                if tick.step >= 0 or tick.event == 'stop':
+                    last = record_state(writer, factory, world, t_ns, depth_rng, depth_step,
+                                        camera, last)
+                    summary.frames += 1
+                    writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
+                        factory.wheel_command(t_ns, left, right, stop_degree), layout.WHEEL_CMD))
+                    world.robot.command(left, right, stop_degree)
+                if tick.event == 'stop':
+                    writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
+                        t_ns, event.STOP, tick.episode, traits.participant_id), layout.EPISODE))
+                    summary.episodes += 1
+                    summary.steps += tick.steps
+                    if progress is not None:
+                        progress(1)
+                    continue
+                for _ in range(SUBSTEPS):
+                    world.step()
+                t_ns += step_ns
+        finally:
+            if writer is not bag:
+                writer.close()
+    summary.bytes = bag.bytes
     return summary
 
 

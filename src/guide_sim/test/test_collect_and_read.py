@@ -2,6 +2,7 @@
 
 import pathlib
 import shutil
+import time
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from guide_common import bag_layout as layout
 from guide_common import paper
 from guide_common.bag_writer import SessionWriter
 from guide_common.dataset import DatasetError, Report, find_bags, load_traits, read_dataset
-from guide_sim.collect import collect, collect_session
+from guide_sim.collect import EncodeAhead, collect, collect_session
 from guide_sim.random_guidance import GuidanceConfig
 
 SHORT = GuidanceConfig(episode_min_s=4.0, episode_max_s=5.0)
@@ -60,6 +61,65 @@ def test_a_written_session_reads_back_step_for_step(session):
             v = paper.WHEEL_RADIUS_M * e.action[k].mean()
             assert np.hypot(*e.robot_motion[k, :2]) == pytest.approx(v * paper.STEP_S, rel=0.05)
         assert np.all(e.relative_pose[:, 0] < 0), 'the person walks behind the robot'
+
+
+def bag_messages(path):
+    with Reader(path) as reader:
+        return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+
+
+def test_encoding_ahead_in_a_thread_writes_the_same_bag(tmp_path):
+    kwargs = {'seed': 3, 'participant_index': 2, 'episodes': 2, 'depth_step': 8,
+              'guidance': SHORT}
+    collect_session(tmp_path / 'inline', encode_ahead=0, **kwargs)
+    collect_session(tmp_path / 'ahead', encode_ahead=4, **kwargs)
+    inline, ahead = bag_messages(tmp_path / 'inline'), bag_messages(tmp_path / 'ahead')
+    assert len(inline) > 100 and ahead == inline
+
+
+class Sink:
+    """Stands in for a SessionWriter: keeps what reaches the bag, in order."""
+
+    def __init__(self):
+        self.written, self.bytes = [], 0
+
+    def write(self, topic, stamp_ns, data):
+        self.written.append((topic, stamp_ns, data))
+        self.bytes += len(data)
+
+
+def slow(data, seconds):
+    def make():
+        time.sleep(seconds)
+        return data
+    return make
+
+
+def test_encode_ahead_keeps_write_order_and_bounds_the_frames_waiting():
+    sink = Sink()
+    writer = EncodeAhead(sink, ahead=2)
+    expected = []
+    for k in range(8):
+        writer.encode('/depth', k, slow(b'frame%d' % k, 0.02 * (k % 3)))
+        writer.write('/odom', k, b'odom%d' % k)
+        expected += [('/depth', k, b'frame%d' % k), ('/odom', k, b'odom%d' % k)]
+        assert writer.frames <= 2
+        assert sink.written == expected[:len(sink.written)]
+    writer.close()
+    assert sink.written == expected and writer.bytes == sum(len(d) for *_, d in expected)
+
+
+def test_encode_ahead_writes_what_is_queued_when_the_session_fails():
+    sink = Sink()
+    writer = EncodeAhead(sink, ahead=4)
+    with pytest.raises(RuntimeError):
+        try:
+            writer.encode('/depth', 0, slow(b'last frame', 0.1))
+            writer.write('/odom', 0, b'odom')
+            raise RuntimeError('the world broke')
+        finally:
+            writer.close()
+    assert sink.written == [('/depth', 0, b'last frame'), ('/odom', 0, b'odom')]
 
 
 def test_sqlite3_storage_reads_the_same(tmp_path):
