@@ -3,7 +3,9 @@
 Writes the same sessions (2 participants, EPISODES episodes each, full 640 x 480
 depth, PNG, mcap) four ways: the new path and the pre-#13 path (the reference
 renderer and handle loop kept in src/guide_drivers/test/reference_old.py, and
-the pre-#13 PNG settings, patched in), each on one job and on two. Prints
+the pre-#13 PNG settings, patched in, each frame encoded in line), each on one
+job and on two. The new path encodes frames in a thread (collect.EncodeAhead),
+so one job alone may use both cores: the 11th paper session runs alone. Prints
 depth frames/s for each, the new/old ratios, bytes per frame, the PNG encode's size and time per
 compression level on rendered frames, and the projected time and size of the
 paper-sized dataset (11 participants x 140 episodes); ends with one JSON line.
@@ -123,7 +125,7 @@ def _old_path_here():
 def _old_session(args):
     out, index, episodes = args
     return collect_session(out / participant_traits(SEED, index).participant_id, SEED, index,
-                           episodes)
+                           episodes, encode_ahead=0)
 
 
 def cpu_s():
