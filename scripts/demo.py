@@ -118,8 +118,8 @@ def main():
     if scale == 'paper':
         print(PAPER_NOTE)
     else:
-        print('About 20 minutes on two cores. ' + PAPER_NOTE.split(': ', 1)[1].split('.')[0]
-              + ' (DEMO_SCALE=paper).')
+        print('About 20 minutes on two cores. With DEMO_SCALE=paper: '
+              + PAPER_NOTE.split(': ', 1)[1].split('. ')[0] + '; about a day on two cores.')
     env_progress = [] if sys.stderr.isatty() else ['--no-progress']
     st = Stages()
     live = BAGS / 'live'

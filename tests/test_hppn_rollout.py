@@ -58,9 +58,10 @@ def test_batched_rollout_equals_one_episode_at_a_time(hppn_path):
     assert batched.stopped.tolist() == [True, False, True, True, True, True]
 
 
-def test_float32_stays_within_1e4_of_float64_over_100_steps(tiny_models):
+@pytest.mark.parametrize('kernel', ['numpy', 'torch'])
+def test_float32_stays_within_1e4_of_float64_over_100_steps(tiny_models, kernel):
     m64 = NumpyHppn.load(tiny_models['hppn'])
-    m32 = NumpyHppn.load(tiny_models['hppn'], np.float32)
+    m32 = NumpyHppn.load(tiny_models['hppn'], np.float32, kernel)
     rng = np.random.default_rng(1)
     actions = rng.uniform(2.5, 5.0, size=(64, 100, 2))
     start = _starts(m64, 64)
@@ -69,6 +70,19 @@ def test_float32_stays_within_1e4_of_float64_over_100_steps(tiny_models):
     r32 = rollout(m32, start32, 100, actions=actions)
     for name in ('robot_pose', 'human_pose', 'response'):
         assert np.abs(getattr(r64, name) - getattr(r32, name)).max() < 1e-4, name
+
+
+def test_the_torch_cell_kernel_is_the_numpy_step(hppn_path):
+    numpy_kernel = NumpyHppn.load(hppn_path)
+    torch_kernel = NumpyHppn.load(hppn_path, kernel='torch')
+    start = _starts(numpy_kernel, 8)
+    policy = _policy(np.array([5, 40, 40, 2, 39, 17, 40, 40]))
+    a = rollout(numpy_kernel, start, 40, policy=policy, keep_hidden=True)
+    b = rollout(torch_kernel, start, 40, policy=policy, keep_hidden=True)
+    for name in ('robot_pose', 'human_pose', 'response', 'hidden'):
+        np.testing.assert_allclose(a.__dict__[name], b.__dict__[name], atol=1e-9, err_msg=name)
+    with pytest.raises(ValueError, match='kernel'):
+        NumpyHppn.load(hppn_path, kernel='cuda')
 
 
 def test_ended_episodes_are_compacted_out_of_the_batch(hppn_path):

@@ -6,21 +6,34 @@ at batch 512 float32 halves the matmul time. Gate order and equations follow
 torch.nn.LSTM (i, f, g, o). The sigmoid gates are computed as
 0.5 * tanh(x / 2) + 0.5 with the 1/2 folded into their weights at load, so one
 tanh covers all four gates of a layer.
+
+kernel='torch' runs each LSTM cell as one torch.lstm_cell call instead (the
+same equations on the same weights, gates and cell update fused in one
+kernel): at batch 512 in float32 that is about half the numpy cell's time
+(bench/bench_generation.py), which is what the CMA-ES simulator uses. The
+arrays in and out stay numpy (shared memory, no copies of the inputs).
 """
 
 import numpy as np
+import torch
 
 from guide_hppn import checkpoint
 from guide_hppn.hppn import ACTION, HPPN, POSE_OUT, HppnConfig
 
+KERNELS = ('numpy', 'torch')
+
 
 class _Lstm:
-    def __init__(self, sd, prefix, layers, dtype):
+    def __init__(self, sd, prefix, layers, dtype, kernel='numpy'):
         self.layers = []
+        self.torch_layers = []
         for k in range(layers):
             w_ih = sd[f'{prefix}.weight_ih_l{k}'].T.copy()
             w_hh = sd[f'{prefix}.weight_hh_l{k}'].T.copy()
             bias = sd[f'{prefix}.bias_ih_l{k}'] + sd[f'{prefix}.bias_hh_l{k}']
+            if kernel == 'torch':
+                self.torch_layers.append(tuple(torch.from_numpy(np.ascontiguousarray(
+                    a, dtype=dtype)) for a in (w_ih.T, w_hh.T, bias)))
             n = w_hh.shape[0]
             scale = np.full(4 * n, 0.5)
             scale[2 * n:3 * n] = 1.0
@@ -34,6 +47,8 @@ class _Lstm:
         return np.zeros(shape, self.dtype), np.zeros(shape, self.dtype)
 
     def step(self, x, state):
+        if self.torch_layers:
+            return self._step_torch(x, state)
         h, c = state
         h_new, c_new = np.empty_like(h), np.empty_like(c)
         n = self.hidden
@@ -54,28 +69,44 @@ class _Lstm:
             x = h_new[k]
         return x, (h_new, c_new)
 
+    def _step_torch(self, x, state):
+        h, c = state
+        h_new, c_new = np.empty_like(h), np.empty_like(c)
+        x = torch.from_numpy(np.ascontiguousarray(x, dtype=self.dtype))
+        with torch.no_grad():
+            for k, (w_ih, w_hh, bias) in enumerate(self.torch_layers):
+                x, c_k = torch.lstm_cell(x, (torch.from_numpy(np.ascontiguousarray(h[k])),
+                                             torch.from_numpy(np.ascontiguousarray(c[k]))),
+                                         w_ih, w_hh, bias)
+                h_new[k], c_new[k] = x.numpy(), c_k.numpy()
+        return h_new[-1], (h_new, c_new)
+
 
 class NumpyHppn:
     """HPPN.step in numpy, batched over the first axis. Physical units in and out.
 
     dtype is the arithmetic of the LSTMs and heads (float64 for the live node,
-    float32 for the batched simulator); inputs are cast to it.
+    float32 for the batched simulator); inputs are cast to it. kernel: 'numpy'
+    or 'torch' (the LSTM cells as torch.lstm_cell calls; see the module).
     """
 
-    def __init__(self, ckpt: dict, dtype=np.float64, source='checkpoint'):
+    def __init__(self, ckpt: dict, dtype=np.float64, source='checkpoint', kernel='numpy'):
         """Build from a checkpoint dict through the strict loader (checkpoint.build).
 
         A checkpoint with a wrong kind, version, config, key, shape or dtype, or
         non-finite weights, is a CheckpointError naming source and the fault.
         """
+        if kernel not in KERNELS:
+            raise ValueError(f'kernel must be one of {KERNELS}, not {kernel!r}')
         self.dtype = np.dtype(dtype)
+        self.kernel = kernel
         model = checkpoint.build(ckpt, 'hppn', HPPN, HppnConfig, source)
         sd = {k: v.detach().cpu().numpy().astype(np.float64) for k, v in
               model.state_dict().items()}
         self.config = model.config
         layers = self.config.layers
-        self.robot = _Lstm(sd, 'robot.lstm', layers, self.dtype)
-        self.human = _Lstm(sd, 'human.lstm', layers, self.dtype)
+        self.robot = _Lstm(sd, 'robot.lstm', layers, self.dtype, kernel)
+        self.human = _Lstm(sd, 'human.lstm', layers, self.dtype, kernel)
         cast = self.dtype.type
         self.robot_head = (sd['robot.head.weight'].T.astype(cast),
                            sd['robot.head.bias'].astype(cast))
@@ -86,8 +117,8 @@ class NumpyHppn:
                      for name in ('action', 'response', 'motion', 'pose', 'delta')}
 
     @classmethod
-    def load(cls, path, dtype=np.float64):
-        return cls(checkpoint.load_raw(path, 'hppn'), dtype, path)
+    def load(cls, path, dtype=np.float64, kernel='numpy'):
+        return cls(checkpoint.load_raw(path, 'hppn'), dtype, path, kernel)
 
     def zero_state(self, batch: int = 1):
         return self.robot.zero_state(batch), self.human.zero_state(batch)

@@ -160,15 +160,21 @@ def goal_length(goal_xy):
 class _Uniform:
     """Index arithmetic on goals (B, N, 2) whose points lie spacing_m apart along the path."""
 
-    def __init__(self, goal_xy, length_m, spacing_m):
-        self.batch, self.n = goal_xy.shape[:2]
+    def __init__(self, goal_xy, length_m, spacing_m, rows=None):
+        """rows (b,): the goals of goal_xy (and length_m) meant, without copying them."""
+        self.n = goal_xy.shape[1]
         self.flat = goal_xy.reshape(-1, 2)
+        if rows is None:
+            rows = np.arange(goal_xy.shape[0])
+        else:
+            length_m = length_m[rows]
+        self.batch = len(rows)
         self.length = length_m
         self.spacing = length_m.dtype.type(spacing_m)
         # The last real segment of each goal (after it, a padded goal repeats its end).
         last = np.ceil(length_m / spacing_m - 1e-6).astype(np.int64) - 1
         self.last = np.clip(last, 0, max(self.n - 2, 0))
-        self.base = np.arange(self.batch) * self.n
+        self.base = np.asarray(rows) * self.n
 
     def segment(self, s):
         """Return the segment index, its start (arc length, m) and length, m, for s (B, ...)."""
@@ -230,7 +236,7 @@ def _project(goal, position_xy, progress, max_advance_m, iterations):
 
 def immediate_goal(goal_xy, human_pose, progress_m, goal_length_m=None,
                    goal_spacing_m=GOAL_SPACING_M, spacing_m=IMMEDIATE_SPACING_M,
-                   points=paper.GOAL_POINTS, max_advance_m=MAX_ADVANCE_M):
+                   points=paper.GOAL_POINTS, max_advance_m=MAX_ADVANCE_M, rows=None):
     """Return the immediate goal path (B, points, 2), m, in the human frame, and the new progress.
 
     goal_xy (B, N, 2): world goal paths, their points goal_spacing_m apart
@@ -239,7 +245,10 @@ def immediate_goal(goal_xy, human_pose, progress_m, goal_length_m=None,
     human_pose (B, 3): the predicted human pose (x, y m, heading rad) in the
     same frame; progress_m (B,): how far along its goal each person has come,
     m (0 at the start; pass back what this returns); goal_length_m (B,):
-    goal_length(goal_xy), computed once per goal rather than every step.
+    goal_length(goal_xy), computed once per goal rather than every step;
+    rows (b,): when given, the person k walks goal rows[k] (human_pose and
+    progress_m are then (b, ...)): how a simulator's active episodes use their
+    goals without copying them every step.
 
     The progress is the nearest goal point within max_advance_m ahead of the
     old progress (see project_progress), never less than it, so the slice never
@@ -259,7 +268,7 @@ def immediate_goal(goal_xy, human_pose, progress_m, goal_length_m=None,
     human_pose = np.asarray(human_pose)
     length = goal_length(goal_xy) if goal_length_m is None else np.asarray(goal_length_m)
     length = length.astype(np.result_type(goal_xy.dtype, np.float32), copy=False)
-    goal = _Uniform(goal_xy, length, goal_spacing_m)
+    goal = _Uniform(goal_xy, length, goal_spacing_m, rows)
     progress = _project(goal, human_pose[:, :2], np.asarray(progress_m, dtype=length.dtype),
                         max_advance_m, iterations=3)
     query = progress[:, None] + spacing_m * np.arange(1, points + 1, dtype=length.dtype)

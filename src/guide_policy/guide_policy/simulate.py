@@ -93,8 +93,8 @@ def population_policy(params, goals_world, candidate):
     progress = np.zeros(len(goals), np.float32)
 
     def policy(k, idx, hidden, robot, human, response):
-        points, progress[idx] = goal_paths.immediate_goal(goals[idx], human, progress[idx],
-                                                          length[idx])
+        points, progress[idx] = goal_paths.immediate_goal(goals, human, progress[idx],
+                                                          length, rows=idx)
         feature = linear_policy.features(hidden.astype(np.float32, copy=False), points)
         cand = candidate[idx]
         raw = np.matmul(feature[:, None, :], w_t[cand])[:, 0] + b[cand, 0]

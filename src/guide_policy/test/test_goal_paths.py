@@ -168,6 +168,18 @@ def test_immediate_goal_is_batched_and_float32_friendly():
         assert new[k] == pytest.approx(p[0], abs=1e-4)
 
 
+def test_immediate_goal_of_rows_is_that_of_the_selected_goals():
+    rng = np.random.default_rng(2)
+    goals = place(random_goal_paths(rng, 6), rng.normal(size=(6, 3))).astype(np.float32)
+    rows = np.array([4, 0, 5, 5])
+    poses = np.concatenate([goals[rows, 30] + 0.05, np.zeros((4, 1), np.float32)], axis=1)
+    progress = np.array([0.3, 0.5, 0.0, 0.2], np.float32)
+    picked, p1 = immediate_goal(goals[rows], poses, progress, goal_length(goals)[rows])
+    by_rows, p2 = immediate_goal(goals, poses, progress, goal_length(goals), rows=rows)
+    np.testing.assert_array_equal(by_rows, picked)
+    np.testing.assert_array_equal(p2, p1)
+
+
 def test_uniform_goal_makes_any_polyline_usable():
     path = user_test_paths()['curve1']
     sparse = path[::10]  # every 0.2 m: chords of the curve
