@@ -35,8 +35,13 @@ from guide_sim.participant import draw_traits, episode_rng
 
 TEST_SEED_STREAM = 7919
 """Seed stream of the test population, apart from every training population's."""
-DEPTH_STEP = 8
-"""Render every 8th pixel: the VAE's 80 x 60 input grid."""
+DEPTH_STEP = 1
+"""Render every pixel, as the camera does and as the training bags hold: the VAE then
+reads the 8x block mean of the same image it was trained on. Rendering only its 80 x 60
+grid (step 8) is 6x cheaper but moves the latents by ~20 % of their spread, step 2 by ~1 %,
+where the sensor noise alone moves them by ~0.1 % (latent_agreement, in every report)."""
+AGREEMENT_STEPS = (2, 4, 8)
+"""Render steps latent_agreement compares with full resolution."""
 SUBSTEPS = 5
 """World steps of 50 ms per 250 ms control step."""
 REST_S = 2.0
@@ -168,11 +173,13 @@ def run_participant(args) -> list:
     return out
 
 
-def latent_agreement(vae_path, seed=0, frames=24):
-    """Measure how far latents of 80 x 60 renderings are from those of 640 x 480 ones.
+def latent_agreement(vae_path, seed=0, frames=24, steps=AGREEMENT_STEPS):
+    """Measure how far latents of coarser renderings are from those of 640 x 480 ones.
 
     Same scenes (test participants at random poses behind the robot), same sensor
-    noise model; returned relative to the spread of the latents across the scenes.
+    noise model. For each render step: the mean |latent difference| from a full
+    rendering, also relative to the spread of the latents across the scenes; and
+    the same for a second full rendering with fresh noise (the sensor's own floor).
     """
     from guide_common.geometry import Pose2D
     from guide_hppn.depth_preprocess import downsample
@@ -182,7 +189,8 @@ def latent_agreement(vae_path, seed=0, frames=24):
     vae = load_vae(vae_path)
     rng = np.random.default_rng([TEST_SEED_STREAM, seed, 99])
     camera = CameraModel()
-    full, coarse = [], []
+    variants = (1, *steps)
+    images = {v: [] for v in ('full', *variants)}
     for i in range(frames):
         person = Participant(held_out_traits(seed, i % 8), rng)
         robot = Pose2D()
@@ -190,14 +198,19 @@ def latent_agreement(vae_path, seed=0, frames=24):
         person.pose = Pose2D(-rng.uniform(0.55, 0.95), rng.uniform(-0.25, 0.25),
                              rng.uniform(-0.4, 0.4))
         scene = person.depth_scene(robot)
-        full.append(downsample(render_scene(scene, camera, rng=rng, step=1)))
-        coarse.append(downsample(render_scene(scene, camera, rng=rng, step=DEPTH_STEP)))
-    z_full = encode_frames(vae, np.array(full, dtype=np.float16)[:, None])
-    z_coarse = encode_frames(vae, np.array(coarse, dtype=np.float16)[:, None])
-    spread = z_full.std(axis=0).mean()
-    diff = np.abs(z_full - z_coarse).mean()
-    return {'frames': frames, 'mean_abs_latent_difference': float(diff),
-            'latent_spread_std': float(spread), 'relative_difference': float(diff / spread)}
+        images['full'].append(downsample(render_scene(scene, camera, rng=rng, step=1)))
+        for step in variants:
+            images[step].append(downsample(render_scene(scene, camera, rng=rng, step=step)))
+    z = {k: encode_frames(vae, np.array(v, dtype=np.float16)[:, None])
+         for k, v in images.items()}
+    spread = float(z['full'].std(axis=0).mean())
+    by_step = {}
+    for step in variants:
+        diff = float(np.abs(z['full'] - z[step]).mean())
+        by_step[str(step)] = {'mean_abs_latent_difference': diff,
+                              'relative_difference': diff / spread}
+    return {'frames': frames, 'latent_spread_std': spread, 'steps': by_step,
+            'step_used': DEPTH_STEP}
 
 
 def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,

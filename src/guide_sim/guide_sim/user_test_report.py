@@ -14,6 +14,8 @@ import pathlib
 
 import numpy as np
 
+from guide_common import paper
+
 METRICS = (('time_s', 'completion time (s)'), ('frechet_m', 'Fréchet distance (m)'),
            ('sparc', 'SPARC'))
 ALPHA = 0.05
@@ -176,7 +178,7 @@ def markdown(report):
              f'drawn from their own seed stream, in no training data), {len(f["paths"])} goal '
              f'paths, {f["trials"]} trials per policy and path, seeded random order; '
              f'{sum(s["episodes"] for s in report["summary"].values())} episodes in '
-             f'{f["seconds"]:.0f} s. Depth rendered at every {f["depth_step"]}th pixel.', '',
+             f'{f["seconds"]:.0f} s. Depth rendered at {_pixels(f["depth_step"])}.', '',
              '## Per policy (mean ± sd over episodes)', '',
              '| policy | episodes | stopped by the policy | ' +
              ' | '.join(name for _, name in METRICS) + ' |', '| --- |' + ' --- |' * 5]
@@ -207,13 +209,25 @@ def markdown(report):
                          f'{q["stopped_share"]:.0%} |')
     if 'depth_resolution' in report:
         d = report['depth_resolution']
-        lines += ['', f'Depth at the VAE\'s grid: on {d["frames"]} scenes the latents of the '
-                  '80 x 60 and 640 x 480 renderings differ by '
-                  f'{d["mean_abs_latent_difference"]:.3f} on average, '
-                  f'{d["relative_difference"]:.1%} of the latents\' spread across scenes.']
+        steps = d['steps']
+        coarser = '; '.join(f'{_pixels(int(k))}: {v["relative_difference"]:.1%}'
+                            for k, v in steps.items() if k != '1')
+        lines += ['', f'Depth resolution, on {d["frames"]} scenes: how far the latents of a '
+                  "coarser rendering are from those of a full one, as a share of the latents' "
+                  f'spread across scenes: {coarser}; a second full rendering with fresh sensor '
+                  f'noise: {steps["1"]["relative_difference"]:.1%}. The user test renders '
+                  f'{_pixels(d["step_used"])}.']
     lines += ['', '## Figures', ''] + [f'![{name}]({path})'
                                        for name, path in report['figures'].items()]
     return '\n'.join(lines) + '\n'
+
+
+def _pixels(step):
+    """How a render step reads: 'every pixel (640 x 480)', 'every 8th pixel (80 x 60)'."""
+    size = f'{paper.DEPTH_WIDTH_PX // step} x {paper.DEPTH_HEIGHT_PX // step}'
+    if step == 1:
+        return f'every pixel ({size})'
+    return f'every {step}{"nd" if step == 2 else "th"} pixel ({size})'
 
 
 def _finding_numbers(fnd):
