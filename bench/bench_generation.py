@@ -1,7 +1,9 @@
 """One CMA-ES generation (32 candidates x 16 goals = 512 episodes, 100 steps) three ways.
 
-- batched: guide_policy.simulate.run_generation, the trainer's own code (float32 HPPN,
-  all 512 episodes in one rollout, the 32 policies one batched matmul per step, rewards);
+- batched: guide_policy.simulate.Generations, the trainer's own code (float32 HPPN with
+  the torch cell kernel, the 32 policies one batched matmul per step, rewards), its
+  candidates shared over two worker processes (one per core) as train_policy does, and
+  for reference in one process (all 512 episodes in one rollout);
 - one at a time: the obvious loop over episodes and steps (float64 numpy step at batch 1,
   the same policy and goal slicing per episode); timed on a subset and scaled to 512;
 - floor: the same number of float32 LSTM gate matmuls and activations alone, at the same
@@ -26,7 +28,7 @@ from guide_hppn import checkpoint
 from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_policy import goal_paths, linear_policy
-from guide_policy.simulate import StartBank, run_generation
+from guide_policy.simulate import Generations, StartBank
 
 STEPS = paper.EPISODE_CAP_STEPS
 P, G = paper.CMA_POPULATION, paper.CMA_PATHS_PER_CANDIDATE
@@ -110,11 +112,13 @@ def main():
     goals = goal_paths.random_goal_paths(rng, G)
     starts = rng.integers(0, len(bank), G)
     result = {}
+    with Generations(ckpt, bank, jobs=2) as two, Generations(ckpt, bank, jobs=1) as one:
+        two(params, goals, starts, 'g_plus_h')  # the workers' first call imports and warms up
 
-    def batched():
-        result['fit'], result['scores'], _ = run_generation(model32, bank, params, goals,
-                                                            starts, 'g_plus_h')
-    t_batched = timed(batched)
+        def batched(run=two):
+            result['fit'], result['scores'] = run(params, goals, starts, 'g_plus_h')
+        t_batched = timed(batched)
+        t_one_process = timed(lambda: batched(one))
     steps_run = float(result['scores'].steps.mean())
     t_one = timed(lambda: one_at_a_time(model64, bank, params, goals, starts,
                                         ONE_AT_A_TIME_EPISODES), repeat=1)
@@ -122,21 +126,25 @@ def main():
     t_floor = timed(lambda: floor(model32, P * G))
     figures = {
         'weights': source, 'episodes': P * G, 'steps_per_episode': steps_run,
-        'batched_s': t_batched, 'one_at_a_time_s': t_one_gen, 'floor_s': t_floor,
+        'batched_s': t_batched, 'batched_one_process_s': t_one_process,
+        'one_at_a_time_s': t_one_gen, 'floor_s': t_floor,
         'batched_episodes_per_s': P * G / t_batched,
         'one_at_a_time_episodes_per_s': P * G / t_one_gen,
         'speedup_over_one_at_a_time': t_one_gen / t_batched,
+        'floor_speedup_over_one_at_a_time': t_one_gen / t_floor,
         'batched_over_floor': t_batched / t_floor,
         'paper_219_generations_s': 219 * t_batched,
     }
     print(f'bench_generation: one generation of {P} x {G} = {P * G} episodes x '
           f'{steps_run:.0f} steps ({source}), two cores')
-    print(f'  batched (run_generation, float32): {t_batched:.3f} s '
-          f'({figures["batched_episodes_per_s"]:.0f} episodes/s)')
+    print(f'  batched (Generations, float32, 2 worker processes): {t_batched:.3f} s '
+          f'({figures["batched_episodes_per_s"]:.0f} episodes/s); in one process: '
+          f'{t_one_process:.3f} s')
     print(f'  one episode at a time (float64, batch 1; {ONE_AT_A_TIME_EPISODES} episodes '
           f'timed, scaled to {P * G}): {t_one_gen:.1f} s '
           f'({figures["one_at_a_time_episodes_per_s"]:.1f} episodes/s)')
-    print(f'  floor (float32 gate matmuls + activations alone): {t_floor:.3f} s')
+    print(f'  floor (float32 gate matmuls + activations alone): {t_floor:.3f} s, itself '
+          f'{figures["floor_speedup_over_one_at_a_time"]:.0f}x the one-at-a-time loop')
     print(f'  batched / one at a time: {figures["speedup_over_one_at_a_time"]:.0f}x faster '
           f'(target >= 300x); batched / floor: {figures["batched_over_floor"]:.2f}x '
           f"(target <= 2x); the paper's 219 generations: "

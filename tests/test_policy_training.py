@@ -5,13 +5,14 @@ import subprocess
 import numpy as np
 import pytest
 
+from guide_common import paper
 from guide_hppn import checkpoint
 from guide_hppn.checkpoint import CheckpointError
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.vae import load_vae
 from guide_policy import goal_paths
 from guide_policy.policy import load_policy
-from guide_policy.simulate import run_guide
+from guide_policy.simulate import Generations, StartBank, run_guide
 from guide_policy.train_policy import TrainPolicyConfig, start_bank, train_policy
 
 
@@ -38,10 +39,12 @@ def test_cma_es_raises_the_mean_reward(tiny_policies, reward):
 
 
 def test_a_resumed_run_ends_where_an_uninterrupted_one_does(tiny_models, tmp_path):
-    whole = train_policy(_cfg(tiny_models, tmp_path / 'whole', generations=4, resume=False))
-    train_policy(_cfg(tiny_models, tmp_path / 'split', generations=4, resume=False),
+    whole = train_policy(_cfg(tiny_models, tmp_path / 'whole', generations=4, resume=False,
+                              jobs=2))
+    train_policy(_cfg(tiny_models, tmp_path / 'split', generations=4, resume=False, jobs=2),
                  stop_after=2)
-    resumed = train_policy(_cfg(tiny_models, tmp_path / 'split', generations=4, resume=True))
+    resumed = train_policy(_cfg(tiny_models, tmp_path / 'split', generations=4, resume=True,
+                                jobs=2))
     assert resumed['generations'] == whole['generations'] == 4
     a = checkpoint.load_raw(tmp_path / 'whole' / 'policy.pt', 'policy')['state_dict']
     b = checkpoint.load_raw(tmp_path / 'split' / 'policy.pt', 'policy')['state_dict']
@@ -88,3 +91,27 @@ def test_train_policy_refuses_bad_arguments_in_one_line(tiny_models, tmp_path):
         assert out.returncode == 2, out.stderr
         assert 'Traceback' not in out.stderr and words in out.stderr, out.stderr
         assert out.stderr.strip().splitlines()[-1].startswith('train_policy: error:')
+
+
+def test_a_generation_shared_over_workers_scores_every_episode_the_same(tiny_models):
+    rng = np.random.default_rng(4)
+    hppn = checkpoint.load_raw(tiny_models['hppn'], 'hppn')
+    bank = StartBank(rng.normal(0, 0.3, size=(8, 18)), np.tile([-0.7, 0.0, 0.0], (8, 1)),
+                     list(range(8)))
+    params = rng.normal(0, 0.05, size=(5, paper.POLICY_PARAMS))
+    goals = goal_paths.random_goal_paths(rng, 3)
+    starts = rng.integers(0, 8, 3)
+    with Generations(hppn, bank, jobs=1) as one, Generations(hppn, bank, jobs=2) as two:
+        assert one.pool is None and two.pool is not None
+        f1, s1 = one(params, goals, starts, 'g_plus_h')
+        f2, s2 = two(params, goals, starts, 'g_plus_h')
+    assert len(f1) == 5 and len(s1.time_s) == 15
+    # The same episodes; float32 sums over other batch sizes round differently (~1e-6 m).
+    for name in ('time_s', 'stopped', 'steps'):
+        np.testing.assert_array_equal(getattr(s1, name), getattr(s2, name), err_msg=name)
+    np.testing.assert_allclose(s2.frechet_m, s1.frechet_m, atol=1e-5)
+    np.testing.assert_allclose(s2.sparc, s1.sparc, atol=1e-5)
+    np.testing.assert_allclose(f2, f1, rtol=1e-7, atol=1e-5)
+    assert two.pool is None, 'the workers end with the context'
+    with pytest.raises(ValueError, match='jobs'):
+        Generations(hppn, bank, jobs=0)

@@ -161,7 +161,7 @@ class _Uniform:
     """Index arithmetic on goals (B, N, 2) whose points lie spacing_m apart along the path."""
 
     def __init__(self, goal_xy, length_m, spacing_m, rows=None):
-        """rows (b,): the goals of goal_xy (and length_m) meant, without copying them."""
+        """Index goal_xy (B, N, 2) and length_m (B,); rows (b,) picks goals without a copy."""
         self.n = goal_xy.shape[1]
         self.flat = goal_xy.reshape(-1, 2)
         if rows is None:

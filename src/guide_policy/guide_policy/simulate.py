@@ -10,7 +10,9 @@ generation (32 candidates x 16 goals = 512 episodes) is one rollout call, its
 32 policies one batched matmul per step, and stopped episodes leave the batch.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+import multiprocessing
+import os
 
 import numpy as np
 
@@ -64,6 +66,12 @@ class Scores:
     def reward(self, name):
         return rewards.reward(name, self.time_s, self.frechet_m,
                               rewards.hit_cap(self.steps, self.stopped), self.sparc)
+
+    @staticmethod
+    def concat(parts) -> 'Scores':
+        """Return the scores of several batches, their episodes in order."""
+        return Scores(*(np.concatenate([getattr(p, f.name) for p in parts])
+                        for f in fields(Scores)))
 
 
 def score(run: Rollout, goals_local, goal_index, start_pose) -> Scores:
@@ -150,3 +158,81 @@ def run_guide(model: NumpyHppn, bank: StartBank, guide, goals_local, start_index
     run = rollout(model, start, steps, policy=guide_policy(guide, goals_world, len(start)))
     return score(run, goals_local, np.arange(len(goals_local)), start.human_pose), run, \
         goals_world
+
+
+SINGLE_THREAD_ENV = ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS')
+"""Set to 1 in the workers: each is one core's share; nested BLAS threads would fight."""
+_worker = None
+"""In a Generations worker process: (simulator, start bank)."""
+
+
+def _worker_init(hppn_ckpt, bank, kernel):
+    global _worker
+    import torch
+
+    torch.set_num_threads(1)
+    _worker = (NumpyHppn(hppn_ckpt, np.float32, kernel=kernel), bank)
+
+
+def _worker_generation(args):
+    params, goals_local, start_index, reward_name, steps = args
+    model, bank = _worker
+    fitness, scores, _ = run_generation(model, bank, params, goals_local, start_index,
+                                        reward_name, steps)
+    return fitness, scores
+
+
+class Generations:
+    """run_generation for a training run, its candidates shared out over `jobs` processes.
+
+    A generation is the HPPN's LSTM cells and a few hundred small numpy operations a
+    step, nearly all on one core; with jobs=2 each core runs half the candidates (on
+    the same goals and starts). The simulator is float32 with the torch cell kernel.
+    Other jobs give the same episodes up to float32 rounding (~1e-6 m in the Fréchet
+    distance; a test checks it); the same jobs give the same run to the bit. jobs=1
+    runs in this process. Use as a context manager (the workers end on exit).
+    """
+
+    def __init__(self, hppn_ckpt: dict, bank: StartBank, jobs: int = 1, kernel='torch'):
+        if jobs < 1:
+            raise ValueError(f'jobs must be at least 1, not {jobs}')
+        self.jobs, self.bank = jobs, bank
+        self.model = NumpyHppn(hppn_ckpt, np.float32, kernel=kernel)
+        self.pool = None
+        if jobs > 1:
+            saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
+            os.environ.update(dict.fromkeys(SINGLE_THREAD_ENV, '1'))
+            try:  # spawned workers read the environment as they start, here
+                self.pool = multiprocessing.get_context('spawn').Pool(
+                    jobs, initializer=_worker_init, initargs=(hppn_ckpt, bank, kernel))
+            finally:
+                for k, v in saved.items():
+                    if v is None:
+                        os.environ.pop(k, None)
+                    else:
+                        os.environ[k] = v
+
+    def __call__(self, params, goals_local, start_index, reward_name,
+                 steps=paper.EPISODE_CAP_STEPS):
+        """Fitness (P,) and Scores (P x G episodes, candidate-major), as run_generation."""
+        params = np.atleast_2d(params)
+        if self.pool is None:
+            fitness, scores, _ = run_generation(self.model, self.bank, params, goals_local,
+                                                start_index, reward_name, steps)
+            return fitness, scores
+        shares = [part for part in np.array_split(params, self.jobs) if len(part)]
+        out = self.pool.map(_worker_generation, [(part, goals_local, start_index,
+                                                  reward_name, steps) for part in shares])
+        return np.concatenate([f for f, _ in out]), Scores.concat([sc for _, sc in out])
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+            self.pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

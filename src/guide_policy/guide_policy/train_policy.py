@@ -26,12 +26,11 @@ import torch
 from guide_common import paper
 from guide_hppn import checkpoint
 from guide_hppn.data import load_episodes, participant_ids, split_by_participant
-from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.live import check_pair
 from guide_hppn.vae import encode_frames
 from guide_policy import goal_paths
 from guide_policy.policy import save_linear
-from guide_policy.simulate import StartBank, run_generation
+from guide_policy.simulate import Generations, StartBank
 
 CHECKPOINT = 'policy.pt'
 STATE = 'cma_state.pt'
@@ -68,6 +67,9 @@ class TrainPolicyConfig:
     """Participants never used (the user test's)."""
     resume: bool = True
     """Continue from out/cma_state.pt when it exists."""
+    jobs: int = 2
+    """Processes that share a generation's candidates (simulate.Generations); other jobs
+    change the fitness only by float32 rounding."""
     show_progress: bool = True
 
 
@@ -108,9 +110,13 @@ def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None) -> dict
     torch.set_num_threads(1)
     hppn_ckpt = checkpoint.load_raw(cfg.hppn, 'hppn')
     model, vae = check_pair(cfg.hppn, cfg.vae)
-    sim = NumpyHppn(hppn_ckpt, np.float32)
     del model
     bank, train_eps = start_bank(cfg, vae, episodes)
+    with Generations(hppn_ckpt, bank, cfg.jobs) as run_generation:
+        return _search(cfg, run_generation, hppn_ckpt, bank, train_eps, stop_after)
+
+
+def _search(cfg, run_generation, hppn_ckpt, bank, train_eps, stop_after):
     out = pathlib.Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     es = _strategy(cfg)
@@ -133,7 +139,7 @@ def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None) -> dict
     for gen in bar:
         xs = np.array(es.ask())
         goals, starts = generation_draw(cfg.seed, gen, cfg.paths, len(bank))
-        fit, scores, _ = run_generation(sim, bank, xs, goals, starts, cfg.reward)
+        fit, scores = run_generation(xs, goals, starts, cfg.reward)
         es.tell(list(xs), (-fit).tolist())
         stopped = scores.stopped.reshape(len(xs), -1)
         history.append({'generation': gen, 'best': float(fit.max()), 'mean': float(fit.mean()),
@@ -263,12 +269,15 @@ def main(argv=None):
                    help='seed of goals, starts and CMA-ES (>= 0)')
     p.add_argument('--held-out', nargs='*', default=[], metavar='ID',
                    help="participants never used, e.g. P10 P11 (the evaluation's)")
+    p.add_argument('--jobs', type=int, default=d.jobs,
+                   help='processes sharing each generation (one per core); other values '
+                   'change the fitness only by float32 rounding')
     p.add_argument('--no-resume', action='store_true', help=f'start over even if --out holds '
                    f'a {STATE}')
     p.add_argument('--no-progress', action='store_true',
                    help='no progress bar (it shows on stderr when that is a terminal)')
     a = p.parse_args(argv)
-    for name in ('generations', 'paths'):
+    for name in ('generations', 'paths', 'jobs'):
         if getattr(a, name) < 1:
             p.error(f'--{name} must be at least 1, not {getattr(a, name)}')
     if a.population < 2:
@@ -299,8 +308,8 @@ def main(argv=None):
                     '--out')
     m = train_policy(TrainPolicyConfig(
         a.data, a.hppn, a.vae, a.out, a.reward, a.generations, a.population, a.paths, a.sigma,
-        a.patience, a.min_improvement, a.seed, a.held_out, not a.no_resume,
-        not a.no_progress))
+        a.patience, a.min_improvement, a.seed, a.held_out, resume=not a.no_resume,
+        jobs=a.jobs, show_progress=not a.no_progress))
     print(f'train_policy: {a.reward}, {m["generations"]} generations ({m["stop"]}), mean '
           f'reward {m["first_mean"]:.1f} -> {m["last_mean"]:.1f}, {m["episodes"]} virtual '
           f'episodes in {m["seconds"]:.0f} s; wrote {a.out}/{CHECKPOINT}')
