@@ -2,9 +2,10 @@
 
 collect -> VAE -> HPPN -> evaluate -> CMA-ES (G Only, G + H) -> baseline -> user test
 -> report. Each stage runs the installed executable a user would (`ros2 run ...`), and
-is cached by its inputs and configuration: a stage whose key (its own settings and the
-keys of the stages it reads) matches the stamp in its folder is skipped, so a rerun
-does only what changed and what follows it. Sizes come from DEMO_* environment
+is cached by its inputs, configuration and code: a stage whose key (its own settings,
+the keys of the stages it reads, and a digest of the sources of the packages it runs,
+STAGE_CODE) matches the stamp in its folder is skipped, so a rerun does only what
+changed and what follows it. Sizes come from DEMO_* environment
 variables; DEMO_SCALE=paper uses the paper's (11 training participants x 140 episodes,
 VAE 200 epochs, HPPN 500 / 80 epochs, CMA-ES to convergence).
 """
@@ -55,6 +56,30 @@ def sizes():
     return scale, base
 
 
+BASE = ('guide_msgs', 'guide_common')
+WORLD = BASE + ('guide_drivers', 'guide_sim')
+LEARN = BASE + ('guide_hppn',)
+STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
+              'vae': LEARN, 'hppn': LEARN, 'evaluate': LEARN,
+              'g_only': LEARN + ('guide_policy',), 'g_plus_h': LEARN + ('guide_policy',),
+              'baseline': LEARN + ('guide_policy',),
+              'user_test': WORLD + ('guide_hppn', 'guide_policy'), 'report': ()}
+"""The packages whose code each stage runs: a change to their sources reruns the stage."""
+
+
+def code_digest(packages, root=ROOT):
+    """SHA-256 (16 hex) of the packages' sources: Python, YAML and interfaces, not tests."""
+    h = hashlib.sha256()
+    for package in packages:
+        top = pathlib.Path(root) / 'src' / package
+        for f in sorted(top.rglob('*')):
+            rel = f.relative_to(top)
+            if f.is_file() and f.suffix in ('.py', '.yaml', '.msg') and \
+                    not {'test', '__pycache__'} & set(rel.parts):
+                h.update(str(rel).encode() + b'\0' + f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def exe(package, name):
     return str(ROOT / 'install' / package / 'lib' / package / name)
 
@@ -68,8 +93,8 @@ class Stages:
     def run(self, name, title, settings, inputs, commands, outputs):
         """Run a stage unless its key matches its stamp; return its key."""
         self.count += 1
-        blob = json.dumps({'settings': settings, 'inputs': [self.keys[i] for i in inputs]},
-                          sort_keys=True)
+        blob = json.dumps({'settings': settings, 'inputs': [self.keys[i] for i in inputs],
+                           'code': code_digest(STAGE_CODE[name])}, sort_keys=True)
         key = hashlib.sha256(blob.encode()).hexdigest()[:16]
         stamp = RUNS / 'stamps' / f'{name}.key'
         elapsed = time.perf_counter() - self.began

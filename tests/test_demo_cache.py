@@ -1,0 +1,38 @@
+"""The demo's stage keys follow the code a stage runs, not only its settings."""
+
+import importlib.util
+import pathlib
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def demo_module():
+    spec = importlib.util.spec_from_file_location('demo', ROOT / 'scripts' / 'demo.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_source_change_changes_the_key_of_the_stages_that_run_it(tmp_path):
+    demo = demo_module()
+    pkg = tmp_path / 'src' / 'guide_hppn'
+    (pkg / 'guide_hppn').mkdir(parents=True)
+    (pkg / 'test').mkdir()
+    (pkg / 'guide_hppn' / 'hppn.py').write_text('HIDDEN = 64\n')
+    (pkg / 'test' / 'test_hppn.py').write_text('def test(): pass\n')
+    (tmp_path / 'src' / 'guide_sim').mkdir()
+    before = demo.code_digest(['guide_hppn'], tmp_path)
+    (pkg / 'test' / 'test_hppn.py').write_text('def test(): assert True\n')
+    assert demo.code_digest(['guide_hppn'], tmp_path) == before, 'tests are not stage code'
+    (pkg / 'guide_hppn' / 'hppn.py').write_text('HIDDEN = 32\n')
+    assert demo.code_digest(['guide_hppn'], tmp_path) != before
+    assert demo.code_digest(['guide_sim'], tmp_path) == demo.code_digest([], tmp_path)
+
+
+def test_every_stage_names_the_packages_it_runs():
+    demo = demo_module()
+    packages = {p.name for p in (ROOT / 'src').iterdir() if (p / 'package.xml').exists()}
+    for stage, code in demo.STAGE_CODE.items():
+        assert set(code) <= packages, stage
+    assert 'guide_policy' in demo.STAGE_CODE['user_test']
+    assert 'guide_policy' not in demo.STAGE_CODE['hppn']
