@@ -157,46 +157,86 @@ def goal_length(goal_xy):
     return arc_length(goal_xy)[..., -1]
 
 
-class _Uniform:
-    """Index arithmetic on goals (B, N, 2) whose points lie spacing_m apart along the path."""
+class GoalTrack:
+    """Goals (B, N, 2), their points spacing_m apart along the path, ready for every step.
 
-    def __init__(self, goal_xy, length_m, spacing_m, rows=None):
-        """Index goal_xy (B, N, 2) and length_m (B,); rows (b,) picks goals without a copy."""
-        self.n = goal_xy.shape[1]
-        self.flat = goal_xy.reshape(-1, 2)
-        if rows is None:
-            rows = np.arange(goal_xy.shape[0])
-        else:
-            length_m = length_m[rows]
-        self.batch = len(rows)
-        self.length = length_m
-        self.spacing = length_m.dtype.type(spacing_m)
-        # The last real segment of each goal (after it, a padded goal repeats its end).
-        last = np.ceil(length_m / spacing_m - 1e-6).astype(np.int64) - 1
+    Built once per batch of goals (an episode batch, a CMA-ES generation): each
+    segment's start point, unit tangent and start arc length, flat over the batch,
+    and each goal's length and last real segment (after it, a padded goal repeats its
+    end). A step is then index arithmetic on the rows of the active episodes, with
+    no copy of the goals. The points of a uniform goal are chords of exactly
+    spacing_m (the last one shorter), so the point at arc length s on segment k is
+    p_k + (s - s_k) u_k.
+    """
+
+    def __init__(self, goal_xy, goal_length_m=None, spacing_m=GOAL_SPACING_M):
+        goal_xy = np.asarray(goal_xy)
+        dtype = np.result_type(goal_xy.dtype, np.float32)
+        length = goal_length(goal_xy) if goal_length_m is None else np.asarray(goal_length_m)
+        self.length = length.astype(dtype, copy=False)
+        self.batch, self.n = goal_xy.shape[:2]
+        self.spacing = dtype.type(spacing_m)
+        last = np.ceil(self.length / spacing_m - 1e-6).astype(np.int64) - 1
         self.last = np.clip(last, 0, max(self.n - 2, 0))
-        self.base = np.asarray(rows) * self.n
+        self.base = np.arange(self.batch) * self.n
+        flat = goal_xy.reshape(-1, 2).astype(dtype, copy=False)
+        d = np.diff(goal_xy, axis=1, append=goal_xy[:, -1:]).reshape(-1, 2).astype(dtype)
+        norm = np.hypot(d[:, 0], d[:, 1])
+        unit = d / np.where(norm > 0, norm, 1.0)[:, None]
+        # Per segment, one flat array each (gathers of whole columns are the cheap ones):
+        # start point, unit tangent, start arc length, and offset = s0 - p . u, so the
+        # nearest point of segment k's line to q is at arc length offset_k + q . u_k.
+        self.px, self.py = flat[:, 0].copy(), flat[:, 1].copy()
+        self.ux, self.uy = unit[:, 0].copy(), unit[:, 1].copy()
+        self.s0 = np.tile(np.arange(self.n, dtype=dtype) * self.spacing, self.batch)
+        self.offset = self.s0 - (flat * unit).sum(axis=1)
 
-    def segment(self, s):
-        """Return the segment index, its start (arc length, m) and length, m, for s (B, ...)."""
-        shape = (self.batch,) + (1,) * (s.ndim - 1)
-        k = np.minimum((s / self.spacing).astype(np.int64), self.last.reshape(shape))
-        s0 = k.astype(self.length.dtype) * self.spacing
-        seg_len = np.clip(self.length.reshape(shape) - s0, 0.0, self.spacing)
-        return k, s0, seg_len
+    def _rows(self, rows):
+        if rows is None:
+            return self.base, self.last, self.length
+        return self.base[rows], self.last[rows], self.length[rows]
 
-    def ends(self, k):
-        """Return the start and end points (B, ..., 2) of segments k (B, ...)."""
-        idx = k + self.base.reshape((self.batch,) + (1,) * (k.ndim - 1))
-        return np.take(self.flat, idx, axis=0), np.take(self.flat, idx + 1, axis=0)
+    def _segment(self, s, base, last):
+        """Return the flat segment index (B, ...) holding arc lengths s (B, ...)."""
+        shape = (len(base),) + (1,) * (s.ndim - 1)
+        k = np.minimum((s / self.spacing).astype(np.int64), last.reshape(shape))
+        return k + base.reshape(shape)
 
-    def along(self, s):
-        """Return the points (B, ..., 2) at arc lengths s (B, ...), m, clipped to the goal."""
-        shape = (self.batch,) + (1,) * (s.ndim - 1)
-        s = np.clip(s, 0.0, self.length.reshape(shape))
-        k, s0, seg_len = self.segment(s)
-        p0, p1 = self.ends(k)
-        frac = np.clip((s - s0) / np.where(seg_len > 0, seg_len, 1.0), 0.0, 1.0)
-        return p0 + frac[..., None] * (p1 - p0)
+    def project(self, position_xy, progress_m, rows=None, max_advance_m=MAX_ADVANCE_M,
+                iterations=3):
+        """Return the new progress (b,), m: see project_progress."""
+        base, last, length = self._rows(rows)
+        if self.n < 2:
+            return np.zeros(len(base), self.length.dtype)
+        progress = np.minimum(np.asarray(progress_m, dtype=self.length.dtype), length)
+        reach = np.minimum(progress + max_advance_m, length)
+        position_xy = np.asarray(position_xy)
+        s = progress
+        for _ in range(iterations):
+            i = self._segment(s, base, last)
+            s = self.offset.take(i) + position_xy[:, 0] * self.ux.take(i) \
+                + position_xy[:, 1] * self.uy.take(i)
+            s = np.clip(s, progress, reach)
+        return s.astype(self.length.dtype, copy=False)
+
+    def along(self, s, rows=None):
+        """Return the points (b, ..., 2) at arc lengths s (b, ...), m, clipped to the goal."""
+        base, last, length = self._rows(rows)
+        s = np.clip(s, 0.0, length.reshape((len(base),) + (1,) * (s.ndim - 1)))
+        i = self._segment(s, base, last)
+        t = s - self.s0.take(i)
+        return np.stack([self.px.take(i) + t * self.ux.take(i),
+                         self.py.take(i) + t * self.uy.take(i)], axis=-1)
+
+    def immediate(self, human_pose, progress_m, rows=None, spacing_m=IMMEDIATE_SPACING_M,
+                  points=paper.GOAL_POINTS, max_advance_m=MAX_ADVANCE_M):
+        """Return the immediate goal (b, points, 2) and the new progress: see immediate_goal."""
+        human_pose = np.asarray(human_pose)
+        progress = self.project(human_pose[:, :2], progress_m, rows, max_advance_m)
+        query = progress[:, None] + spacing_m * np.arange(1, points + 1,
+                                                          dtype=self.length.dtype)
+        local = points_in_frame(human_pose, self.along(query, rows))
+        return local.astype(self.length.dtype, copy=False), progress
 
 
 def project_progress(goal_xy, position_xy, progress_m, goal_length_m=None,
@@ -209,29 +249,8 @@ def project_progress(goal_xy, position_xy, progress_m, goal_length_m=None,
     max_advance_m]: progress is monotone and follows the path, never skipping
     to a later part of it that comes back near the person.
     """
-    goal_xy = np.asarray(goal_xy)
-    length = goal_length(goal_xy) if goal_length_m is None else np.asarray(goal_length_m)
-    length = length.astype(np.result_type(goal_xy.dtype, np.float32), copy=False)
-    return _project(_Uniform(goal_xy, length, spacing_m), np.asarray(position_xy),
-                    np.asarray(progress_m, dtype=length.dtype), max_advance_m, iterations)
-
-
-def _project(goal, position_xy, progress, max_advance_m, iterations):
-    if goal.n < 2:
-        return np.zeros(goal.batch, goal.length.dtype)
-    progress = np.minimum(progress, goal.length)
-    reach = np.minimum(progress + max_advance_m, goal.length)
-    s = progress
-    for _ in range(iterations):
-        k, s0, seg_len = goal.segment(s)
-        p0, p1 = goal.ends(k)
-        d = p1 - p0
-        frac = np.clip((s - s0) / np.where(seg_len > 0, seg_len, 1.0), 0.0, 1.0)
-        gap = position_xy - (p0 + frac[:, None] * d)
-        norm = np.hypot(d[:, 0], d[:, 1])
-        step = (gap[:, 0] * d[:, 0] + gap[:, 1] * d[:, 1]) / np.where(norm > 0, norm, 1.0)
-        s = np.clip(s + step, progress, reach)
-    return s.astype(goal.length.dtype)
+    return GoalTrack(goal_xy, goal_length_m, spacing_m).project(
+        position_xy, progress_m, max_advance_m=max_advance_m, iterations=iterations)
 
 
 def immediate_goal(goal_xy, human_pose, progress_m, goal_length_m=None,
@@ -245,10 +264,9 @@ def immediate_goal(goal_xy, human_pose, progress_m, goal_length_m=None,
     human_pose (B, 3): the predicted human pose (x, y m, heading rad) in the
     same frame; progress_m (B,): how far along its goal each person has come,
     m (0 at the start; pass back what this returns); goal_length_m (B,):
-    goal_length(goal_xy), computed once per goal rather than every step;
-    rows (b,): when given, the person k walks goal rows[k] (human_pose and
-    progress_m are then (b, ...)): how a simulator's active episodes use their
-    goals without copying them every step.
+    goal_length(goal_xy); rows (b,): when given, person k walks goal rows[k]
+    (human_pose and progress_m are then (b, ...)). A caller stepping the same
+    goals every step builds a GoalTrack once and calls its immediate().
 
     The progress is the nearest goal point within max_advance_m ahead of the
     old progress (see project_progress), never less than it, so the slice never
@@ -264,17 +282,8 @@ def immediate_goal(goal_xy, human_pose, progress_m, goal_length_m=None,
     paper's G + H policy slows down before stopping, so the end is in view
     before it is needed.
     """
-    goal_xy = np.asarray(goal_xy)
-    human_pose = np.asarray(human_pose)
-    length = goal_length(goal_xy) if goal_length_m is None else np.asarray(goal_length_m)
-    length = length.astype(np.result_type(goal_xy.dtype, np.float32), copy=False)
-    goal = _Uniform(goal_xy, length, goal_spacing_m, rows)
-    progress = _project(goal, human_pose[:, :2], np.asarray(progress_m, dtype=length.dtype),
-                        max_advance_m, iterations=3)
-    query = progress[:, None] + spacing_m * np.arange(1, points + 1, dtype=length.dtype)
-    world = goal.along(query)
-    local = points_in_frame(human_pose, world).astype(np.result_type(goal_xy.dtype, np.float32))
-    return local, progress
+    return GoalTrack(goal_xy, goal_length_m, goal_spacing_m).immediate(
+        human_pose, progress_m, rows, spacing_m, points, max_advance_m)
 
 
 def reached_end(progress_m, goal_length_m, tolerance_m=END_TOLERANCE_M):

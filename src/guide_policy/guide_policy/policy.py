@@ -55,13 +55,13 @@ class LinearGuide:
     def reset(self, goal_xy):
         """Start B episodes on goals (B, N, 2) placed in the HPPN frame, GOAL_SPACING_M apart."""
         self.goal = np.asarray(goal_xy, dtype=np.float64)
-        self.length = goal_paths.goal_length(self.goal)
+        self.track = goal_paths.GoalTrack(self.goal)
+        self.length = self.track.length
         self.progress = np.zeros(len(self.goal))
 
     def act(self, obs: Observation):
         """Return wheel speeds (B, 2) rad/s, stop degree (B,), the immediate goal (B, 16, 2)."""
-        points, self.progress = goal_paths.immediate_goal(self.goal, obs.human_pose,
-                                                          self.progress, self.length)
+        points, self.progress = self.track.immediate(obs.human_pose, self.progress)
         feature = linear_policy.features(obs.hidden, points.astype(np.float64))
         raw = linear_policy.apply_stacked(self.w_t, self.b, feature[None])[0]
         wheels, stop = linear_policy.map_action(raw)

@@ -96,13 +96,11 @@ def population_policy(params, goals_world, candidate):
     One matmul per step over all active episodes with each row's own weights.
     """
     w_t, b = linear_policy.stack(params, np.float32)
-    goals = np.asarray(goals_world, dtype=np.float32)
-    length = goal_paths.goal_length(goals)
-    progress = np.zeros(len(goals), np.float32)
+    track = goal_paths.GoalTrack(np.asarray(goals_world, dtype=np.float32))
+    progress = np.zeros(track.batch, np.float32)
 
     def policy(k, idx, hidden, robot, human, response):
-        points, progress[idx] = goal_paths.immediate_goal(goals, human, progress[idx],
-                                                          length, rows=idx)
+        points, progress[idx] = track.immediate(human, progress[idx], rows=idx)
         feature = linear_policy.features(hidden.astype(np.float32, copy=False), points)
         cand = candidate[idx]
         raw = np.matmul(feature[:, None, :], w_t[cand])[:, 0] + b[cand, 0]
