@@ -10,6 +10,7 @@ generation (32 candidates x 16 goals = 512 episodes) is one rollout call, its
 32 policies one batched matmul per step, and stopped episodes leave the batch.
 """
 
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, fields
 import multiprocessing
 import os
@@ -172,6 +173,10 @@ def _worker_init(hppn_ckpt, bank, kernel):
     _worker = (NumpyHppn(hppn_ckpt, np.float32, kernel=kernel), bank)
 
 
+def _worker_ready(_):
+    return os.getpid()
+
+
 def _worker_generation(args):
     params, goals_local, start_index, reward_name, steps = args
     model, bank = _worker
@@ -201,8 +206,11 @@ class Generations:
             saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
             os.environ.update(dict.fromkeys(SINGLE_THREAD_ENV, '1'))
             try:  # spawned workers read the environment as they start, here
-                self.pool = multiprocessing.get_context('spawn').Pool(
-                    jobs, initializer=_worker_init, initargs=(hppn_ckpt, bank, kernel))
+                self.pool = ProcessPoolExecutor(
+                    jobs, mp_context=multiprocessing.get_context('spawn'),
+                    initializer=_worker_init, initargs=(hppn_ckpt, bank, kernel))
+                # Start them all now (not lazily at the first generation), so they see it.
+                list(self.pool.map(_worker_ready, range(jobs)))
             finally:
                 for k, v in saved.items():
                     if v is None:
@@ -219,14 +227,15 @@ class Generations:
                                                 start_index, reward_name, steps)
             return fitness, scores
         shares = [part for part in np.array_split(params, self.jobs) if len(part)]
-        out = self.pool.map(_worker_generation, [(part, goals_local, start_index,
-                                                  reward_name, steps) for part in shares])
+        # A worker that dies raises BrokenProcessPool here rather than hanging the run.
+        out = list(self.pool.map(_worker_generation, [(part, goals_local, start_index,
+                                                       reward_name, steps)
+                                                      for part in shares]))
         return np.concatenate([f for f, _ in out]), Scores.concat([sc for _, sc in out])
 
     def close(self):
         if self.pool is not None:
-            self.pool.terminate()
-            self.pool.join()
+            self.pool.shutdown(wait=True, cancel_futures=True)
             self.pool = None
 
     def __enter__(self):
