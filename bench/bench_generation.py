@@ -59,13 +59,12 @@ def one_at_a_time(model64, bank, params, goals, starts, episodes):
     for e in range(episodes):
         cand, g = e // G, e % G
         start = bank.starts(model64, [starts[g]])
-        goal = goal_paths.place(goals[g][None], start.human_pose)
-        length = goal_paths.goal_length(goal)
+        track = goal_paths.GoalTrack(goal_paths.place(goals[g][None], start.human_pose))
         progress = np.zeros(1)
         state, r = start.state, start.response
         robot, human = start.robot_pose, start.human_pose
         for _ in range(STEPS):
-            points, progress = goal_paths.immediate_goal(goal, human, progress, length)
+            points, progress = track.immediate(human, progress)
             f = linear_policy.features(model64.hidden_values(state), points.astype(np.float64))
             raw = f @ w[cand].T + b[cand]
             wheels, _ = linear_policy.map_action(raw)
