@@ -17,6 +17,7 @@ depend on training). Ends with one JSON line of its figures.
 import json
 import pathlib
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -41,9 +42,10 @@ def hppn_checkpoint():
         return checkpoint.load_raw(path, 'hppn'), str(path)
     torch.manual_seed(0)
     model = HPPN(HppnConfig()).eval()
-    sd = {k: v.detach().clone() for k, v in model.state_dict().items()}
-    return {'config': {'model': model.config.as_dict()}, 'state_dict': sd,
-            'sha256': checkpoint.tensors_digest(sd)}, 'random weights'
+    with tempfile.TemporaryDirectory() as tmp:
+        path = pathlib.Path(tmp) / 'hppn.pt'
+        checkpoint.save(path, 'hppn', model, {'model': model.config.as_dict()})
+        return checkpoint.load_raw(path, 'hppn'), 'random weights'
 
 
 def candidates(rng):

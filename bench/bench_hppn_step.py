@@ -6,6 +6,8 @@ does not depend on training. Prints medians and ratios from one run.
 """
 
 import json
+import pathlib
+import tempfile
 import time
 
 import numpy as np
@@ -37,10 +39,10 @@ def main():
     torch.set_num_threads(1)
     torch.manual_seed(0)
     hppn = HPPN(HppnConfig()).eval()
-    ckpt = {'config': {'model': hppn.config.as_dict()},
-            'state_dict': {k: v.detach().clone() for k, v in hppn.state_dict().items()}}
-    ckpt['sha256'] = checkpoint.tensors_digest(ckpt['state_dict'])
-    np_hppn = NumpyHppn(ckpt)
+    with tempfile.TemporaryDirectory() as tmp:  # through the strict loader, as a node does
+        path = pathlib.Path(tmp) / 'hppn.pt'
+        checkpoint.save(path, 'hppn', hppn, {'model': hppn.config.as_dict()})
+        np_hppn = NumpyHppn.load(path)
     vae = VAE(VaeConfig()).eval()
     live = LiveHppn(np_hppn, vae)
     depth = render_depth(-0.75, 0.1, 0.1, rng=np.random.default_rng(0))
