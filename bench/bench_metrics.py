@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from guide_common import paper
-from guide_policy.goal_paths import goal_length, immediate_goal, place, random_goal_paths
+from guide_policy.goal_paths import GoalTrack, place, random_goal_paths
 from guide_policy.metrics import (
     arc_length,
     frechet_distance,
@@ -67,10 +67,10 @@ def main():
     speeds = path_speed(paths, paper.STEP_S)
     sparc_ms = median_ms(lambda: spectral_arc_length_batch(speeds, 1 / paper.STEP_S,
                                                            lengths - 1), 7)
-    length = goal_length(g32)
     pose = np.concatenate([p32[:, 5], np.zeros((EPISODES, 1), np.float32)], axis=1)
     progress = np.full(EPISODES, 0.2, np.float32)
-    goal_ms = median_ms(lambda: immediate_goal(g32, pose, progress, length), 50)
+    track = GoalTrack(g32)  # built once per generation, as the simulator does
+    goal_ms = median_ms(lambda: track.immediate(pose, progress), 50)
     batch = frechet_distance_batch(u32, p32, lengths, goal_index)
     check = rng.choice(EPISODES, 48, replace=False)
     fine = np.array([frechet_distance(goals[k], paths[k, :lengths[k]]) for k in check])
