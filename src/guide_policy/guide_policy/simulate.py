@@ -200,9 +200,10 @@ class Generations:
         if jobs < 1:
             raise ValueError(f'jobs must be at least 1, not {jobs}')
         self.jobs, self.bank = jobs, bank
-        self.model = NumpyHppn(hppn_ckpt, np.float32, kernel=kernel)
-        self.pool = None
-        if jobs > 1:
+        self.model, self.pool = None, None
+        if jobs == 1:
+            self.model = NumpyHppn(hppn_ckpt, np.float32, kernel=kernel)
+        else:
             saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
             os.environ.update(dict.fromkeys(SINGLE_THREAD_ENV, '1'))
             try:  # spawned workers read the environment as they start, here
