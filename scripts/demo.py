@@ -23,12 +23,15 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 RUNS = ROOT / 'runs' / 'demo'
 BAGS = ROOT / 'bags' / 'demo'
 
-DEFAULT = {'participants': 12, 'episodes': 6, 'vae_epochs': 12, 'robot_epochs': 60,
+DEFAULT = {'participants': 12, 'episodes': 6, 'vae_steps': 1000, 'robot_epochs': 60,
            'human_epochs': 30, 'generations': 100, 'patience': 25, 'baseline_epochs': 40,
            'test_participants': 8, 'trials': 3, 'depth_step': 1}
-PAPER = {'participants': 13, 'episodes': 140, 'vae_epochs': 200, 'robot_epochs': 500,
+PAPER = {'participants': 13, 'episodes': 140, 'vae_steps': 200 * 2063, 'robot_epochs': 500,
          'human_epochs': 80, 'generations': 400, 'patience': 40, 'baseline_epochs': 200,
          'test_participants': 8, 'trials': 3, 'depth_step': 1}
+"""The VAE's budget is Adam steps (batch 64) at any data size: 1,000 is ~12 epochs of the
+default's 5.2K training frames, and the paper's 200 epochs of ~132K frames are 200 x 2,063.
+With 12 epochs on 4x the frames the latent carried the person's position worse."""
 PAPER_NOTE = ('DEMO_SCALE=paper: 11 training + 2 evaluation participants x 140 episodes '
               '(~170K depth frames, ~19 GB of bags), VAE 200 epochs, HPPN 500 / 80 epochs, '
               'CMA-ES until the mean reward stops improving (the paper: 219 and 163 '
@@ -136,7 +139,7 @@ def main():
     n = s['participants']
     held_out = [f'P{n - 2:02d}', f'P{n - 1:02d}']
     print(f'demo ({scale} scale): {n} simulated participants x {s["episodes"]} episodes '
-          f'(held out of all training: {" ".join(held_out)}), VAE {s["vae_epochs"]} epochs, '
+          f'(held out of all training: {" ".join(held_out)}), VAE {s["vae_steps"]} steps, '
           f'HPPN {s["robot_epochs"]} / {s["human_epochs"]} epochs, CMA-ES up to '
           f'{s["generations"]} generations, user test on {s["test_participants"]} new '
           f'participants x 63 episodes.')
@@ -167,10 +170,10 @@ def main():
     st.run('read', 'reading the bags back', {}, ['live', 'collect'],
            [[sys.executable, ROOT / 'scripts' / 'demo_report.py', live, data]], [])
     vae, hppn = RUNS / 'vae.pt', RUNS / 'hppn.pt'
-    st.run('vae', 'training the depth VAE', {'epochs': s['vae_epochs'], 'held': held_out,
+    st.run('vae', 'training the depth VAE', {'steps': s['vae_steps'], 'held': held_out,
                                               'device': s['device']}, ['collect'],
-           [[exe('guide_hppn', 'train_vae'), '--data', data, '--out', vae, '--epochs',
-             s['vae_epochs'], '--held-out', *held_out, '--device', s['device'],
+           [[exe('guide_hppn', 'train_vae'), '--data', data, '--out', vae, '--steps',
+             s['vae_steps'], '--held-out', *held_out, '--device', s['device'],
              *env_progress]], [vae])
     st.run('hppn', 'training the HPPN', {'robot': s['robot_epochs'],
                                           'human': s['human_epochs'], 'held': held_out,

@@ -2,9 +2,15 @@
 
 import json
 import subprocess
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
 
 from guide_hppn.checkpoint import load_raw
 from guide_hppn.evaluate import evaluate
+from guide_hppn.train_hppn import _fit
 from helpers.procs import executable
 
 
@@ -57,3 +63,47 @@ def test_numpy_and_torch_agree_on_the_trained_checkpoint(tiny_models):
     from helpers.hppn_models import disagreement_with_torch
 
     assert disagreement_with_torch(tiny_models['hppn'], steps=100) < 1e-4
+
+
+
+@pytest.mark.parametrize('windows', [10, 40])
+def test_a_step_budget_is_the_same_steps_and_decay_at_any_data_size(windows):
+    """The closed-loop stage's schedule: 12 Adam steps on a cosine, on 10 or 40 windows.
+
+    The loss has gradient 1, so Adam moves the weight by exactly that step's rate.
+    """
+    w = torch.nn.Parameter(torch.zeros(1, dtype=torch.float64))
+    seen = []
+
+    def loss_fn(idx):
+        seen.append(float(w.detach()))
+        return 1.0 + w.sum()
+
+    cfg = SimpleNamespace(lr=0.01, batch=3, show_progress=False)
+    history = _fit([w], loss_fn, windows, cfg, torch.Generator().manual_seed(0), 'test',
+                   steps=12, lr=0.01, cosine=True)
+    seen.append(float(w.detach()))
+    assert len(seen) == 13
+    assert len(history) == -(-12 // -(-windows // 3))
+    rates = -np.diff(seen)
+    expected = 0.01 * 0.5 * (1 + np.cos(np.pi * np.arange(12) / 12))
+    assert rates == pytest.approx(expected, rel=1e-6)
+
+
+def test_the_vae_trains_a_step_budget_at_any_number_of_frames(tiny_dataset, tmp_path):
+    from guide_hppn.data import load_episodes, split_by_participant
+    from guide_hppn.train_vae import TrainVaeConfig, train_vae
+
+    episodes, _ = load_episodes([str(tiny_dataset)])
+    train_eps, _ = split_by_participant(episodes, ['P02'])
+    frames = sum(e.depth.shape[0] for e in train_eps)
+    runs = {}
+    for held_out in (['P02'], ['P01', 'P02']):
+        runs[len(held_out)] = train_vae(TrainVaeConfig(
+            [], str(tmp_path / f'vae{len(held_out)}.pt'), steps=7, batch=16,
+            held_out=held_out, model={'latent': 16, 'channels': 4, 'kl_weight': 1e-3},
+            show_progress=False), episodes=episodes)
+    assert runs[1]['frames'] == frames and runs[2]['frames'] < frames
+    for m in runs.values():
+        assert m['steps'] == 7
+        assert len(m['train_loss']) == -(-7 // -(-m['frames'] // 16))

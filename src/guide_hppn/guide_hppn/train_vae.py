@@ -1,7 +1,10 @@
 """train_vae: fit the depth VAE to the depth frames of session bags.
 
 `ros2 run guide_hppn train_vae --data bags/sim --out runs/vae.pt --epochs 200`
-(the paper: 200 epochs, Adam, lr 1e-3, ~130K frames).
+(the paper: 200 epochs, Adam, lr 1e-3, ~130K frames). `--steps` trains for a
+number of Adam steps instead, whatever the number of frames: the demo's 12
+epochs on 4x the frames (4x the steps) made a VAE whose latent carries the
+person's position worse for new people (probe R^2 0.63 against 0.85).
 """
 
 import argparse
@@ -14,7 +17,7 @@ import torch
 from guide_common import paper
 from guide_hppn import checkpoint
 from guide_hppn.data import frames, load_episodes, provenance, split_by_participant
-from guide_hppn.training import batches, device_of, progress, seed_everything
+from guide_hppn.training import batches, budget, device_of, progress, seed_everything
 from guide_hppn.vae import VAE, VaeConfig
 
 
@@ -25,6 +28,9 @@ class TrainVaeConfig:
     out: str
     """Checkpoint to write."""
     epochs: int = paper.VAE_EPOCHS
+    """Passes over the training frames (when steps is 0)."""
+    steps: int = 0
+    """Adam steps, whatever the number of frames (0: epochs decide)."""
     lr: float = paper.VAE_LR
     batch: int = 64
     seed: int = 0
@@ -47,11 +53,15 @@ def train_vae(cfg: TrainVaeConfig, episodes=None) -> dict:
     model = VAE(VaeConfig(**cfg.model)).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     gen = torch.Generator().manual_seed(cfg.seed)
-    history, started = [], time.perf_counter()
-    for _ in progress(range(cfg.epochs), cfg.epochs, 'vae epochs', cfg.show_progress):
+    history, started, done = [], time.perf_counter(), 0
+    passes, steps = budget(len(x_train), cfg.batch, cfg.epochs, cfg.steps or None)
+    for _ in progress(range(passes), passes, 'vae epochs', cfg.show_progress):
         model.train()
         total, count = 0.0, 0
         for idx in batches(len(x_train), cfg.batch, gen):
+            if done == steps:
+                break
+            done += 1
             xb = x_train[idx].to(device)
             loss, _ = model.loss(xb)
             opt.zero_grad()
@@ -62,7 +72,7 @@ def train_vae(cfg: TrainVaeConfig, episodes=None) -> dict:
         history.append(total / count)
     model.eval()
     metrics = {'train_loss': history, 'seconds': time.perf_counter() - started,
-               'frames': len(x_train)}
+               'frames': len(x_train), 'steps': steps}
     if x_val is not None:
         with torch.no_grad():
             metrics['val_loss'] = float(np.mean([model.loss(x_val[i:i + 256].to(device))[0]
@@ -89,6 +99,8 @@ def main(argv=None):
     p.add_argument('--out', **required, help='VAE checkpoint file to write')
     p.add_argument('--epochs', type=int, default=d.epochs,
                    help='passes over the depth frames (the paper: 200)')
+    p.add_argument('--steps', type=int, default=d.steps,
+                   help='Adam steps instead of epochs, at any number of frames (0: epochs)')
     p.add_argument('--lr', type=float, default=d.lr, help='Adam learning rate')
     p.add_argument('--batch', type=int, default=d.batch, help='frames per batch')
     p.add_argument('--seed', type=int, default=d.seed, help='seed of weights and batch order')
@@ -98,12 +110,13 @@ def main(argv=None):
     p.add_argument('--no-progress', action='store_true',
                    help='no progress bar (it shows on stderr when that is a terminal)')
     a = p.parse_args(argv)
-    cli.check_counts(p, a, at_least_one=('epochs', 'batch'), non_negative=('seed',),
+    cli.check_counts(p, a, at_least_one=('epochs', 'batch'), non_negative=('seed', 'steps'),
                      positive_floats=('lr',))
     cli.check_data(p, a.data, a.held_out)
     cli.check_out_file(p, a.out)
-    metrics = train_vae(TrainVaeConfig(a.data, a.out, a.epochs, a.lr, a.batch, a.seed,
-                                       a.device, a.held_out, show_progress=not a.no_progress))
+    metrics = train_vae(TrainVaeConfig(a.data, a.out, a.epochs, a.steps, a.lr, a.batch,
+                                       a.seed, a.device, a.held_out,
+                                       show_progress=not a.no_progress))
     val = f', held-out loss {metrics["val_loss"]:.5f}' if 'val_loss' in metrics else ''
     print(f'train_vae: {metrics["frames"]} frames, loss {metrics["train_loss"][0]:.5f} -> '
           f'{metrics["train_loss"][-1]:.5f}{val} in {metrics["seconds"]:.0f} s; wrote {a.out}')

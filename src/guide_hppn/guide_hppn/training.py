@@ -1,5 +1,6 @@
-"""Shared pieces of the trainers: seeding, devices, batches, progress."""
+"""Shared pieces of the trainers: seeding, devices, batches, step budgets, progress."""
 
+import math
 import random
 import sys
 
@@ -23,6 +24,17 @@ def batches(n: int, size: int, generator: torch.Generator):
     order = torch.randperm(n, generator=generator)
     for start in range(0, n, size):
         yield order[start:start + size]
+
+
+def budget(n: int, size: int, epochs: int | None = None, steps: int | None = None):
+    """Return (passes, steps) of a run over n items in batches of `size`.
+
+    Either `epochs` passes, or exactly `steps` batches whatever n is (the last pass
+    cut short), so an optimisation is as long at any data size.
+    """
+    per_pass = math.ceil(n / size)
+    steps = epochs * per_pass if steps is None else steps
+    return math.ceil(steps / per_pass), steps
 
 
 def progress(iterable, total, desc, enabled=True):
