@@ -2,15 +2,9 @@
 
 import json
 import subprocess
-from types import SimpleNamespace
-
-import numpy as np
-import pytest
-import torch
 
 from guide_hppn.checkpoint import load_raw
 from guide_hppn.evaluate import evaluate
-from guide_hppn.train_hppn import _fit
 from helpers.procs import executable
 
 
@@ -64,30 +58,6 @@ def test_numpy_and_torch_agree_on_the_trained_checkpoint(tiny_models):
 
     assert disagreement_with_torch(tiny_models['hppn'], steps=100) < 1e-4
 
-
-
-@pytest.mark.parametrize('windows', [10, 40])
-def test_a_step_budget_is_the_same_steps_and_decay_at_any_data_size(windows):
-    """The closed-loop stage's schedule: 12 Adam steps on a cosine, on 10 or 40 windows.
-
-    The loss has gradient 1, so Adam moves the weight by exactly that step's rate.
-    """
-    w = torch.nn.Parameter(torch.zeros(1, dtype=torch.float64))
-    seen = []
-
-    def loss_fn(idx):
-        seen.append(float(w.detach()))
-        return 1.0 + w.sum()
-
-    cfg = SimpleNamespace(lr=0.01, batch=3, show_progress=False)
-    history = _fit([w], loss_fn, windows, cfg, torch.Generator().manual_seed(0), 'test',
-                   steps=12, lr=0.01, cosine=True)
-    seen.append(float(w.detach()))
-    assert len(seen) == 13
-    assert len(history) == -(-12 // -(-windows // 3))
-    rates = -np.diff(seen)
-    expected = 0.01 * 0.5 * (1 + np.cos(np.pi * np.arange(12) / 12))
-    assert rates == pytest.approx(expected, rel=1e-6)
 
 
 def test_the_vae_trains_a_step_budget_at_any_number_of_frames(tiny_dataset, tmp_path):

@@ -14,9 +14,10 @@ Two ways to train the human part (`--training`):
   for `horizon` steps on its own predicted responses (fed back in torch, so the
   gradient flows back through the feedback), and the loss is the pose and
   response error over the whole free run (a multi-step loss, as in Venkatraman
-  et al. 2015 and Lambert et al. 2021 on compounding one-step errors). It runs
-  a fixed number of Adam steps, its learning rate decaying to zero (cosine), so
-  it is the same optimisation whatever the number of windows.
+  et al. 2015 and Lambert et al. 2021 on compounding one-step errors). Its
+  learning rate decays to zero (cosine) from 3e-4: at 1e-3 (this stage's first
+  setting) it was stable on the demo's windows but lost what the teacher-forced
+  stage had learnt on 4x as many.
 """
 
 import argparse
@@ -31,7 +32,7 @@ from guide_common import paper
 from guide_hppn import checkpoint
 from guide_hppn.data import load_episodes, make_windows, provenance, split_by_participant
 from guide_hppn.hppn import HPPN, HppnConfig
-from guide_hppn.training import batches, budget, device_of, progress, seed_everything
+from guide_hppn.training import batches, device_of, progress, seed_everything
 from guide_hppn.vae import encode_frames, load_vae
 
 TRAININGS = ('closed_loop', 'teacher_forced')
@@ -61,14 +62,12 @@ class TrainHppnConfig:
     """Std of noise added to the normalised response inputs while training (0: the paper)."""
     training: str = 'closed_loop'
     """How the human part is trained: 'closed_loop' (default) or 'teacher_forced' (paper)."""
-    closed_loop_steps: int = 400
-    """Adam steps of the closed-loop stage (closed_loop only), whatever the number of
-    windows. In epochs, 4x the data was 4x the steps, and at a fixed rate the stage
-    diverged there."""
+    closed_loop_epochs: int = 80
+    """Epochs of the closed-loop stage (closed_loop only)."""
     closed_loop_lr: float = 3e-4
     """Adam learning rate at the start of the closed-loop stage; it decays to 0 (cosine).
     At 1e-3 the first steps on 4x the demo's windows undid the teacher-forced stage
-    (closed-loop loss 3.3 against 1.2 at 3e-4)."""
+    (closed-loop loss 3.3 in the first epoch against 1.2 at 3e-4)."""
     warmup: int = 8
     """Recorded (teacher-forced) steps at the start of a closed-loop window, steps."""
     horizon: int = 40
@@ -96,25 +95,17 @@ def latents_of(vae, episodes):
     return [encode_frames(vae, e.depth[:, None]) for e in episodes]
 
 
-def _fit(module_params, loss_fn, n, cfg, gen, desc, epochs=None, steps=None, lr=None,
-         cosine=False, after_epoch=None):
-    """Run Adam over shuffled batches for `epochs` passes or exactly `steps` steps.
-
-    With `steps` the run is as long in optimiser steps whatever the number of
-    windows (its last pass may stop part-way), and the cosine decays over them.
-    Returns the mean loss of each pass.
-    """
-    epochs, steps = budget(n, cfg.batch, epochs, steps)
+def _fit(module_params, loss_fn, n, cfg, epochs, gen, desc, lr=None, cosine=False,
+         after_epoch=None):
     opt = torch.optim.Adam(module_params, lr=cfg.lr if lr is None else lr)
+    steps = epochs * math.ceil(n / cfg.batch)
     sched = (torch.optim.lr_scheduler.LambdaLR(
         opt, lambda k: 0.5 * (1.0 + math.cos(math.pi * min(k, steps) / steps)))
         if cosine else None)
-    history, done = [], 0
+    history = []
     for _ in progress(range(epochs), epochs, desc, cfg.show_progress):
-        total, count = 0.0, 0
+        total = 0.0
         for idx in batches(n, cfg.batch, gen):
-            if done == steps:
-                break
             loss = loss_fn(idx)
             opt.zero_grad()
             loss.backward()
@@ -122,10 +113,8 @@ def _fit(module_params, loss_fn, n, cfg, gen, desc, epochs=None, steps=None, lr=
             opt.step()
             if sched is not None:
                 sched.step()
-            done += 1
             total += loss.item() * len(idx)
-            count += len(idx)
-        history.append(total / count)
+        history.append(total / n)
         if after_epoch is not None:
             after_epoch()
     return history
@@ -237,10 +226,10 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
             val_hist.append(_validation_error(model, val, cfg))
 
     model.train()
-    robot_hist = _fit(list(model.robot.parameters()), robot_loss, len(t), cfg, gen,
-                      'hppn robot epochs', epochs=cfg.robot_epochs)
-    human_hist = _fit(list(model.human.parameters()), human_loss, len(t), cfg, gen,
-                      'hppn human epochs', epochs=cfg.human_epochs, after_epoch=score)
+    robot_hist = _fit(list(model.robot.parameters()), robot_loss, len(t), cfg,
+                      cfg.robot_epochs, gen, 'hppn robot epochs')
+    human_hist = _fit(list(model.human.parameters()), human_loss, len(t), cfg,
+                      cfg.human_epochs, gen, 'hppn human epochs', after_epoch=score)
     metrics = {'robot_loss': robot_hist, 'human_loss': human_hist, 'windows': len(t),
                'training': cfg.training}
     vae_ckpt = checkpoint.load_raw(cfg.vae, 'vae')
@@ -253,7 +242,7 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
                'seconds': time.perf_counter() - started,
                **({'validation_position_m': list(val_hist)} if val is not None else {})},
               data)
-    if cfg.training == 'closed_loop' and cfg.closed_loop_steps > 0:
+    if cfg.training == 'closed_loop' and cfg.closed_loop_epochs > 0:
         longest = max(e.steps for e in train_eps)
         length = min(cfg.warmup + cfg.horizon, longest)
         if length <= cfg.warmup:
@@ -265,7 +254,7 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
         metrics['closed_loop_loss'] = _fit(
             list(model.human.parameters()), lambda idx: _closed_loop_loss(model, cl, idx,
                                                                           run_cfg),
-            len(cl), cfg, gen, 'hppn closed-loop epochs', steps=cfg.closed_loop_steps,
+            len(cl), cfg, cfg.closed_loop_epochs, gen, 'hppn closed-loop epochs',
             lr=cfg.closed_loop_lr, cosine=True, after_epoch=score)
         metrics['closed_loop_windows'] = len(cl)
         metrics['closed_loop_window_steps'] = length
@@ -311,8 +300,8 @@ def main(argv=None):
                    help='robot part epochs')
     p.add_argument('--human-epochs', type=int, default=d.human_epochs,
                    help='human part teacher-forced epochs')
-    p.add_argument('--closed-loop-steps', type=int, default=d.closed_loop_steps,
-                   help='Adam steps of the human part closed-loop stage, at any data size')
+    p.add_argument('--closed-loop-epochs', type=int, default=d.closed_loop_epochs,
+                   help='human part closed-loop epochs')
     p.add_argument('--lr', type=float, default=d.lr,
                    help='Adam lr, robot part and teacher-forced stage')
     p.add_argument('--closed-loop-lr', type=float, default=d.closed_loop_lr,
@@ -344,7 +333,7 @@ def main(argv=None):
 
     cli.check_counts(p, a, at_least_one=('robot_epochs', 'human_epochs', 'batch', 'stride',
                                          'horizon', 'closed_loop_stride'),
-                     non_negative=('seed', 'closed_loop_steps', 'warmup'),
+                     non_negative=('seed', 'closed_loop_epochs', 'warmup'),
                      positive_floats=('lr', 'closed_loop_lr'))
     cli.check_data(p, a.data, [*a.held_out, *a.validation])
     cli.check_checkpoint(p, '--vae', a.vae, 'vae')
@@ -352,7 +341,7 @@ def main(argv=None):
     m = train_hppn(TrainHppnConfig(
         a.data, a.vae, a.out, a.robot_epochs, a.human_epochs, a.lr, a.batch,
         stride=a.stride, response_noise=a.response_noise, training=a.training,
-        closed_loop_steps=a.closed_loop_steps, closed_loop_lr=a.closed_loop_lr,
+        closed_loop_epochs=a.closed_loop_epochs, closed_loop_lr=a.closed_loop_lr,
         warmup=a.warmup, horizon=a.horizon, closed_loop_stride=a.closed_loop_stride,
         seed=a.seed, device=a.device, held_out=a.held_out, validation=a.validation,
         teacher_forced_out=a.teacher_forced_out, show_progress=not a.no_progress))
