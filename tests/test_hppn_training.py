@@ -59,7 +59,6 @@ def test_numpy_and_torch_agree_on_the_trained_checkpoint(tiny_models):
     assert disagreement_with_torch(tiny_models['hppn'], steps=100) < 1e-4
 
 
-
 def test_the_vae_trains_a_step_budget_at_any_number_of_frames(tiny_dataset, tmp_path):
     from guide_hppn.data import load_episodes, split_by_participant
     from guide_hppn.train_vae import TrainVaeConfig, train_vae
