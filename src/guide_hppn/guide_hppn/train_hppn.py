@@ -32,7 +32,7 @@ from guide_common import paper
 from guide_hppn import checkpoint
 from guide_hppn.data import load_episodes, make_windows, provenance, split_by_participant
 from guide_hppn.hppn import HPPN, HppnConfig
-from guide_hppn.training import batches, device_of, progress, seed_everything
+from guide_hppn.training import batches, budget, device_of, progress, seed_everything
 from guide_hppn.vae import encode_frames, load_vae
 
 TRAININGS = ('closed_loop', 'teacher_forced')
@@ -98,7 +98,7 @@ def latents_of(vae, episodes):
 def _fit(module_params, loss_fn, n, cfg, epochs, gen, desc, lr=None, cosine=False,
          after_epoch=None):
     opt = torch.optim.Adam(module_params, lr=cfg.lr if lr is None else lr)
-    steps = epochs * math.ceil(n / cfg.batch)
+    _, steps = budget(n, cfg.batch, epochs)
     sched = (torch.optim.lr_scheduler.LambdaLR(
         opt, lambda k: 0.5 * (1.0 + math.cos(math.pi * min(k, steps) / steps)))
         if cosine else None)
