@@ -75,6 +75,8 @@ def test_float32_stays_within_1e4_of_float64_over_100_steps(tiny_models, kernel)
 def test_the_torch_cell_kernel_is_the_numpy_step(hppn_path):
     numpy_kernel = NumpyHppn.load(hppn_path)
     torch_kernel = NumpyHppn.load(hppn_path, kernel='torch')
+    # torch.lstm_cell on the 64-unit human LSTM; the 8-unit robot LSTM stays numpy.
+    assert len(torch_kernel.human.torch_layers) == 2 and not torch_kernel.robot.torch_layers
     start = _starts(numpy_kernel, 8)
     policy = _policy(np.array([5, 40, 40, 2, 39, 17, 40, 40]))
     a = rollout(numpy_kernel, start, 40, policy=policy, keep_hidden=True)

@@ -7,10 +7,12 @@ torch.nn.LSTM (i, f, g, o). The sigmoid gates are computed as
 0.5 * tanh(x / 2) + 0.5 with the 1/2 folded into their weights at load, so one
 tanh covers all four gates of a layer.
 
-kernel='torch' runs each LSTM cell as one torch.lstm_cell call instead (the
-same equations on the same weights, gates and cell update fused in one
-kernel): at batch 512 in float32 that is about half the numpy cell's time
-(bench/bench_generation.py), which is what the CMA-ES simulator uses. The
+kernel='torch' runs the cells of each LSTM of at least TORCH_MIN_HIDDEN units
+as one torch.lstm_cell call instead (the same equations on the same weights,
+gates and cell update fused in one kernel): on the 64-unit human LSTM at batch
+256-512 in float32 that is about 25 % under the numpy cell's time, which is what
+the CMA-ES simulator uses. A torch call costs ~25 us more than numpy's few small
+operations, more than it saves on the 8-unit robot LSTM, which stays numpy. The
 arrays in and out stay numpy (shared memory, no copies of the inputs).
 """
 
@@ -21,17 +23,25 @@ from guide_hppn import checkpoint
 from guide_hppn.hppn import ACTION, HPPN, POSE_OUT, HppnConfig
 
 KERNELS = ('numpy', 'torch')
+TORCH_MIN_HIDDEN = 32
+"""kernel='torch' uses torch.lstm_cell for LSTMs of this many hidden units or more."""
 
 
 class _Lstm:
-    def __init__(self, sd, prefix, layers, dtype, kernel='numpy'):
+    def __init__(self, sd, prefix, layers, dtype, kernel='numpy', input_norm=None):
+        """input_norm (mean, std), float64: folded into layer 0, which then reads raw inputs."""
         self.layers = []
         self.torch_layers = []
         for k in range(layers):
             w_ih = sd[f'{prefix}.weight_ih_l{k}'].T.copy()
             w_hh = sd[f'{prefix}.weight_hh_l{k}'].T.copy()
             bias = sd[f'{prefix}.bias_ih_l{k}'] + sd[f'{prefix}.bias_hh_l{k}']
-            if kernel == 'torch':
+            if k == 0 and input_norm is not None:
+                # ((x - mean) / std) @ W = x @ (W / std) - (mean / std) @ W
+                mean, std = input_norm
+                bias = bias - (mean / std) @ w_ih
+                w_ih = w_ih / std[:, None]
+            if kernel == 'torch' and sd[f'{prefix}.weight_hh_l{k}'].shape[1] >= TORCH_MIN_HIDDEN:
                 self.torch_layers.append(tuple(torch.from_numpy(np.ascontiguousarray(
                     a, dtype=dtype)) for a in (w_ih.T, w_hh.T, bias)))
             n = w_hh.shape[0]
@@ -105,16 +115,24 @@ class NumpyHppn:
               model.state_dict().items()}
         self.config = model.config
         layers = self.config.layers
-        self.robot = _Lstm(sd, 'robot.lstm', layers, self.dtype, kernel)
-        self.human = _Lstm(sd, 'human.lstm', layers, self.dtype, kernel)
+        norm = {name: (sd[f'norm_{name}.mean'], sd[f'norm_{name}.std'])
+                for name in ('action', 'response', 'motion', 'pose', 'delta')}
+        # The normalisers are folded into the weights (in float64, then cast): the LSTMs
+        # read physical inputs and the heads write physical outputs, two fewer passes
+        # over the batch per input and output.
+        self.robot = _Lstm(sd, 'robot.lstm', layers, self.dtype, kernel, norm['action'])
+        both = tuple(np.concatenate([a, r]) for a, r in zip(norm['action'], norm['response']))
+        self.human = _Lstm(sd, 'human.lstm', layers, self.dtype, kernel, both)
+        self.robot_head = self._head(sd, 'robot.head', *norm['motion'])
+        self.human_head = self._head(sd, 'human.head',
+                                     *(np.concatenate([p, d]) for p, d in
+                                       zip(norm['pose'], norm['delta'])))
+
+    def _head(self, sd, prefix, mean, std):
+        """(W^T, b) of a linear head whose output y * std + mean is folded in."""
         cast = self.dtype.type
-        self.robot_head = (sd['robot.head.weight'].T.astype(cast),
-                           sd['robot.head.bias'].astype(cast))
-        self.human_head = (sd['human.head.weight'].T.astype(cast),
-                           sd['human.head.bias'].astype(cast))
-        self.norm = {name: (sd[f'norm_{name}.mean'].astype(cast),
-                            sd[f'norm_{name}.std'].astype(cast))
-                     for name in ('action', 'response', 'motion', 'pose', 'delta')}
+        return ((sd[f'{prefix}.weight'].T * std).astype(cast),
+                (sd[f'{prefix}.bias'] * std + mean).astype(cast))
 
     @classmethod
     def load(cls, path, dtype=np.float64, kernel='numpy'):
@@ -127,24 +145,19 @@ class NumpyHppn:
         """(B, 2), (B, 18), state -> motion (B, 3), pose (B, 3), next response (B, 18), state."""
         action = np.asarray(action, dtype=self.dtype).reshape(-1, ACTION)
         response = np.asarray(response).reshape(action.shape[0], -1)
-        mean, std = self.norm['action']
-        a = (action - mean) / std
-        mean, std = self.norm['response']
-        r = (response.astype(self.dtype) - mean) / std
         robot_state, human_state = state
-        h_r, robot_state = self.robot.step(a, robot_state)
-        h_h, human_state = self.human.step(np.concatenate([a, r], axis=1), human_state)
-        motion = h_r @ self.robot_head[0] + self.robot_head[1]
-        out = h_h @ self.human_head[0] + self.human_head[1]
-        mean, std = self.norm['motion']
-        motion = motion * std + mean
-        mean, std = self.norm['pose']
-        pose = out[:, :POSE_OUT] * std + mean
-        mean, std = self.norm['delta']
+        h_r, robot_state = self.robot.step(action, robot_state)
+        h_h, human_state = self.human.step(
+            np.concatenate([action, response.astype(self.dtype, copy=False)], axis=1),
+            human_state)
+        motion = h_r @ self.robot_head[0]
+        motion += self.robot_head[1]
+        out = h_h @ self.human_head[0]
+        out += self.human_head[1]
         # The residual is summed at the precision of the response given (float64 in the
         # simulator), so its rounding does not accumulate over an episode.
-        next_response = response + (out[:, POSE_OUT:] * std + mean)
-        return motion, pose, next_response, (robot_state, human_state)
+        next_response = response + out[:, POSE_OUT:]
+        return motion, out[:, :POSE_OUT], next_response, (robot_state, human_state)
 
     @staticmethod
     def hidden_values(state):

@@ -13,10 +13,11 @@ points in the predicted human frame, re-sliced every step); see
 immediate_goal().
 """
 
+import numba
 import numpy as np
 
 from guide_common import paper
-from guide_common.geometry import compose_poses, points_in_frame
+from guide_common.geometry import compose_poses
 from guide_policy.metrics import arc_length, resample
 
 GOAL_SPACING_M = 0.02
@@ -157,23 +158,98 @@ def goal_length(goal_xy):
     return arc_length(goal_xy)[..., -1]
 
 
+@numba.njit(cache=True, nogil=True)
+def _segment(s, spacing, base, last):
+    """Return the flat index of the segment holding arc length s (>= 0) of a goal at base."""
+    k = int(s / spacing)
+    return base + (k if k < last else last)
+
+
+@numba.njit(cache=True, nogil=True)
+def _clip_arc(s, length):
+    """Return s clipped to [0, length]; NaN gives 0: a non-finite input never leaves the goal."""
+    s = s if s >= 0.0 else 0.0
+    return s if s <= length else length
+
+
+@numba.njit(cache=True, nogil=True)
+def _project_one(offset, ux, uy, spacing, base, last, length, x, y, progress, max_advance,
+                 iterations):
+    """Return the new progress of one person at (x, y): Newton steps on the stretch ahead."""
+    low = _clip_arc(progress, length)
+    high = low + max_advance
+    high = high if high < length else length
+    s = low
+    for _ in range(iterations):
+        k = _segment(s, spacing, base, last)
+        s = offset[k] + x * ux[k] + y * uy[k]
+        # Written so that NaN (a non-finite pose) lands on low: never an index off the goal.
+        s = s if s >= low else low
+        s = s if s <= high else high
+    return s
+
+
+@numba.njit(cache=True, nogil=True)
+def _project(offset, ux, uy, spacing, base, last, length, xy, progress, max_advance,
+             iterations, out):
+    for e in range(xy.shape[0]):
+        out[e] = _project_one(offset, ux, uy, spacing, base[e], last[e], length[e], xy[e, 0],
+                              xy[e, 1], progress[e], max_advance, iterations)
+
+
+@numba.njit(cache=True, nogil=True)
+def _along(px, py, ux, uy, s0, spacing, base, last, length, s, out):
+    for e in range(s.shape[0]):
+        for j in range(s.shape[1]):
+            q = s[e, j]
+            q = _clip_arc(q, length[e])
+            k = _segment(q, spacing, base[e], last[e])
+            t = q - s0[k]
+            out[e, j, 0] = px[k] + t * ux[k]
+            out[e, j, 1] = py[k] + t * uy[k]
+
+
+@numba.njit(cache=True, nogil=True)
+def _immediate(px, py, ux, uy, s0, offset, spacing, base, last, length, pose, progress,
+               max_advance, iterations, step, out_points, out_progress):
+    """Run project, then along at progress + step, 2 step, ..., then points_in_frame, fused."""
+    for e in range(pose.shape[0]):
+        hx, hy = pose[e, 0], pose[e, 1]
+        s = _project_one(offset, ux, uy, spacing, base[e], last[e], length[e], hx, hy,
+                         progress[e], max_advance, iterations)
+        out_progress[e] = s
+        c, sn = np.cos(pose[e, 2]), np.sin(pose[e, 2])
+        for j in range(out_points.shape[1]):
+            q = s + step * (j + 1)
+            q = _clip_arc(q, length[e])
+            k = _segment(q, spacing, base[e], last[e])
+            t = q - s0[k]
+            ex = px[k] + t * ux[k] - hx
+            ey = py[k] + t * uy[k] - hy
+            out_points[e, j, 0] = c * ex + sn * ey
+            out_points[e, j, 1] = c * ey - sn * ex
+
+
 class GoalTrack:
     """Goals (B, N, 2), their points spacing_m apart along the path, ready for every step.
 
     Built once per batch of goals (an episode batch, a CMA-ES generation): each
     segment's start point, unit tangent and start arc length, flat over the batch,
     and each goal's length and last real segment (after it, a padded goal repeats its
-    end). A step is then index arithmetic on the rows of the active episodes, with
-    no copy of the goals. The points of a uniform goal are chords of exactly
-    spacing_m (the last one shorter), so the point at arc length s on segment k is
-    p_k + (s - s_k) u_k.
+    end). A step is then one compiled loop (numba) over the active episodes' rows,
+    with no copy of the goals: at batch 256 the immediate goal costs about a third
+    of the ~25 numpy operations it took as array code (bench/bench_metrics.py). The
+    points of a uniform goal are chords of exactly spacing_m (the last one shorter),
+    so the point at arc length s on segment k is p_k + (s - s_k) u_k. Arithmetic is
+    in the goals' dtype (float32 in the simulator, float64 on the robot).
     """
 
     def __init__(self, goal_xy, goal_length_m=None, spacing_m=GOAL_SPACING_M):
         goal_xy = np.asarray(goal_xy)
         dtype = np.result_type(goal_xy.dtype, np.float32)
         length = goal_length(goal_xy) if goal_length_m is None else np.asarray(goal_length_m)
-        self.length = length.astype(dtype, copy=False)
+        self.dtype = dtype
+        self.length = np.ascontiguousarray(length, dtype=dtype)
         self.batch, self.n = goal_xy.shape[:2]
         self.spacing = dtype.type(spacing_m)
         last = np.ceil(self.length / spacing_m - 1e-6).astype(np.int64) - 1
@@ -183,60 +259,61 @@ class GoalTrack:
         d = np.diff(goal_xy, axis=1, append=goal_xy[:, -1:]).reshape(-1, 2).astype(dtype)
         norm = np.hypot(d[:, 0], d[:, 1])
         unit = d / np.where(norm > 0, norm, 1.0)[:, None]
-        # Per segment, one flat array each (gathers of whole columns are the cheap ones):
-        # start point, unit tangent, start arc length, and offset = s0 - p . u, so the
-        # nearest point of segment k's line to q is at arc length offset_k + q . u_k.
+        # Per segment, one flat array each: start point, unit tangent, start arc length,
+        # and offset = s0 - p . u, so the nearest point of segment k's line to q is at arc
+        # length offset_k + q . u_k.
         self.px, self.py = flat[:, 0].copy(), flat[:, 1].copy()
         self.ux, self.uy = unit[:, 0].copy(), unit[:, 1].copy()
         self.s0 = np.tile(np.arange(self.n, dtype=dtype) * self.spacing, self.batch)
-        self.offset = self.s0 - (flat * unit).sum(axis=1)
+        self.offset = (self.s0 - (flat * unit).sum(axis=1)).astype(dtype)
 
     def _rows(self, rows):
         if rows is None:
             return self.base, self.last, self.length
+        rows = np.asarray(rows)
         return self.base[rows], self.last[rows], self.length[rows]
 
-    def _segment(self, s, base, last):
-        """Return the flat segment index (B, ...) holding arc lengths s (B, ...)."""
-        shape = (len(base),) + (1,) * (s.ndim - 1)
-        k = np.minimum((s / self.spacing).astype(np.int64), last.reshape(shape))
-        return k + base.reshape(shape)
+    def _array(self, a, shape_tail):
+        a = np.ascontiguousarray(a, dtype=self.dtype)
+        return a.reshape(a.shape[:1] + shape_tail) if shape_tail is not None else a
 
     def project(self, position_xy, progress_m, rows=None, max_advance_m=MAX_ADVANCE_M,
                 iterations=3):
         """Return the new progress (b,), m: see project_progress."""
         base, last, length = self._rows(rows)
-        if self.n < 2:
-            return np.zeros(len(base), self.length.dtype)
-        progress = np.minimum(np.asarray(progress_m, dtype=self.length.dtype), length)
-        reach = np.minimum(progress + max_advance_m, length)
-        position_xy = np.asarray(position_xy)
-        s = progress
-        for _ in range(iterations):
-            i = self._segment(s, base, last)
-            s = self.offset.take(i) + position_xy[:, 0] * self.ux.take(i) \
-                + position_xy[:, 1] * self.uy.take(i)
-            s = np.clip(s, progress, reach)
-        return s.astype(self.length.dtype, copy=False)
+        out = np.zeros(len(base), self.dtype)
+        if self.n >= 2:
+            _project(self.offset, self.ux, self.uy, self.spacing, base, last, length,
+                     self._array(position_xy, (2,)), self._array(progress_m, None),
+                     self.dtype.type(max_advance_m), int(iterations), out)
+        return out
 
     def along(self, s, rows=None):
         """Return the points (b, ..., 2) at arc lengths s (b, ...), m, clipped to the goal."""
         base, last, length = self._rows(rows)
-        s = np.clip(s, 0.0, length.reshape((len(base),) + (1,) * (s.ndim - 1)))
-        i = self._segment(s, base, last)
-        t = s - self.s0.take(i)
-        return np.stack([self.px.take(i) + t * self.ux.take(i),
-                         self.py.take(i) + t * self.uy.take(i)], axis=-1)
+        s = self._array(s, None)
+        flat = s.reshape(len(base), -1)
+        out = np.empty(flat.shape + (2,), self.dtype)
+        _along(self.px, self.py, self.ux, self.uy, self.s0, self.spacing, base, last, length,
+               flat, out)
+        return out.reshape(s.shape + (2,))
 
     def immediate(self, human_pose, progress_m, rows=None, spacing_m=IMMEDIATE_SPACING_M,
                   points=paper.GOAL_POINTS, max_advance_m=MAX_ADVANCE_M):
-        """Return the immediate goal (b, points, 2) and the new progress: see immediate_goal."""
-        human_pose = np.asarray(human_pose)
-        progress = self.project(human_pose[:, :2], progress_m, rows, max_advance_m)
-        query = progress[:, None] + spacing_m * np.arange(1, points + 1,
-                                                          dtype=self.length.dtype)
-        local = points_in_frame(human_pose, self.along(query, rows))
-        return local.astype(self.length.dtype, copy=False), progress
+        """Return the immediate goal (b, points, 2) and the new progress: see immediate_goal.
+
+        The points are points_in_frame(human_pose, along(progress + spacing_m k)),
+        k = 1..points, computed in one loop with the projection.
+        """
+        base, last, length = self._rows(rows)
+        pose = self._array(human_pose, (3,))
+        out = np.empty((len(base), points, 2), self.dtype)
+        progress = np.zeros(len(base), self.dtype)
+        _immediate(self.px, self.py, self.ux, self.uy, self.s0, self.offset, self.spacing,
+                   base, last, length, pose, self._array(progress_m, None),
+                   self.dtype.type(max_advance_m), 3, self.dtype.type(spacing_m), out,
+                   progress)
+        return out, progress
 
 
 def project_progress(goal_xy, position_xy, progress_m, goal_length_m=None,

@@ -14,6 +14,7 @@ The episode stops when the degree exceeds STOP_THRESHOLD (0.5), i.e. raw > 0 (to
 rounding: a zero policy never stops).
 """
 
+import numba
 import numpy as np
 
 from guide_common import paper
@@ -83,26 +84,89 @@ def apply(params, feature):
     return apply_stacked(w_t, b, feature)
 
 
+@numba.njit(cache=True, nogil=True)
+def _map_into(raw_l, raw_r, raw_stop, mid, half, lo, hi, one, wheels, stop, e):
+    """Write row e of map_action's outputs: the mapping's one definition (constants in dtype)."""
+    if np.isfinite(raw_l) and np.isfinite(raw_r) and np.isfinite(raw_stop):
+        wheels[e, 0] = min(max(mid + half * np.tanh(raw_l), lo), hi)
+        wheels[e, 1] = min(max(mid + half * np.tanh(raw_r), lo), hi)
+        # exp(-x) overflows to inf for very negative x, which gives the right 0.
+        stop[e] = one / (one + np.exp(-raw_stop))
+    else:
+        wheels[e, 0] = lo
+        wheels[e, 1] = lo
+        stop[e] = one
+
+
+@numba.njit(cache=True, nogil=True)
+def _map_rows(raw, mid, half, lo, hi, one, wheels, stop):
+    for e in range(raw.shape[0]):
+        _map_into(raw[e, 0], raw[e, 1], raw[e, 2], mid, half, lo, hi, one, wheels, stop, e)
+
+
+@numba.njit(cache=True, nogil=True)
+def _act_rows(w_t, b, candidate, hidden, goal, mid, half, lo, hi, one, wheels, stop):
+    n_hidden = hidden.shape[1]
+    for e in range(hidden.shape[0]):
+        c = candidate[e]
+        r0, r1, r2 = b[c, 0, 0], b[c, 0, 1], b[c, 0, 2]
+        for i in range(n_hidden):
+            v = hidden[e, i]
+            r0 += v * w_t[c, i, 0]
+            r1 += v * w_t[c, i, 1]
+            r2 += v * w_t[c, i, 2]
+        for j in range(goal.shape[1]):
+            v = goal[e, j]
+            r0 += v * w_t[c, n_hidden + j, 0]
+            r1 += v * w_t[c, n_hidden + j, 1]
+            r2 += v * w_t[c, n_hidden + j, 2]
+        _map_into(r0, r1, r2, mid, half, lo, hi, one, wheels, stop, e)
+
+
+def _mapping(dtype):
+    """Return the mapping's constants as scalars of dtype, so float32 stays float32."""
+    t = np.dtype(dtype).type
+    return (t(WHEEL_MID_RADPS), t(WHEEL_HALF_RADPS), t(paper.COLLECT_WHEEL_MIN_RADPS),
+            t(paper.COLLECT_WHEEL_MAX_RADPS), t(1.0))
+
+
 def map_action(raw):
     """Return wheel speeds (..., 2), rad/s (left, right), and stop degrees (...) of raw (..., 3).
 
     Wheels: WHEEL_MID_RADPS + WHEEL_HALF_RADPS x tanh(raw), clipped to the
     collection range for rounding; never outside 2.5-5 rad/s. Stop degree:
     1 / (1 + exp(-raw)). A non-finite raw action maps to the slowest wheel
-    speeds and stop degree 1: a broken policy stops.
+    speeds and stop degree 1: a broken policy stops. Computed in raw's float
+    dtype (at least float32), one compiled loop over the rows.
     """
     raw = np.asarray(raw)
+    if raw.shape[-1:] != (ACTION_SIZE,):
+        raise ValueError(f'a raw action has {ACTION_SIZE} values, not shape {raw.shape}')
     dtype = np.result_type(raw.dtype, np.float32)
-    raw = raw.astype(dtype, copy=False)
-    bad = ~np.all(np.isfinite(raw), axis=-1)
-    wheels = WHEEL_MID_RADPS + WHEEL_HALF_RADPS * np.tanh(raw[..., :2])
-    wheels = np.clip(wheels, paper.COLLECT_WHEEL_MIN_RADPS, paper.COLLECT_WHEEL_MAX_RADPS)
-    # exp(-x) overflows to inf for very negative x, which gives the right 0.
-    with np.errstate(over='ignore'):
-        stop = 1.0 / (1.0 + np.exp(-raw[..., 2]))
-    wheels = np.where(bad[..., None], dtype.type(paper.COLLECT_WHEEL_MIN_RADPS), wheels)
-    stop = np.where(bad, dtype.type(1.0), stop)
-    return wheels.astype(dtype, copy=False), stop.astype(dtype, copy=False)
+    flat = np.ascontiguousarray(raw, dtype=dtype).reshape(-1, ACTION_SIZE)
+    wheels = np.empty((len(flat), 2), dtype)
+    stop = np.empty(len(flat), dtype)
+    _map_rows(flat, *_mapping(dtype), wheels, stop)
+    return wheels.reshape(raw.shape[:-1] + (2,)), stop.reshape(raw.shape[:-1])
+
+
+def act_rows(w_t, b, candidate, hidden, goal_points):
+    """Return wheels (E, 2) rad/s and stop degrees (E,) of E rows, each by its own candidate.
+
+    w_t, b: stack() of P candidates; candidate (E,): whose row; hidden (E, 144) and
+    goal_points (E, 16, 2): the features. The same as features(), apply() with row e's
+    weights and map_action(), fused into one compiled loop (the CMA-ES simulator's
+    step: no copy of each row's weights, no feature array); float32 in, float32 out.
+    """
+    hidden = np.ascontiguousarray(hidden, dtype=w_t.dtype)
+    goal = np.ascontiguousarray(goal_points, dtype=w_t.dtype).reshape(len(hidden), -1)
+    if hidden.shape[1] + goal.shape[1] != FEATURE_SIZE:
+        raise ValueError('hidden must be (E, 144) and goal points (E, 16, 2)')
+    wheels = np.empty((len(hidden), 2), w_t.dtype)
+    stop = np.empty(len(hidden), w_t.dtype)
+    _act_rows(w_t, b, np.asarray(candidate, dtype=np.int64), hidden, goal,
+              *_mapping(w_t.dtype), wheels, stop)
+    return wheels, stop
 
 
 def should_stop(stop_degree):

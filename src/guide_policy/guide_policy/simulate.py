@@ -7,7 +7,8 @@ next 16 points in the predicted human frame, and the HPPN (closed loop, its own
 responses fed back) says where the robot and the person go. An episode ends at
 the policy's stop or at the 100-step cap. Everything is batched: one CMA-ES
 generation (32 candidates x 16 goals = 512 episodes) is one rollout call, its
-32 policies one batched matmul per step, and stopped episodes leave the batch.
+32 policies one batched matrix-vector product per step (one compiled loop over the
+episodes, each with its own candidate's weights), and stopped episodes leave the batch.
 """
 
 from concurrent.futures import ProcessPoolExecutor
@@ -83,29 +84,32 @@ def score(run: Rollout, goals_local, goal_index, start_pose) -> Scores:
     """
     path = relative_poses(start_pose[:, None, :], run.human_pose)[..., :2]
     points = run.length + 1
-    frechet = metrics.frechet_distance_batch(goals_local, path, points, goal_index)
+    # In float32, half the table's bytes: ~1e-6 m off the float64 distance, 1e-4 in a reward.
+    frechet = metrics.frechet_distance_batch(np.asarray(goals_local, np.float32),
+                                             path.astype(np.float32), points, goal_index)
     speed = metrics.path_speed(path, paper.STEP_S)
     sparc = metrics.spectral_arc_length_batch(speed, 1.0 / paper.STEP_S, run.length)
     return Scores(rewards.completion_time_s(run.length), frechet.astype(np.float64), sparc,
                   run.stopped.copy(), run.length.copy())
 
 
-def population_policy(params, goals_world, candidate):
+def population_policy(params, goals_world, goal_of_episode, candidate):
     """Return the rollout callback for P linear candidates, each on its own episodes.
 
-    params (P, 531); goals_world (B, N, 2) placed goals; candidate (B,): whose episode.
-    One matmul per step over all active episodes with each row's own weights.
+    params (P, 531); goals_world (G, N, 2) placed goals; goal_of_episode (B,) and
+    candidate (B,): each episode's goal and whose episode it is. The candidates share
+    the G placed goals (one GoalTrack of G goals, not of B). One compiled loop per step
+    over all active episodes, each row with its own candidate's weights
+    (linear_policy.act_rows).
     """
     w_t, b = linear_policy.stack(params, np.float32)
     track = goal_paths.GoalTrack(np.asarray(goals_world, dtype=np.float32))
-    progress = np.zeros(track.batch, np.float32)
+    progress = np.zeros(len(goal_of_episode), np.float32)
 
     def policy(k, idx, hidden, robot, human, response):
-        points, progress[idx] = track.immediate(human, progress[idx], rows=idx)
-        feature = linear_policy.features(hidden.astype(np.float32, copy=False), points)
-        cand = candidate[idx]
-        raw = np.matmul(feature[:, None, :], w_t[cand])[:, 0] + b[cand, 0]
-        wheels, stop = linear_policy.map_action(raw)
+        points, progress[idx] = track.immediate(human.astype(np.float32), progress[idx],
+                                                rows=goal_of_episode[idx])
+        wheels, stop = linear_policy.act_rows(w_t, b, candidate[idx], hidden, points)
         return wheels, linear_policy.should_stop(stop)
     return policy
 
@@ -140,10 +144,11 @@ def run_generation(model: NumpyHppn, bank: StartBank, params, goals_local, start
     p, g = len(params), len(goals_local)
     goal_index = np.tile(np.arange(g), p)
     start = bank.starts(model, np.tile(start_index, p))
-    goals_world = goal_paths.place(goals_local[goal_index], start.human_pose)
+    # Every candidate runs the same G (goal, start) pairs: the goals are placed once.
+    goals_world = goal_paths.place(goals_local, start.human_pose[:g])
     candidate = np.repeat(np.arange(p), g)
     run = rollout(model, start, steps,
-                  policy=population_policy(params, goals_world, candidate))
+                  policy=population_policy(params, goals_world, goal_index, candidate))
     scores = score(run, goals_local, goal_index, start.human_pose)
     fitness = scores.reward(reward_name).reshape(p, g).mean(axis=1)
     return fitness, scores, run

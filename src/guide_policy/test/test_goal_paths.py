@@ -4,11 +4,13 @@ import numpy as np
 import pytest
 
 from guide_common import paper
+from guide_common.geometry import points_in_frame
 from guide_policy.goal_paths import (
     GOAL_SPACING_M,
     IMMEDIATE_SPACING_M,
     MAX_ADVANCE_M,
     TRAIN_MAX_CURVATURE_PER_M,
+    GoalTrack,
     goal_length,
     immediate_goal,
     place,
@@ -190,3 +192,36 @@ def test_uniform_goal_makes_any_polyline_usable():
     b, pb = immediate_goal(dense, pose, np.array([1.0]))
     assert pa == pytest.approx(pb, abs=5e-3)
     assert a == pytest.approx(b, abs=1e-2)
+
+
+@pytest.mark.parametrize('dtype', [np.float32, np.float64])
+def test_the_fused_immediate_goal_is_project_then_along_then_points_in_frame(dtype):
+    rng = np.random.default_rng(3)
+    goals = place(random_goal_paths(rng, 6), rng.normal(size=(6, 3))).astype(dtype)
+    track = GoalTrack(goals)
+    rows = np.array([1, 4, 4, 0, 5])
+    poses = np.concatenate([goals[rows, 50] + rng.normal(scale=0.1, size=(5, 2)),
+                            rng.uniform(-3, 3, size=(5, 1))], axis=1).astype(dtype)
+    progress = np.array([0.8, 0.9, 3.9, 0.0, 1.2], dtype)
+    points, new = track.immediate(poses, progress, rows=rows)
+    assert points.dtype == dtype and new.dtype == dtype
+    np.testing.assert_array_equal(new, track.project(poses[:, :2], progress, rows=rows))
+    ahead = new[:, None] + IMMEDIATE_SPACING_M * np.arange(1, paper.GOAL_POINTS + 1)
+    expected = points_in_frame(poses, track.along(ahead.astype(dtype), rows=rows))
+    np.testing.assert_allclose(points, expected, atol=1e-5 if dtype == np.float32 else 1e-12)
+    # Past the end every point is the end, seen from the person.
+    end = points_in_frame(poses[2:3], goals[4:5, -1][:, None])[0, 0]
+    np.testing.assert_allclose(points[2, -1], end, atol=1e-5)
+
+
+def test_a_non_finite_pose_or_progress_never_indexes_off_the_goal():
+    goals = place(random_goal_paths(np.random.default_rng(4), 3), np.zeros((3, 3)))
+    track = GoalTrack(goals)
+    poses = np.array([[np.nan, 0.0, 0.0], [1.0, np.inf, 0.0], [1.0, 0.0, 0.0]])
+    progress = np.array([0.5, 0.5, np.nan])
+    points, new = track.immediate(poses, progress)
+    # The progress stays on the goal (where it was, or the start for a NaN progress) ...
+    assert new.tolist()[:2] == [0.5, 0.5] and 0.0 <= new[2] <= MAX_ADVANCE_M
+    # ... and a person nowhere sees a goal nowhere (a non-finite feature: the policy stops).
+    assert not np.isfinite(points[0]).any() and np.isfinite(points[2]).all()
+    assert track.project(np.array([[1.0, 0.0]]), np.array([-2.0]), rows=[0])[0] >= 0.0

@@ -66,12 +66,40 @@ def test_map_action_returns_the_float_dtype_of_its_input(dtype, want):
     assert wheels[1] == pytest.approx(3.75 + 1.25 * np.tanh([1.0, -1.0]), rel=1e-3)
 
 
-def test_map_action_computes_float32_in_float32():
+def test_map_action_in_float32_is_numpys_float32_to_two_ulps():
     rng = np.random.default_rng(16)
     raw = rng.normal(scale=2.0, size=(2000, 3)).astype(np.float32)
     wheels, stop = lp.map_action(raw)
-    np.testing.assert_array_equal(wheels, 3.75 + 1.25 * np.tanh(raw[:, :2]))
-    np.testing.assert_array_equal(stop, 1.0 / (1.0 + np.exp(-raw[:, 2])))
+    assert wheels.dtype == np.float32 and stop.dtype == np.float32
+    # Compiled tanhf / expf against numpy's vectorised float32 ones: the last bits may differ.
+    np.testing.assert_array_max_ulp(wheels, 3.75 + 1.25 * np.tanh(raw[:, :2]), maxulp=2)
+    np.testing.assert_array_max_ulp(stop, 1.0 / (1.0 + np.exp(-raw[:, 2])), maxulp=2)
+
+
+def test_act_rows_is_features_apply_and_map_action_with_each_rows_weights():
+    rng = np.random.default_rng(17)
+    params = rng.normal(scale=0.1, size=(5, 531))
+    w_t, b = lp.stack(params)
+    candidate = np.array([0, 0, 3, 1, 4, 4, 2])
+    hidden = rng.normal(size=(7, 144)).astype(np.float32)
+    goal = rng.normal(size=(7, 16, 2)).astype(np.float32)
+    goal[5, 3, 0] = np.nan
+    wheels, stop = lp.act_rows(w_t, b, candidate, hidden, goal)
+    assert wheels.dtype == np.float32 and stop.dtype == np.float32
+    raw = np.stack([lp.apply(params[c][None], lp.features(hidden[e], goal[e])[None, None])[0, 0]
+                    for e, c in enumerate(candidate)])
+    want_wheels, want_stop = lp.map_action(raw)
+    np.testing.assert_allclose(wheels, want_wheels, atol=1e-5)
+    np.testing.assert_allclose(stop, want_stop, atol=1e-5)
+    # A non-finite feature stops that row only.
+    assert stop[5] == 1.0 and np.all(stop[[0, 1, 2, 3, 4, 6]] < 1.0)
+    with pytest.raises(ValueError, match='hidden must be'):
+        lp.act_rows(w_t, b, candidate, hidden[:, :100], goal)
+
+
+def test_map_action_wants_three_raw_values():
+    with pytest.raises(ValueError, match='3 values'):
+        lp.map_action(np.zeros((4, 2)))
 
 
 def test_map_action_does_not_warn_when_exp_overflows():
