@@ -7,7 +7,10 @@
 - one at a time: the obvious loop over episodes and steps (float64 numpy step at batch 1,
   the same policy and goal slicing per episode); timed on a subset and scaled to 512;
 - floor: the same number of float32 LSTM gate matmuls and activations alone, at the same
-  batch and steps.
+  batch and steps, in one process at numpy's default BLAS threads (two here; at these
+  sizes barely faster than one: 0.075 against 0.083 s when measured).
+Times are the best of several runs (the batched one's median is reported too): the
+machine's own cost with the least disturbance from whatever shares the cores.
 The candidates never stop (their stop bias is very negative), so every episode runs the
 full 100 steps: the worst case. Weights: the HPPN checkpoint given as the first argument
 (default runs/demo/hppn.pt when it exists), else random weights (the cost does not
@@ -34,6 +37,7 @@ from guide_policy.simulate import Generations, StartBank
 STEPS = paper.EPISODE_CAP_STEPS
 P, G = paper.CMA_POPULATION, paper.CMA_PATHS_PER_CANDIDATE
 ONE_AT_A_TIME_EPISODES = 8
+BATCHED_REPEATS = 15
 
 
 def hppn_checkpoint():
@@ -93,13 +97,19 @@ def floor(model32, batch):
                 x = t[:, 3 * n:] * np.tanh(t[:, n:2 * n])
 
 
-def timed(fn, repeat=3):
-    best = np.inf
+def timings(fn, repeat):
+    """Return the wall times, s, of repeat calls of fn."""
+    out = []
     for _ in range(repeat):
         t = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+        out.append(time.perf_counter() - t)
+    return np.array(out)
+
+
+def timed(fn, repeat=3):
+    """Return the best of repeat wall times, s: the machine's own cost, least disturbed."""
+    return float(timings(fn, repeat).min())
 
 
 def main():
@@ -118,16 +128,22 @@ def main():
 
         def batched(run=two):
             result['fit'], result['scores'] = run(params, goals, starts, 'g_plus_h')
-        t_batched = timed(batched)
-        t_one_process = timed(lambda: batched(one))
+        # Two processes share two cores with whatever else runs: the spread is wide, so
+        # the best of many and their median are both kept.
+        batched_runs = timings(batched, BATCHED_REPEATS)
+        t_batched = float(batched_runs.min())
+        t_one_process = timed(lambda: batched(one), 5)
     steps_run = float(result['scores'].steps.mean())
+    # The first call in this process loads the float64 compiled kernels: not timed.
+    one_at_a_time(model64, bank, params, goals, starts, 1)
     t_one = timed(lambda: one_at_a_time(model64, bank, params, goals, starts,
                                         ONE_AT_A_TIME_EPISODES), repeat=1)
     t_one_gen = t_one * (P * G) / ONE_AT_A_TIME_EPISODES
-    t_floor = timed(lambda: floor(model32, P * G))
+    t_floor = timed(lambda: floor(model32, P * G), 5)
     figures = {
         'weights': source, 'episodes': P * G, 'steps_per_episode': steps_run,
-        'batched_s': t_batched, 'batched_one_process_s': t_one_process,
+        'batched_s': t_batched, 'batched_median_s': float(np.median(batched_runs)),
+        'batched_one_process_s': t_one_process,
         'one_at_a_time_s': t_one_gen, 'floor_s': t_floor,
         'batched_episodes_per_s': P * G / t_batched,
         'one_at_a_time_episodes_per_s': P * G / t_one_gen,
@@ -135,21 +151,25 @@ def main():
         'floor_speedup_over_one_at_a_time': t_one_gen / t_floor,
         'batched_over_floor': t_batched / t_floor,
         'paper_219_generations_s': 219 * t_batched,
+        'paper_219_generations_median_s': 219 * float(np.median(batched_runs)),
     }
     print(f'bench_generation: one generation of {P} x {G} = {P * G} episodes x '
           f'{steps_run:.0f} steps ({source}), two cores')
     print(f'  batched (Generations, float32, 2 worker processes): {t_batched:.3f} s '
-          f'({figures["batched_episodes_per_s"]:.0f} episodes/s); in one process: '
+          f'({figures["batched_episodes_per_s"]:.0f} episodes/s; best of {BATCHED_REPEATS}, '
+          f'median {figures["batched_median_s"]:.3f} s); in one process: '
           f'{t_one_process:.3f} s')
     print(f'  one episode at a time (float64, batch 1; {ONE_AT_A_TIME_EPISODES} episodes '
           f'timed, scaled to {P * G}): {t_one_gen:.1f} s '
           f'({figures["one_at_a_time_episodes_per_s"]:.1f} episodes/s)')
-    print(f'  floor (float32 gate matmuls + activations alone): {t_floor:.3f} s, itself '
+    print(f"  floor (float32 gate matmuls + activations alone, one process, numpy's "
+          f'default BLAS threads): {t_floor:.3f} s, itself '
           f'{figures["floor_speedup_over_one_at_a_time"]:.0f}x the one-at-a-time loop')
     print(f'  batched / one at a time: {figures["speedup_over_one_at_a_time"]:.0f}x faster '
           f'(target >= 300x); batched / floor: {figures["batched_over_floor"]:.2f}x '
           f"(target <= 2x); the paper's 219 generations: "
-          f'{figures["paper_219_generations_s"]:.0f} s (target <= 30 s)')
+          f'{figures["paper_219_generations_s"]:.0f} s (target <= 30 s; at the median '
+          f'{figures["paper_219_generations_median_s"]:.0f} s)')
     print(json.dumps(figures))
 
 

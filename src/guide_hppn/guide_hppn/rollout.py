@@ -115,11 +115,13 @@ def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Po
         raise ValueError('give exactly one action source: actions or policy')
     b = len(start)
     lengths = np.full(b, steps) if lengths is None else np.minimum(np.asarray(lengths), steps)
-    robot = np.empty((b, steps + 1, 3))
-    human = np.empty((b, steps + 1, 3))
-    response = np.empty((b, steps + 1, start.response.shape[1]))
-    action_out = np.zeros((b, steps, 2))
-    hidden = np.empty((b, steps + 1, 144), np.float32) if keep_hidden else None
+    # Time-major while running (each step writes one contiguous block), batch-major views
+    # out: the arrays below are (T + 1, B, ...) and the Rollout's are their transposes.
+    robot = np.empty((steps + 1, b, 3))
+    human = np.empty((steps + 1, b, 3))
+    response = np.empty((steps + 1, b, start.response.shape[1]))
+    action_out = np.zeros((steps, b, 2))
+    hidden = np.empty((steps + 1, b, 144), np.float32) if keep_hidden else None
     stopped = np.zeros(b, bool)
     length = lengths.copy()
 
@@ -128,23 +130,23 @@ def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Po
     r = np.asarray(start.response, dtype=np.float64)
     pose_r = np.asarray(start.robot_pose, dtype=np.float64)
     pose_h = np.asarray(start.human_pose, dtype=np.float64)
-    robot[:, 0], human[:, 0], response[:, 0] = pose_r, pose_h, r
+    robot[0], human[0], response[0] = pose_r, pose_h, r
     final_state = [np.empty_like(a) for part in state for a in part]
 
     def finish(rows, k):
         """Episodes at rows (positions in the compact batch) end at boundary k."""
         ids = idx[rows]
-        robot[ids, k:] = pose_r[rows, None]
-        human[ids, k:] = pose_h[rows, None]
-        response[ids, k:] = r[rows, None]
+        robot[k:, ids] = pose_r[rows]
+        human[k:, ids] = pose_h[rows]
+        response[k:, ids] = r[rows]
         if hidden is not None:
-            hidden[ids, k + 1:] = hidden[ids, k][:, None]
+            hidden[k + 1:, ids] = hidden[k, ids]
         for dst, src in zip(final_state, (a for part in state for a in part)):
             dst[:, ids] = src[:, rows]
 
     for k in range(steps + 1):
         if hidden is not None:
-            hidden[idx, k] = model.hidden_values(state)
+            hidden[k, idx] = model.hidden_values(state)
         ended = length[idx] <= k
         if policy is not None and k < steps:
             a, stop = policy(k, idx, model.hidden_values(state), pose_r, pose_h, r)
@@ -163,7 +165,7 @@ def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Po
                 a = a[keep]
         if k == steps or len(idx) == 0:
             break
-        action_out[idx, k] = a
+        action_out[k, idx] = a
         motion, rel, nxt, state = model.step(a, r, state)
         pose_r = compose_poses(pose_r, motion.astype(np.float64))
         pose_h = compose_poses(pose_r, rel.astype(np.float64))
@@ -171,10 +173,14 @@ def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Po
             r = np.asarray(responses[idx, k + 1], dtype=np.float64)
         else:
             r = nxt.astype(np.float64)
-        robot[idx, k + 1], human[idx, k + 1], response[idx, k + 1] = pose_r, pose_h, r
+        robot[k + 1, idx], human[k + 1, idx], response[k + 1, idx] = pose_r, pose_h, r
+    rows = np.arange(b)
     final = Start(((final_state[0], final_state[1]), (final_state[2], final_state[3])),
-                  response[np.arange(b), length], robot[np.arange(b), length],
-                  human[np.arange(b), length])
+                  response[length, rows], robot[length, rows], human[length, rows])
+    robot, human, response, action_out = (np.swapaxes(a, 0, 1) for a in
+                                          (robot, human, response, action_out))
+    if hidden is not None:
+        hidden = np.swapaxes(hidden, 0, 1)
     return Rollout(robot, human, relative_poses(robot, human), response, action_out, hidden,
                    length, stopped, final)
 

@@ -231,7 +231,9 @@ def path_speed(path_xy, step_s):
 
 
 def _nfft(n, pad_level):
-    return int(2 ** (int(np.ceil(np.log2(max(n, 1)))) + pad_level))
+    """Return the padded FFT length(s) 2 ** (ceil(log2 n) + pad_level) of lengths n (>= 1)."""
+    n = np.maximum(np.asarray(n, dtype=np.int64), 1)
+    return np.left_shift(1, (np.ceil(np.log2(n)).astype(np.int64) + pad_level))
 
 
 def spectral_arc_length(speed, fs, pad_level=SPARC_PAD_LEVEL, fc_hz=SPARC_FC_HZ,
@@ -261,9 +263,11 @@ def spectral_arc_length_batch(speeds, fs, lengths=None, pad_level=SPARC_PAD_LEVE
     """Return SPARC (B,) of speed profiles (B, T), of which lengths (B,) samples are valid.
 
     The same as spectral_arc_length row by row; rows with the same padded FFT
-    length are transformed together.
+    length are transformed together. float32 speeds are transformed in float32 (the
+    CMA-ES reward: ~1e-6 off float64), anything else in float64; the result is float64.
     """
-    speeds = np.asarray(speeds, dtype=np.float64)
+    speeds = np.asarray(speeds)
+    speeds = speeds.astype(np.result_type(speeds.dtype, np.float32), copy=False)
     if speeds.ndim != 2:
         raise ValueError('speeds must be (B, T)')
     batch, t = speeds.shape
@@ -271,16 +275,16 @@ def spectral_arc_length_batch(speeds, fs, lengths=None, pad_level=SPARC_PAD_LEVE
     if np.any(lengths < 0) or np.any(lengths > t):
         raise ValueError('lengths must be within 0..T')
     valid = np.arange(t)[None, :] < lengths[:, None]
-    speeds = np.where(valid, speeds, 0.0)
+    speeds = np.where(valid, speeds, speeds.dtype.type(0))
     if not np.all(np.isfinite(speeds)):
         raise ValueError('speeds must be finite')
     out = np.zeros(batch)
     moving = np.abs(speeds.sum(axis=1)) > SPARC_STILL_MPS * np.maximum(lengths, 1)
-    nffts = np.array([_nfft(n, pad_level) for n in lengths])
+    nffts = _nfft(lengths, pad_level)
     f_top = min(fc_hz, fs / 2.0)
     for nfft in np.unique(nffts[moving]):
         rows = np.flatnonzero(moving & (nffts == nfft))
-        f = np.arange(nfft // 2 + 1) * (fs / nfft)
+        f = (np.arange(nfft // 2 + 1) * (fs / nfft)).astype(speeds.dtype)
         keep = f <= f_top + 1e-12 * fs
         mag = np.abs(np.fft.rfft(speeds[rows], n=nfft, axis=1))[:, keep]
         mag /= mag[:, :1]

@@ -84,10 +84,10 @@ def score(run: Rollout, goals_local, goal_index, start_pose) -> Scores:
     """
     path = relative_poses(start_pose[:, None, :], run.human_pose)[..., :2]
     points = run.length + 1
-    # In float32, half the table's bytes: ~1e-6 m off the float64 distance, 1e-4 in a reward.
+    # Both in float32, half the bytes: ~1e-6 m and ~1e-6 off float64, ~1e-4 in a reward.
     frechet = metrics.frechet_distance_batch(np.asarray(goals_local, np.float32),
                                              path.astype(np.float32), points, goal_index)
-    speed = metrics.path_speed(path, paper.STEP_S)
+    speed = metrics.path_speed(path, paper.STEP_S).astype(np.float32)
     sparc = metrics.spectral_arc_length_batch(speed, 1.0 / paper.STEP_S, run.length)
     return Scores(rewards.completion_time_s(run.length), frechet.astype(np.float64), sparc,
                   run.stopped.copy(), run.length.copy())

@@ -259,14 +259,21 @@ def test_the_stillness_threshold_scales_with_the_number_of_samples():
     assert spectral_arc_length(np.full(100, 2e-9), 4.0) < 0.0
 
 
-def test_sparc_batch_computes_in_float64_and_takes_float_lengths():
+def test_sparc_batch_computes_float32_in_float32_and_takes_float_lengths():
     rng = np.random.default_rng(16)
     speeds = np.abs(rng.normal(size=(3, 40))) + 0.1
     want = spectral_arc_length_batch(speeds, 4.0, [40, 30, 20])
-    np.testing.assert_array_equal(
-        spectral_arc_length_batch(speeds.astype(np.float32), 4.0, [40, 30, 20]),
-        spectral_arc_length_batch(speeds.astype(np.float32).astype(np.float64), 4.0,
-                                  [40, 30, 20]))
+    as64 = spectral_arc_length_batch(speeds.astype(np.float32).astype(np.float64), 4.0,
+                                     [40, 30, 20])
+    got32 = spectral_arc_length_batch(speeds.astype(np.float32), 4.0, [40, 30, 20])
+    assert got32.dtype == np.float64
+    # float32 arithmetic: close to the float64 result of the same inputs, but not it.
+    np.testing.assert_allclose(got32, as64, atol=1e-5)
+    assert not np.array_equal(got32, as64)
+    # Integers are taken in float64.
+    ints = np.array([[1, 2, 3, 2, 1] * 8])
+    np.testing.assert_array_equal(spectral_arc_length_batch(ints, 4.0),
+                                  spectral_arc_length_batch(ints.astype(np.float64), 4.0))
     np.testing.assert_array_equal(spectral_arc_length_batch(speeds, 4.0, np.array([40.0, 30.0,
                                                                                    20.0])), want)
 
