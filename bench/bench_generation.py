@@ -6,6 +6,8 @@
   for reference in one process (all 512 episodes in one rollout);
 - one at a time: the obvious loop over episodes and steps (float64 numpy step at batch 1,
   the same policy and goal slicing per episode); timed on a subset and scaled to 512;
+  the target's ratio is against this, the fastest batch-1 loop here (the live node's);
+  the same loop stepping the torch HPPN module itself is timed beside it;
 - floor: the same number of float32 LSTM gate matmuls and activations alone, at the same
   batch and steps, in one process at numpy's default BLAS threads (two here; at these
   sizes barely faster than one: 0.075 against 0.083 s when measured).
@@ -79,6 +81,32 @@ def one_at_a_time(model64, bank, params, goals, starts, episodes):
             human = compose_poses(robot, rel)
 
 
+def one_at_a_time_torch(hppn, bank, model64, params, goals, starts, episodes):
+    """Run the same loop with the torch HPPN itself stepping (HPPN.step, batch 1, float32).
+
+    The plain PyTorch way: the trained module called once per episode step.
+    """
+    w, b = linear_policy.unflatten(params)
+    with torch.no_grad():
+        for e in range(episodes):
+            cand, g = e // G, e % G
+            start = bank.starts(model64, [starts[g]])
+            track = goal_paths.GoalTrack(goal_paths.place(goals[g][None], start.human_pose))
+            progress = np.zeros(1)
+            state, r = None, torch.as_tensor(start.response, dtype=torch.float32)
+            hidden = np.zeros((1, paper.HIDDEN_SIZE))
+            robot, human = start.robot_pose, start.human_pose
+            for _ in range(STEPS):
+                points, progress = track.immediate(human, progress)
+                raw = linear_policy.features(hidden, points) @ w[cand].T + b[cand]
+                wheels, _ = linear_policy.map_action(raw)
+                motion, rel, r, state = hppn.step(torch.as_tensor(wheels, dtype=torch.float32),
+                                                  r, state)
+                hidden = HPPN.hidden_values(state).numpy()
+                robot = compose_poses(robot, motion.numpy())
+                human = compose_poses(robot, rel.numpy())
+
+
 def floor(model32, batch):
     """Run the gate matmuls and activations alone, float32, at batch for STEPS steps."""
     rng = np.random.default_rng(0)
@@ -139,6 +167,10 @@ def main():
     t_one = timed(lambda: one_at_a_time(model64, bank, params, goals, starts,
                                         ONE_AT_A_TIME_EPISODES), repeat=1)
     t_one_gen = t_one * (P * G) / ONE_AT_A_TIME_EPISODES
+    hppn = checkpoint.build(ckpt, 'hppn', HPPN, HppnConfig, source).eval()
+    t_torch = timed(lambda: one_at_a_time_torch(hppn, bank, model64, params, goals, starts,
+                                                ONE_AT_A_TIME_EPISODES), repeat=1)
+    t_torch_gen = t_torch * (P * G) / ONE_AT_A_TIME_EPISODES
     t_floor = timed(lambda: floor(model32, P * G), 5)
     figures = {
         'weights': source, 'episodes': P * G, 'steps_per_episode': steps_run,
@@ -147,7 +179,9 @@ def main():
         'one_at_a_time_s': t_one_gen, 'floor_s': t_floor,
         'batched_episodes_per_s': P * G / t_batched,
         'one_at_a_time_episodes_per_s': P * G / t_one_gen,
+        'one_at_a_time_torch_s': t_torch_gen,
         'speedup_over_one_at_a_time': t_one_gen / t_batched,
+        'speedup_over_one_at_a_time_torch': t_torch_gen / t_batched,
         'floor_speedup_over_one_at_a_time': t_one_gen / t_floor,
         'batched_over_floor': t_batched / t_floor,
         'paper_219_generations_s': 219 * t_batched,
@@ -162,6 +196,9 @@ def main():
     print(f'  one episode at a time (float64, batch 1; {ONE_AT_A_TIME_EPISODES} episodes '
           f'timed, scaled to {P * G}): {t_one_gen:.1f} s '
           f'({figures["one_at_a_time_episodes_per_s"]:.1f} episodes/s)')
+    print(f'  the same loop on the torch HPPN (HPPN.step at batch 1, the plain PyTorch way): '
+          f'{t_torch_gen:.1f} s; batched is {figures["speedup_over_one_at_a_time_torch"]:.0f}x '
+          'faster than it')
     print(f"  floor (float32 gate matmuls + activations alone, one process, numpy's "
           f'default BLAS threads): {t_floor:.3f} s, itself '
           f'{figures["floor_speedup_over_one_at_a_time"]:.0f}x the one-at-a-time loop')

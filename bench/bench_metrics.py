@@ -67,6 +67,9 @@ def main():
     speeds = path_speed(paths, paper.STEP_S)
     sparc_ms = median_ms(lambda: spectral_arc_length_batch(speeds, 1 / paper.STEP_S,
                                                            lengths - 1), 7)
+    speeds32 = speeds.astype(np.float32)
+    sparc32_ms = median_ms(lambda: spectral_arc_length_batch(speeds32, 1 / paper.STEP_S,
+                                                             lengths - 1), 7)
     pose = np.concatenate([p32[:, 5], np.zeros((EPISODES, 1), np.float32)], axis=1)
     progress = np.full(EPISODES, 0.2, np.float32)
     track = GoalTrack(g32)  # built once per generation, as the simulator does
@@ -86,6 +89,7 @@ def main():
         'frechet_batch_vs_5mm_mean_err_m': round(float(err.mean()), 5),
         'frechet_mean_m': round(float(batch.mean()), 4),
         'sparc_batch_ms': round(sparc_ms, 2),
+        'sparc_batch_ms_f32': round(sparc32_ms, 2),
         'immediate_goal_step_ms': round(goal_ms, 3),
     }
     print(f'bench_metrics: {EPISODES} episodes (mean {lengths.mean():.0f} points) '
@@ -95,7 +99,8 @@ def main():
           f'{"met" if frechet_ms <= 50 else "MISSED"}); 512 goals given: {per_episode_ms:.1f} ms')
     print(f'  vs the 5 mm scalar form on {check.size} episodes: max {1e3 * err.max():.1f} mm, '
           f'mean {1e3 * err.mean():.1f} mm (distances average {batch.mean():.2f} m)')
-    print(f'  SPARC batch: {sparc_ms:.1f} ms; immediate goal, one step: {goal_ms:.2f} ms')
+    print(f'  SPARC batch: {sparc_ms:.1f} ms float64, {sparc32_ms:.1f} ms float32 (the '
+          f'reward); immediate goal, one step: {goal_ms:.2f} ms')
     print(json.dumps(figures))
 
 

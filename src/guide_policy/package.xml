@@ -21,7 +21,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
   <!-- cma (pycma, the CMA-ES of train_policy) has no rosdep key: it is installed from PyPI,
-       pinned in requirements.txt (the README's robot install says how). -->
+       pinned in requirements.txt (the README's robot install says how). So is numba (the
+       compiled goal track and policy step), at the pin the tests ran with rather than a
+       distribution's older build. -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -80,16 +80,18 @@ class _Lstm:
         return x, (h_new, c_new)
 
     def _step_torch(self, x, state):
+        # No autograd context needed: nothing here requires grad, so nothing is recorded.
         h, c = state
-        h_new, c_new = np.empty_like(h), np.empty_like(c)
         x = torch.from_numpy(np.ascontiguousarray(x, dtype=self.dtype))
-        with torch.no_grad():
-            for k, (w_ih, w_hh, bias) in enumerate(self.torch_layers):
-                x, c_k = torch.lstm_cell(x, (torch.from_numpy(np.ascontiguousarray(h[k])),
-                                             torch.from_numpy(np.ascontiguousarray(c[k]))),
-                                         w_ih, w_hh, bias)
-                h_new[k], c_new[k] = x.numpy(), c_k.numpy()
-        return h_new[-1], (h_new, c_new)
+        hs, cs = [], []
+        for k, (w_ih, w_hh, bias) in enumerate(self.torch_layers):
+            x, c_k = torch.lstm_cell(x, (torch.from_numpy(np.ascontiguousarray(h[k])),
+                                         torch.from_numpy(np.ascontiguousarray(c[k]))),
+                                     w_ih, w_hh, bias)
+            hs.append(x)
+            cs.append(c_k)
+        h_new = torch.stack(hs).numpy()
+        return h_new[-1], (h_new, torch.stack(cs).numpy())
 
 
 class NumpyHppn:
@@ -163,8 +165,7 @@ class NumpyHppn:
     def hidden_values(state):
         """(B, 144): h of robot layers 0, 1, then human layers 0, 1."""
         (rh, _), (hh, _) = state
-        return np.concatenate([rh.transpose(1, 0, 2).reshape(rh.shape[1], -1),
-                               hh.transpose(1, 0, 2).reshape(hh.shape[1], -1)], axis=1)
+        return np.concatenate([*rh, *hh], axis=1)
 
     @staticmethod
     def select(state, index):

@@ -237,10 +237,10 @@ class GoalTrack:
     segment's start point, unit tangent and start arc length, flat over the batch,
     and each goal's length and last real segment (after it, a padded goal repeats its
     end). A step is then one compiled loop (numba) over the active episodes' rows,
-    with no copy of the goals: at batch 256 the immediate goal costs about a third
-    of the ~25 numpy operations it took as array code (bench/bench_metrics.py). The
+    with no copy of the goals: a step of the immediate goal at batch 512 takes 0.10 ms,
+    about half the ~25 numpy operations it took as array code (bench/bench_metrics.py). The
     points of a uniform goal are chords of exactly spacing_m (the last one shorter),
-    so the point at arc length s on segment k is p_k + (s - s_k) u_k. Arithmetic is
+    so the point at arc length s on segment k is p_k + (s - s_k) u_k. Results are
     in the goals' dtype (float32 in the simulator, float64 on the robot).
     """
 
