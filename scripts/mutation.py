@@ -124,7 +124,8 @@ def not_killed(work, relative):
 def run_mutmut(work, jobs, names=()):
     mutmut = pathlib.Path(sys.executable).with_name('mutmut')
     command = ['nice', '-n', '19', str(mutmut), 'run', '--max-children', str(jobs), *names]
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE='1')
+    # The compiled kernels run as plain Python, so that mutmut's mutants of them take effect.
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE='1', NUMBA_DISABLE_JIT='1')
     with open(work / 'mutmut.log', 'w') as log:
         done = subprocess.run(command, cwd=work, stdout=log, stderr=subprocess.STDOUT, env=env)
     return done.returncode

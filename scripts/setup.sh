@@ -62,4 +62,14 @@ if [ ! -f "$build_stamp" ] || [ -n "$(find src -newer "$build_stamp" -print -qui
     || { cat "$root/log/guide-build.log"; echo '[setup] colcon build failed' >&2; exit 1; }
   touch "$build_stamp"
 fi
+
+# 5. numba's compiled kernels (guide_policy.compiled): compiled once here into the source
+#    tree's __pycache__ after each build, so no node or test pays the seconds.
+kernels_stamp="$root/install/.guide-kernels-stamp"
+if [ ! "$kernels_stamp" -nt "$build_stamp" ]; then
+  log 'compiling the numba kernels'
+  (set +u; source scripts/env.sh && python -c 'from guide_policy.controller import load_kernels
+load_kernels(simulator=True)') || { echo '[setup] compiling the numba kernels failed' >&2; exit 1; }
+  touch "$kernels_stamp"
+fi
 log 'ready'

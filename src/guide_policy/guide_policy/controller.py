@@ -154,6 +154,27 @@ class StopAtEnd:
         return self.guide.reached_end()
 
 
+def load_kernels(simulator=False):
+    """Load (or, on a fresh install, compile) the float64 kernels a robot's guide steps.
+
+    Called as the controller starts, so that the first control step of the first
+    episode does not wait for them (seconds to compile, milliseconds from the cache);
+    simulator=True adds the CMA-ES simulator's float32 ones (the set-up compiles both).
+    """
+    for dtype in (np.float64, np.float32) if simulator else (np.float64,):
+        goal = np.array([[[0.0, 0.0], [goal_paths.GOAL_SPACING_M, 0.0]]], dtype)
+        track = goal_paths.GoalTrack(goal)
+        track.immediate(np.zeros((1, 3), dtype), np.zeros(1, dtype))
+        track.project(np.zeros((1, 2), dtype), np.zeros(1, dtype))
+        track.along(np.zeros((1, 1), dtype))
+        linear_policy.map_action(np.zeros((1, 3), dtype))
+    if simulator:
+        w_t, b = linear_policy.stack(np.zeros((1, linear_policy.PARAMS)))
+        linear_policy.act_rows(w_t, b, np.zeros(1, np.int64),
+                               np.zeros((1, paper.HIDDEN_SIZE), np.float32),
+                               np.zeros((1, paper.GOAL_POINTS, 2), np.float32))
+
+
 class ControllerCore:
     """Decides every command of the policy controller; see the module docstring."""
 
@@ -165,6 +186,7 @@ class ControllerCore:
                 and start_timeout_s > 0 and start_retries >= 0):
             raise ValueError('step_s, stale_steps, max_steps and start_timeout_s must be > 0, '
                              'max_wheel_radps and start_retries >= 0')
+        load_kernels()
         self.guide = guide
         self.step_s = float(step_s)
         self.stale_s = stale_steps * self.step_s

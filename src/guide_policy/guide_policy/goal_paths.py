@@ -13,11 +13,11 @@ points in the predicted human frame, re-sliced every step); see
 immediate_goal().
 """
 
-import numba
 import numpy as np
 
 from guide_common import paper
 from guide_common.geometry import compose_poses
+from guide_policy.compiled import compiled
 from guide_policy.metrics import arc_length, resample
 
 GOAL_SPACING_M = 0.02
@@ -158,21 +158,19 @@ def goal_length(goal_xy):
     return arc_length(goal_xy)[..., -1]
 
 
-@numba.njit(cache=True, nogil=True)
 def _segment(s, spacing, base, last):
     """Return the flat index of the segment holding arc length s (>= 0) of a goal at base."""
     k = int(s / spacing)
     return base + (k if k < last else last)
 
 
-@numba.njit(cache=True, nogil=True)
 def _clip_arc(s, length):
-    """Return s clipped to [0, length]; NaN gives 0: a non-finite input never leaves the goal."""
-    s = s if s >= 0.0 else 0.0
+    """Return s clipped to [0, length] (length >= 0, finite); a NaN s gives 0."""
+    zero = length - length  # 0 in length's dtype: a float32 kernel stays float32
+    s = s if s >= zero else zero
     return s if s <= length else length
 
 
-@numba.njit(cache=True, nogil=True)
 def _project_one(offset, ux, uy, spacing, base, last, length, x, y, progress, max_advance,
                  iterations):
     """Return the new progress of one person at (x, y): Newton steps on the stretch ahead."""
@@ -189,7 +187,6 @@ def _project_one(offset, ux, uy, spacing, base, last, length, x, y, progress, ma
     return s
 
 
-@numba.njit(cache=True, nogil=True)
 def _project(offset, ux, uy, spacing, base, last, length, xy, progress, max_advance,
              iterations, out):
     for e in range(xy.shape[0]):
@@ -197,37 +194,37 @@ def _project(offset, ux, uy, spacing, base, last, length, xy, progress, max_adva
                               xy[e, 1], progress[e], max_advance, iterations)
 
 
-@numba.njit(cache=True, nogil=True)
 def _along(px, py, ux, uy, s0, spacing, base, last, length, s, out):
     for e in range(s.shape[0]):
         for j in range(s.shape[1]):
-            q = s[e, j]
-            q = _clip_arc(q, length[e])
+            q = _clip_arc(s[e, j], length[e])
             k = _segment(q, spacing, base[e], last[e])
             t = q - s0[k]
             out[e, j, 0] = px[k] + t * ux[k]
             out[e, j, 1] = py[k] + t * uy[k]
 
 
-@numba.njit(cache=True, nogil=True)
 def _immediate(px, py, ux, uy, s0, offset, spacing, base, last, length, pose, progress,
-               max_advance, iterations, step, out_points, out_progress):
-    """Run project, then along at progress + step, 2 step, ..., then points_in_frame, fused."""
+               max_advance, iterations, ahead, out_points, out_progress):
+    """Run project, then along at progress + ahead, then points_in_frame, fused."""
     for e in range(pose.shape[0]):
         hx, hy = pose[e, 0], pose[e, 1]
         s = _project_one(offset, ux, uy, spacing, base[e], last[e], length[e], hx, hy,
                          progress[e], max_advance, iterations)
         out_progress[e] = s
         c, sn = np.cos(pose[e, 2]), np.sin(pose[e, 2])
-        for j in range(out_points.shape[1]):
-            q = s + step * (j + 1)
-            q = _clip_arc(q, length[e])
+        for j in range(ahead.shape[0]):
+            q = _clip_arc(s + ahead[j], length[e])
             k = _segment(q, spacing, base[e], last[e])
             t = q - s0[k]
             ex = px[k] + t * ux[k] - hx
             ey = py[k] + t * uy[k] - hy
             out_points[e, j, 0] = c * ex + sn * ey
             out_points[e, j, 1] = c * ey - sn * ex
+
+
+_segment, _clip_arc, _project_one, _project, _along, _immediate = (
+    compiled(f) for f in (_segment, _clip_arc, _project_one, _project, _along, _immediate))
 
 
 class GoalTrack:
@@ -251,6 +248,10 @@ class GoalTrack:
         self.dtype = dtype
         self.length = np.ascontiguousarray(length, dtype=dtype)
         self.batch, self.n = goal_xy.shape[:2]
+        if self.length.shape != (self.batch,) or not np.all(np.isfinite(goal_xy)) or \
+                not np.all(np.isfinite(self.length)) or np.any(self.length < 0):
+            # The compiled loops index with these: a bad goal is refused here, not there.
+            raise ValueError('goals must be finite (B, N, 2) with B finite lengths >= 0')
         self.spacing = dtype.type(spacing_m)
         last = np.ceil(self.length / spacing_m - 1e-6).astype(np.int64) - 1
         self.last = np.clip(last, 0, max(self.n - 2, 0))
@@ -268,31 +269,38 @@ class GoalTrack:
         self.offset = (self.s0 - (flat * unit).sum(axis=1)).astype(dtype)
 
     def _rows(self, rows):
+        """Return base, last and length of the goals each person walks (bounds-checked)."""
         if rows is None:
             return self.base, self.last, self.length
-        rows = np.asarray(rows)
+        rows = np.asarray(rows, dtype=np.int64)
+        if rows.ndim != 1 or np.any(rows < 0) or np.any(rows >= self.batch):
+            raise IndexError(f'goal rows must be in 0..{self.batch - 1}')
         return self.base[rows], self.last[rows], self.length[rows]
 
-    def _array(self, a, shape_tail):
-        a = np.ascontiguousarray(a, dtype=self.dtype)
-        return a.reshape(a.shape[:1] + shape_tail) if shape_tail is not None else a
+    def _per_row(self, a, rows, tail=()):
+        """Return a (b, *tail) contiguous in the goals' dtype, broadcast over the b rows."""
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=self.dtype),
+                                                    (rows,) + tail))
 
     def project(self, position_xy, progress_m, rows=None, max_advance_m=MAX_ADVANCE_M,
                 iterations=3):
         """Return the new progress (b,), m: see project_progress."""
         base, last, length = self._rows(rows)
-        out = np.zeros(len(base), self.dtype)
+        b = len(base)
+        out = np.zeros(b, self.dtype)
         if self.n >= 2:
             _project(self.offset, self.ux, self.uy, self.spacing, base, last, length,
-                     self._array(position_xy, (2,)), self._array(progress_m, None),
+                     self._per_row(position_xy, b, (2,)), self._per_row(progress_m, b),
                      self.dtype.type(max_advance_m), int(iterations), out)
         return out
 
     def along(self, s, rows=None):
         """Return the points (b, ..., 2) at arc lengths s (b, ...), m, clipped to the goal."""
         base, last, length = self._rows(rows)
-        s = self._array(s, None)
-        flat = s.reshape(len(base), -1)
+        s = np.asarray(s, dtype=self.dtype)
+        if s.ndim == 0 or len(s) != len(base):
+            raise ValueError(f'arc lengths must be (b, ...) with b = {len(base)} rows')
+        flat = np.ascontiguousarray(s.reshape(len(base), int(np.prod(s.shape[1:]))))
         out = np.empty(flat.shape + (2,), self.dtype)
         _along(self.px, self.py, self.ux, self.uy, self.s0, self.spacing, base, last, length,
                flat, out)
@@ -306,12 +314,13 @@ class GoalTrack:
         k = 1..points, computed in one loop with the projection.
         """
         base, last, length = self._rows(rows)
-        pose = self._array(human_pose, (3,))
-        out = np.empty((len(base), points, 2), self.dtype)
-        progress = np.zeros(len(base), self.dtype)
+        b = len(base)
+        out = np.empty((b, points, 2), self.dtype)
+        progress = np.zeros(b, self.dtype)
+        ahead = self.dtype.type(spacing_m) * np.arange(1, points + 1, dtype=self.dtype)
         _immediate(self.px, self.py, self.ux, self.uy, self.s0, self.offset, self.spacing,
-                   base, last, length, pose, self._array(progress_m, None),
-                   self.dtype.type(max_advance_m), 3, self.dtype.type(spacing_m), out,
+                   base, last, length, self._per_row(human_pose, b, (3,)),
+                   self._per_row(progress_m, b), self.dtype.type(max_advance_m), 3, ahead, out,
                    progress)
         return out, progress
 

@@ -6,7 +6,8 @@ human frame); raw action (3) = left wheel, right wheel, stop. The CMA-ES vector
 (531) is W (3 x 176) row by row, then b (3).
 
 map_action() is the only way a raw action becomes a command, in training and on
-the robot: each wheel speed mid + half x tanh(raw) over the range the HPPN was
+the robot (act_rows, the simulator's fused step, maps through the same compiled
+function _map_into): each wheel speed mid + half x tanh(raw) over the range the HPPN was
 trained on (COLLECT_WHEEL_MIN_RADPS..COLLECT_WHEEL_MAX_RADPS, 2.5-5 rad/s at the
 wheel; the simulator is not to be trusted outside it, and its top is the
 driver's limit), and the stop degree the logistic sigmoid of raw, in [0, 1].
@@ -14,10 +15,10 @@ The episode stops when the degree exceeds STOP_THRESHOLD (0.5), i.e. raw > 0 (to
 rounding: a zero policy never stops).
 """
 
-import numba
 import numpy as np
 
 from guide_common import paper
+from guide_policy.compiled import compiled
 
 FEATURE_SIZE = paper.FEATURE_SIZE
 ACTION_SIZE = paper.POLICY_ACTION_SIZE
@@ -84,7 +85,6 @@ def apply(params, feature):
     return apply_stacked(w_t, b, feature)
 
 
-@numba.njit(cache=True, nogil=True)
 def _map_into(raw_l, raw_r, raw_stop, mid, half, lo, hi, one, wheels, stop, e):
     """Write row e of map_action's outputs: the mapping's one definition (constants in dtype)."""
     if np.isfinite(raw_l) and np.isfinite(raw_r) and np.isfinite(raw_stop):
@@ -98,13 +98,11 @@ def _map_into(raw_l, raw_r, raw_stop, mid, half, lo, hi, one, wheels, stop, e):
         stop[e] = one
 
 
-@numba.njit(cache=True, nogil=True)
 def _map_rows(raw, mid, half, lo, hi, one, wheels, stop):
     for e in range(raw.shape[0]):
         _map_into(raw[e, 0], raw[e, 1], raw[e, 2], mid, half, lo, hi, one, wheels, stop, e)
 
 
-@numba.njit(cache=True, nogil=True)
 def _act_rows(w_t, b, candidate, hidden, goal, mid, half, lo, hi, one, wheels, stop):
     n_hidden = hidden.shape[1]
     for e in range(hidden.shape[0]):
@@ -121,6 +119,9 @@ def _act_rows(w_t, b, candidate, hidden, goal, mid, half, lo, hi, one, wheels, s
             r1 += v * w_t[c, n_hidden + j, 1]
             r2 += v * w_t[c, n_hidden + j, 2]
         _map_into(r0, r1, r2, mid, half, lo, hi, one, wheels, stop, e)
+
+
+_map_into, _map_rows, _act_rows = (compiled(f) for f in (_map_into, _map_rows, _act_rows))
 
 
 def _mapping(dtype):
@@ -159,13 +160,21 @@ def act_rows(w_t, b, candidate, hidden, goal_points):
     step: no copy of each row's weights, no feature array); float32 in, float32 out.
     """
     hidden = np.ascontiguousarray(hidden, dtype=w_t.dtype)
-    goal = np.ascontiguousarray(goal_points, dtype=w_t.dtype).reshape(len(hidden), -1)
-    if hidden.shape[1] + goal.shape[1] != FEATURE_SIZE:
-        raise ValueError('hidden must be (E, 144) and goal points (E, 16, 2)')
-    wheels = np.empty((len(hidden), 2), w_t.dtype)
-    stop = np.empty(len(hidden), w_t.dtype)
-    _act_rows(w_t, b, np.asarray(candidate, dtype=np.int64), hidden, goal,
-              *_mapping(w_t.dtype), wheels, stop)
+    goal = np.ascontiguousarray(goal_points, dtype=w_t.dtype)
+    candidate = np.asarray(candidate, dtype=np.int64)
+    e = len(candidate)
+    # The compiled loop does not check bounds: every shape and index is checked here.
+    if hidden.shape != (e, paper.HIDDEN_SIZE) or goal.shape != (e, paper.GOAL_POINTS, 2):
+        raise ValueError(f'hidden must be (E, 144) and goal points (E, 16, 2) for the E = {e} '
+                         f'candidate rows, not {hidden.shape} and {goal.shape}')
+    if w_t.shape[1:] != (FEATURE_SIZE, ACTION_SIZE) or b.shape != (len(w_t), 1, ACTION_SIZE):
+        raise ValueError('w_t and b must be stack() of the candidates')
+    if e and (candidate.min() < 0 or candidate.max() >= len(w_t)):
+        raise IndexError(f'candidates must be in 0..{len(w_t) - 1}')
+    wheels = np.empty((e, 2), w_t.dtype)
+    stop = np.empty(e, w_t.dtype)
+    _act_rows(w_t, b, candidate, hidden, goal.reshape(e, -1), *_mapping(w_t.dtype), wheels,
+              stop)
     return wheels, stop
 
 

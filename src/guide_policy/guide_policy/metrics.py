@@ -263,8 +263,9 @@ def spectral_arc_length_batch(speeds, fs, lengths=None, pad_level=SPARC_PAD_LEVE
     """Return SPARC (B,) of speed profiles (B, T), of which lengths (B,) samples are valid.
 
     The same as spectral_arc_length row by row; rows with the same padded FFT
-    length are transformed together. float32 speeds are transformed in float32 (the
-    CMA-ES reward: ~1e-6 off float64), anything else in float64; the result is float64.
+    length are transformed together. Speeds are transformed in their type widened to at
+    least float32 (float32, the CMA-ES reward's, ~1e-6 off float64; float64 stays float64;
+    integers of 32 bits or more become float64); the result is float64.
     """
     speeds = np.asarray(speeds)
     speeds = speeds.astype(np.result_type(speeds.dtype, np.float32), copy=False)
