@@ -173,8 +173,8 @@ def act_rows(w_t, b, candidate, hidden, goal_points):
         raise IndexError(f'candidates must be in 0..{len(w_t) - 1}')
     wheels = np.empty((e, 2), w_t.dtype)
     stop = np.empty(e, w_t.dtype)
-    _act_rows(w_t, b, candidate, hidden, goal.reshape(e, -1), *_mapping(w_t.dtype), wheels,
-              stop)
+    _act_rows(w_t, b, candidate, hidden, goal.reshape(e, 2 * paper.GOAL_POINTS),
+              *_mapping(w_t.dtype), wheels, stop)
     return wheels, stop
 
 

@@ -225,3 +225,26 @@ def test_a_non_finite_pose_or_progress_never_indexes_off_the_goal():
     # ... and a person nowhere sees a goal nowhere (a non-finite feature: the policy stops).
     assert not np.isfinite(points[0]).any() and np.isfinite(points[2]).all()
     assert track.project(np.array([[1.0, 0.0]]), np.array([-2.0]), rows=[0])[0] >= 0.0
+
+
+def test_the_goal_track_checks_what_its_compiled_loops_would_not():
+    goals = place(random_goal_paths(np.random.default_rng(5), 2), np.zeros((2, 3)))
+    bad = goals.copy()
+    bad[1, 7, 0] = np.nan
+    with pytest.raises(ValueError, match='finite'):
+        GoalTrack(bad)
+    with pytest.raises(ValueError, match='finite'):
+        GoalTrack(goals, goal_length_m=np.array([4.0, -1.0]))
+    track = GoalTrack(goals)
+    with pytest.raises(IndexError, match='0..1'):
+        track.immediate(np.zeros((1, 3)), np.zeros(1), rows=[2])
+    with pytest.raises(ValueError):  # three poses for two people
+        track.immediate(np.zeros((3, 3)), np.zeros(2))
+    with pytest.raises(ValueError, match='rows'):
+        track.along(np.zeros((3, 4)))
+    # One pose or one progress for every row broadcasts; an empty batch is empty.
+    points, progress = track.immediate(np.zeros(3), 0.0)
+    assert points.shape == (2, paper.GOAL_POINTS, 2) and progress.shape == (2,)
+    points, progress = track.immediate(np.zeros((0, 3)), np.zeros(0), rows=[])
+    assert points.shape == (0, paper.GOAL_POINTS, 2) and progress.shape == (0,)
+    assert track.along(np.zeros((0, 4)), rows=[]).shape == (0, 4, 2)

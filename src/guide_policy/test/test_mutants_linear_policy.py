@@ -107,3 +107,20 @@ def test_map_action_does_not_warn_when_exp_overflows():
         warnings.simplefilter('error')
         _, stop = lp.map_action(np.array([[0.0, 0.0, -1e4], [0.0, 0.0, -800.0]]))
     assert stop.tolist() == [0.0, 0.0]
+
+
+def test_act_rows_refuses_rows_its_compiled_loop_would_read_past():
+    w_t, b = lp.stack(np.zeros((2, 531)))
+    hidden, goal = np.zeros((3, 144), np.float32), np.zeros((3, 16, 2), np.float32)
+    with pytest.raises(IndexError, match='0..1'):
+        lp.act_rows(w_t, b, [0, 2, 1], hidden, goal)
+    with pytest.raises(IndexError, match='0..1'):
+        lp.act_rows(w_t, b, [0, -1, 1], hidden, goal)
+    with pytest.raises(ValueError, match='E = 2'):
+        lp.act_rows(w_t, b, [0, 1], hidden, goal)
+    with pytest.raises(ValueError, match='stack'):
+        lp.act_rows(w_t[:, :100], b, [0, 1, 1], hidden, goal)
+    wheels, stop = lp.act_rows(w_t, b, np.zeros(0, np.int64), hidden[:0], goal[:0])
+    assert wheels.shape == (0, 2) and stop.shape == (0,)
+    wheels, stop = lp.act_rows(w_t, b, [1, 0, 1], hidden, goal)
+    assert wheels.tolist() == [[3.75, 3.75]] * 3 and stop.tolist() == [0.5] * 3
