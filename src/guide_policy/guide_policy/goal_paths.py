@@ -273,14 +273,17 @@ class GoalTrack:
         if rows is None:
             return self.base, self.last, self.length
         rows = np.asarray(rows, dtype=np.int64)
-        if rows.ndim != 1 or np.any(rows < 0) or np.any(rows >= self.batch):
+        # Viewed as unsigned, a negative row is huge: one comparison checks both ends.
+        if rows.ndim != 1 or np.any(rows.view(np.uint64) >= self.batch):
             raise IndexError(f'goal rows must be in 0..{self.batch - 1}')
         return self.base[rows], self.last[rows], self.length[rows]
 
     def _per_row(self, a, rows, tail=()):
         """Return a (b, *tail) contiguous in the goals' dtype, broadcast over the b rows."""
-        return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=self.dtype),
-                                                    (rows,) + tail))
+        a = np.asarray(a, dtype=self.dtype)
+        if a.shape != (rows,) + tail:
+            a = np.broadcast_to(a, (rows,) + tail)
+        return np.ascontiguousarray(a)
 
     def project(self, position_xy, progress_m, rows=None, max_advance_m=MAX_ADVANCE_M,
                 iterations=3):

@@ -169,7 +169,7 @@ def act_rows(w_t, b, candidate, hidden, goal_points):
                          f'candidate rows, not {hidden.shape} and {goal.shape}')
     if w_t.shape[1:] != (FEATURE_SIZE, ACTION_SIZE) or b.shape != (len(w_t), 1, ACTION_SIZE):
         raise ValueError('w_t and b must be stack() of the candidates')
-    if e and (candidate.min() < 0 or candidate.max() >= len(w_t)):
+    if np.any(candidate.view(np.uint64) >= len(w_t)):  # a negative one is huge unsigned
         raise IndexError(f'candidates must be in 0..{len(w_t) - 1}')
     wheels = np.empty((e, 2), w_t.dtype)
     stop = np.empty(e, w_t.dtype)
