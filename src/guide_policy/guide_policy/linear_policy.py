@@ -85,25 +85,28 @@ def apply(params, feature):
     return apply_stacked(w_t, b, feature)
 
 
-def _map_into(raw_l, raw_r, raw_stop, mid, half, lo, hi, one, wheels, stop, e):
+def _map_into(raw_l, raw_r, raw_stop, mid, half, lo, hi, one, cap, wheels, stop, e):
     """Write row e of map_action's outputs: the mapping's one definition (constants in dtype)."""
     if np.isfinite(raw_l) and np.isfinite(raw_r) and np.isfinite(raw_stop):
         wheels[e, 0] = min(max(mid + half * np.tanh(raw_l), lo), hi)
         wheels[e, 1] = min(max(mid + half * np.tanh(raw_r), lo), hi)
-        # exp(-x) overflows to inf for very negative x, which gives the right 0.
-        stop[e] = one / (one + np.exp(-raw_stop))
+        # Past cap exp(-x) would overflow to inf, whose 1 / (1 + inf) is the 0 given here
+        # (without the overflow, which plain Python, NUMBA_DISABLE_JIT, would warn of).
+        z = -raw_stop
+        stop[e] = one / (one + np.exp(z)) if z < cap else one - one
     else:
         wheels[e, 0] = lo
         wheels[e, 1] = lo
         stop[e] = one
 
 
-def _map_rows(raw, mid, half, lo, hi, one, wheels, stop):
+def _map_rows(raw, mid, half, lo, hi, one, cap, wheels, stop):
     for e in range(raw.shape[0]):
-        _map_into(raw[e, 0], raw[e, 1], raw[e, 2], mid, half, lo, hi, one, wheels, stop, e)
+        _map_into(raw[e, 0], raw[e, 1], raw[e, 2], mid, half, lo, hi, one, cap, wheels,
+                  stop, e)
 
 
-def _act_rows(w_t, b, candidate, hidden, goal, mid, half, lo, hi, one, wheels, stop):
+def _act_rows(w_t, b, candidate, hidden, goal, mid, half, lo, hi, one, cap, wheels, stop):
     n_hidden = hidden.shape[1]
     for e in range(hidden.shape[0]):
         c = candidate[e]
@@ -118,7 +121,7 @@ def _act_rows(w_t, b, candidate, hidden, goal, mid, half, lo, hi, one, wheels, s
             r0 += v * w_t[c, n_hidden + j, 0]
             r1 += v * w_t[c, n_hidden + j, 1]
             r2 += v * w_t[c, n_hidden + j, 2]
-        _map_into(r0, r1, r2, mid, half, lo, hi, one, wheels, stop, e)
+        _map_into(r0, r1, r2, mid, half, lo, hi, one, cap, wheels, stop, e)
 
 
 _map_into, _map_rows, _act_rows = (compiled(f) for f in (_map_into, _map_rows, _act_rows))
@@ -128,7 +131,8 @@ def _mapping(dtype):
     """Return the mapping's constants as scalars of dtype, so float32 stays float32."""
     t = np.dtype(dtype).type
     return (t(WHEEL_MID_RADPS), t(WHEEL_HALF_RADPS), t(paper.COLLECT_WHEEL_MIN_RADPS),
-            t(paper.COLLECT_WHEEL_MAX_RADPS), t(1.0))
+            t(paper.COLLECT_WHEEL_MAX_RADPS), t(1.0),
+            t(0.99 * np.log(np.finfo(np.dtype(dtype)).max)))
 
 
 def map_action(raw):

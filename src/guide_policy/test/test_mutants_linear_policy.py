@@ -124,3 +124,51 @@ def test_act_rows_refuses_rows_its_compiled_loop_would_read_past():
     assert wheels.shape == (0, 2) and stop.shape == (0,)
     wheels, stop = lp.act_rows(w_t, b, [1, 0, 1], hidden, goal)
     assert wheels.tolist() == [[3.75, 3.75]] * 3 and stop.tolist() == [0.5] * 3
+
+
+def test_map_action_keeps_any_leading_shape():
+    wheels, stop = lp.map_action(np.zeros(3))
+    assert wheels.shape == (2,) and stop.shape == ()
+    raw = np.random.default_rng(18).normal(size=(2, 4, 3))
+    wheels, stop = lp.map_action(raw)
+    assert wheels.shape == (2, 4, 2) and stop.shape == (2, 4)
+    flat_wheels, flat_stop = lp.map_action(raw.reshape(-1, 3))
+    np.testing.assert_array_equal(wheels.reshape(-1, 2), flat_wheels)
+    np.testing.assert_array_equal(stop.reshape(-1), flat_stop)
+
+
+def test_map_action_and_act_rows_compute_in_float32_not_float64_rounded():
+    rng = np.random.default_rng(19)
+    raw = rng.normal(scale=2.0, size=(4000, 3)).astype(np.float32)
+    wheels, stop = lp.map_action(raw)
+    w64, s64 = lp.map_action(raw.astype(np.float64))
+    # Within two ulps of the float64 result, and not simply that result rounded.
+    np.testing.assert_array_max_ulp(wheels, w64.astype(np.float32), maxulp=2)
+    assert not (np.array_equal(wheels, w64.astype(np.float32))
+                and np.array_equal(stop, s64.astype(np.float32)))
+    # float16 is taken as float32: the same as giving float32 in.
+    half = raw.astype(np.float16)
+    for got, want in zip(lp.map_action(half), lp.map_action(half.astype(np.float32))):
+        np.testing.assert_array_equal(got, want)
+    # act_rows casts its features to the weights' float32: float64 features give the same.
+    w_t, b = lp.stack(rng.normal(scale=0.1, size=(3, 531)))
+    candidate = np.array([2, 0, 1, 1] * 50, dtype=np.int32)
+    hidden, goal = rng.normal(size=(200, 144)), rng.normal(size=(200, 16, 2))
+    got = lp.act_rows(w_t, b, candidate, hidden, goal)
+    want = lp.act_rows(w_t, b, candidate.astype(np.int64), hidden.astype(np.float32),
+                       goal.astype(np.float32))
+    for g, w in zip(got, want):
+        np.testing.assert_array_equal(g, w)
+    with pytest.raises(ValueError, match=r'^w_t and b must be stack\(\) of the candidates$'):
+        lp.act_rows(w_t, b[:2], candidate, hidden, goal)
+
+
+def test_a_float32_stop_degree_never_overflows_on_either_path():
+    w_t, b = lp.stack(np.zeros((1, 531)))
+    b[0, 0, 2] = -100.0  # exp(100) is beyond float32 (though not float64)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        _, stop = lp.map_action(np.array([[0, 0, -100.0], [0, 0, -1e4]], np.float32))
+        _, rows = lp.act_rows(w_t, b, [0], np.zeros((1, 144), np.float32),
+                              np.zeros((1, 16, 2), np.float32))
+    assert stop.tolist() == [0.0, 0.0] and rows.tolist() == [0.0]
