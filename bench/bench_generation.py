@@ -61,50 +61,63 @@ def candidates(rng):
     return linear_policy.flatten(w, b)
 
 
-def one_at_a_time(model64, bank, params, goals, starts, episodes):
-    """Run the obvious loop: every episode alone, step by step, batch 1 (the first `episodes`)."""
+class NumpyStep:
+    """The live node's step: the float64 numpy HPPN at batch 1."""
+
+    def __init__(self, model64):
+        self.model = model64
+
+    def start(self, start):
+        return start.state, start.response
+
+    def hidden(self, state):
+        return self.model.hidden_values(state)
+
+    def __call__(self, wheels, r, state):
+        return self.model.step(wheels, r, state)
+
+
+class TorchStep:
+    """The plain PyTorch way: the trained module itself (HPPN.step, batch 1, float32)."""
+
+    def __init__(self, hppn):
+        self.hppn = hppn
+
+    def start(self, start):
+        return None, torch.as_tensor(start.response, dtype=torch.float32)
+
+    def hidden(self, state):
+        return np.zeros((1, paper.HIDDEN_SIZE)) if state is None else \
+            HPPN.hidden_values(state).numpy()
+
+    def __call__(self, wheels, r, state):
+        with torch.no_grad():
+            motion, rel, r, state = self.hppn.step(torch.as_tensor(wheels, dtype=torch.float32),
+                                                   r, state)
+        return motion.numpy(), rel.numpy(), r, state
+
+
+def one_at_a_time(step, model64, bank, params, goals, starts, episodes):
+    """Run the obvious loop: every episode alone, step by step, batch 1 (the first `episodes`).
+
+    step: NumpyStep or TorchStep, the HPPN that moves the robot and the person.
+    """
     w, b = linear_policy.unflatten(params)
     for e in range(episodes):
         cand, g = e // G, e % G
         start = bank.starts(model64, [starts[g]])
         track = goal_paths.GoalTrack(goal_paths.place(goals[g][None], start.human_pose))
         progress = np.zeros(1)
-        state, r = start.state, start.response
+        state, r = step.start(start)
         robot, human = start.robot_pose, start.human_pose
         for _ in range(STEPS):
             points, progress = track.immediate(human, progress)
-            f = linear_policy.features(model64.hidden_values(state), points.astype(np.float64))
+            f = linear_policy.features(step.hidden(state), points.astype(np.float64))
             raw = f @ w[cand].T + b[cand]
             wheels, _ = linear_policy.map_action(raw)
-            motion, rel, r, state = model64.step(wheels, r, state)
+            motion, rel, r, state = step(wheels, r, state)
             robot = compose_poses(robot, motion)
             human = compose_poses(robot, rel)
-
-
-def one_at_a_time_torch(hppn, bank, model64, params, goals, starts, episodes):
-    """Run the same loop with the torch HPPN itself stepping (HPPN.step, batch 1, float32).
-
-    The plain PyTorch way: the trained module called once per episode step.
-    """
-    w, b = linear_policy.unflatten(params)
-    with torch.no_grad():
-        for e in range(episodes):
-            cand, g = e // G, e % G
-            start = bank.starts(model64, [starts[g]])
-            track = goal_paths.GoalTrack(goal_paths.place(goals[g][None], start.human_pose))
-            progress = np.zeros(1)
-            state, r = None, torch.as_tensor(start.response, dtype=torch.float32)
-            hidden = np.zeros((1, paper.HIDDEN_SIZE))
-            robot, human = start.robot_pose, start.human_pose
-            for _ in range(STEPS):
-                points, progress = track.immediate(human, progress)
-                raw = linear_policy.features(hidden, points) @ w[cand].T + b[cand]
-                wheels, _ = linear_policy.map_action(raw)
-                motion, rel, r, state = hppn.step(torch.as_tensor(wheels, dtype=torch.float32),
-                                                  r, state)
-                hidden = HPPN.hidden_values(state).numpy()
-                robot = compose_poses(robot, motion.numpy())
-                human = compose_poses(robot, rel.numpy())
 
 
 def floor(model32, batch):
@@ -163,13 +176,14 @@ def main():
         t_one_process = timed(lambda: batched(one), 5)
     steps_run = float(result['scores'].steps.mean())
     # The first call in this process loads the float64 compiled kernels: not timed.
-    one_at_a_time(model64, bank, params, goals, starts, 1)
-    t_one = timed(lambda: one_at_a_time(model64, bank, params, goals, starts,
+    numpy_step = NumpyStep(model64)
+    one_at_a_time(numpy_step, model64, bank, params, goals, starts, 1)
+    t_one = timed(lambda: one_at_a_time(numpy_step, model64, bank, params, goals, starts,
                                         ONE_AT_A_TIME_EPISODES), repeat=1)
     t_one_gen = t_one * (P * G) / ONE_AT_A_TIME_EPISODES
-    hppn = checkpoint.build(ckpt, 'hppn', HPPN, HppnConfig, source).eval()
-    t_torch = timed(lambda: one_at_a_time_torch(hppn, bank, model64, params, goals, starts,
-                                                ONE_AT_A_TIME_EPISODES), repeat=1)
+    torch_step = TorchStep(checkpoint.build(ckpt, 'hppn', HPPN, HppnConfig, source).eval())
+    t_torch = timed(lambda: one_at_a_time(torch_step, model64, bank, params, goals, starts,
+                                          ONE_AT_A_TIME_EPISODES), repeat=1)
     t_torch_gen = t_torch * (P * G) / ONE_AT_A_TIME_EPISODES
     t_floor = timed(lambda: floor(model32, P * G), 5)
     figures = {

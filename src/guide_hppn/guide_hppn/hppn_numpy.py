@@ -41,10 +41,10 @@ class _Lstm:
                 mean, std = input_norm
                 bias = bias - (mean / std) @ w_ih
                 w_ih = w_ih / std[:, None]
-            if kernel == 'torch' and sd[f'{prefix}.weight_hh_l{k}'].shape[1] >= TORCH_MIN_HIDDEN:
+            n = w_hh.shape[0]
+            if kernel == 'torch' and n >= TORCH_MIN_HIDDEN:
                 self.torch_layers.append(tuple(torch.from_numpy(np.ascontiguousarray(
                     a, dtype=dtype)) for a in (w_ih.T, w_hh.T, bias)))
-            n = w_hh.shape[0]
             scale = np.full(4 * n, 0.5)
             scale[2 * n:3 * n] = 1.0
             self.layers.append(((w_ih * scale).astype(dtype), (w_hh * scale).astype(dtype),

@@ -15,6 +15,8 @@ The episode stops when the degree exceeds STOP_THRESHOLD (0.5), i.e. raw > 0 (to
 rounding: a zero policy never stops).
 """
 
+import functools
+
 import numpy as np
 
 from guide_common import paper
@@ -127,8 +129,12 @@ def _act_rows(w_t, b, candidate, hidden, goal, mid, half, lo, hi, one, cap, whee
 _map_into, _map_rows, _act_rows = (compiled(f) for f in (_map_into, _map_rows, _act_rows))
 
 
+@functools.cache
 def _mapping(dtype):
-    """Return the mapping's constants as scalars of dtype, so float32 stays float32."""
+    """Return the mapping's constants as scalars of dtype, so float32 stays float32.
+
+    Cached: every simulator step asks for them.
+    """
     t = np.dtype(dtype).type
     return (t(WHEEL_MID_RADPS), t(WHEEL_HALF_RADPS), t(paper.COLLECT_WHEEL_MIN_RADPS),
             t(paper.COLLECT_WHEEL_MAX_RADPS), t(1.0),
