@@ -11,7 +11,8 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
+from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch_ros.actions import Node
 
 ARGUMENTS = [
@@ -27,6 +28,8 @@ ARGUMENTS = [
     ('hppn', 'runs/hppn.pt', 'HPPN checkpoint of the virtual human (sim:=hppn)', None),
     ('vae', 'runs/vae.pt', "the HPPN's VAE, decodes its depth (sim:=hppn)", None),
 ]
+WORLD_ARGUMENTS = ('sim', 'participant_index', 'seed', 'hppn', 'vae')
+"""The arguments of this file that world.launch.py takes too, handed on to it."""
 
 
 def _config(package, name):
@@ -34,35 +37,15 @@ def _config(package, name):
 
 
 def _world(args):
-    sim = args['sim']
-    if sim == 'hppn':
-        return [Node(package='guide_sim', executable='virtual_human', name='virtual_human',
-                     output='screen', parameters=[
-                         _config('guide_bringup', 'virtual_human'),
-                         {'hppn_checkpoint': args['hppn'], 'vae_checkpoint': args['vae']}])]
-    backend = {} if sim == 'none' else {'backend': 'sim'}
-    xtion = dict(backend, seed=int(args['seed'])) if backend else {}
-    nodes = [
-        Node(package='guide_drivers', executable='stella_b2_driver', name='stella_b2_driver',
-             output='screen',
-             parameters=[_config('guide_drivers', 'stella_b2_driver'), backend]),
-        Node(package='guide_drivers', executable='omega7_spring', name='omega7_spring',
-             output='screen', parameters=[_config('guide_drivers', 'omega7_spring'), backend]),
-        Node(package='guide_drivers', executable='xtion_depth', name='xtion_depth',
-             output='screen', parameters=[_config('guide_drivers', 'xtion_depth'), xtion]),
-    ]
-    if sim == 'participant':
-        nodes.append(Node(package='guide_sim', executable='participant', name='participant',
-                          output='screen', parameters=[
-                              _config('guide_sim', 'participant'),
-                              {'seed': int(args['seed']),
-                               'participant_index': int(args['participant_index'])}]))
-    return nodes
+    """Include world.launch.py (the devices or the simulated world) with this file's arguments."""
+    path = os.path.join(get_package_share_directory('guide_bringup'), 'launch', 'world.launch.py')
+    return IncludeLaunchDescription(PythonLaunchDescriptionSource(path), launch_arguments=[
+        (name, args[name]) for name in WORLD_ARGUMENTS])
 
 
 def _nodes(context):
     args = context.launch_configurations
-    return _world(args) + [
+    return [_world(args)] + [
         Node(package='guide_sim', executable='bag_recorder', name='bag_recorder',
              output='screen', parameters=[_config('guide_sim', 'bag_recorder'),
                                           {'path': args['bag'], 'storage': args['storage']}]),

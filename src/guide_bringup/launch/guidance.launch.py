@@ -12,7 +12,8 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
+from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch_ros.actions import Node
 
 ARGUMENTS = [
@@ -30,45 +31,25 @@ ARGUMENTS = [
     ('virtual_depth', 'image', "sim:=hppn depth: 'image' (decoded depth images, as the "
      "camera) or 'latent' (the predicted latent, exact)", ['image', 'latent']),
 ]
+WORLD_ARGUMENTS = ('sim', 'participant_index', 'seed', 'hppn', 'vae', 'virtual_depth')
+"""The arguments of this file that world.launch.py takes too, handed on to it."""
 
 
 def _config(package, name):
     return os.path.join(get_package_share_directory(package), 'config', f'{name}.yaml')
 
 
-def world_nodes(args):
-    """Return the nodes of the robot's devices, or of the simulated world chosen by sim."""
-    sim = args['sim']
-    if sim == 'hppn':
-        return [Node(package='guide_sim', executable='virtual_human', name='virtual_human',
-                     output='screen', parameters=[
-                         _config('guide_bringup', 'virtual_human'),
-                         {'hppn_checkpoint': args['hppn'], 'vae_checkpoint': args['vae'],
-                          'depth_output': args['virtual_depth']}])]
-    backend = {} if sim == 'none' else {'backend': 'sim'}
-    xtion = dict(backend, seed=int(args['seed'])) if backend else {}
-    nodes = [
-        Node(package='guide_drivers', executable='stella_b2_driver', name='stella_b2_driver',
-             output='screen',
-             parameters=[_config('guide_drivers', 'stella_b2_driver'), backend]),
-        Node(package='guide_drivers', executable='omega7_spring', name='omega7_spring',
-             output='screen', parameters=[_config('guide_drivers', 'omega7_spring'), backend]),
-        Node(package='guide_drivers', executable='xtion_depth', name='xtion_depth',
-             output='screen', parameters=[_config('guide_drivers', 'xtion_depth'), xtion]),
-    ]
-    if sim == 'participant':
-        nodes.append(Node(package='guide_sim', executable='participant', name='participant',
-                          output='screen', parameters=[
-                              _config('guide_sim', 'participant'),
-                              {'seed': int(args['seed']),
-                               'participant_index': int(args['participant_index'])}]))
-    return nodes
+def _world(args):
+    """Include world.launch.py (the devices or the simulated world) with this file's arguments."""
+    path = os.path.join(get_package_share_directory('guide_bringup'), 'launch', 'world.launch.py')
+    return IncludeLaunchDescription(PythonLaunchDescriptionSource(path), launch_arguments=[
+        (name, args[name]) for name in WORLD_ARGUMENTS])
 
 
 def _nodes(context):
     args = context.launch_configurations
     latent = args['sim'] == 'hppn' and args['virtual_depth'] == 'latent'
-    nodes = world_nodes(args) + [
+    nodes = [_world(args)] + [
         Node(package='guide_hppn', executable='hppn_node', name='hppn_node', output='screen',
              parameters=[_config('guide_hppn', 'hppn_node'),
                          {'hppn_checkpoint': args['hppn'], 'vae_checkpoint': args['vae'],
