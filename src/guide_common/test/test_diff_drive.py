@@ -1,8 +1,9 @@
-"""dead_reckon and arc_motion against worked arcs and a step-by-step scalar reference.
+"""Differential-drive kinematics: body twists, wheel speeds, arcs and dead reckoning.
 
-dead_reckon (the policy's robot path) had no unit test; it is checked here against
-wheel_motion composed with Pose2D one step at a time, on straight and turning steps, with
-the default and a non-default geometry, batched, float32 and at any dt.
+dead_reckon (the policy's robot path) and arc_motion are checked against worked arcs;
+dead_reckon also against checked against wheel_motion composed with Pose2D one step at a time, on
+straight and turning steps, with the default and a non-default geometry, batched, float32
+and at any dt.
 """
 
 import math
@@ -10,7 +11,14 @@ import math
 import numpy as np
 import pytest
 
-from guide_common.diff_drive import DiffDriveGeometry, arc_motion, dead_reckon, wheel_motion
+from guide_common.diff_drive import (
+    DiffDriveGeometry,
+    arc_motion,
+    body_twist,
+    dead_reckon,
+    wheel_motion,
+    wheel_speeds,
+)
 from guide_common.geometry import Pose2D
 
 GEOM = DiffDriveGeometry()
@@ -105,3 +113,21 @@ def test_dead_reckon_of_straight_steps_raises_no_warning():
         warnings.simplefilter('error')
         poses = dead_reckon(np.zeros(3), np.full((3, 2), 4.0), 0.25)
     assert poses[-1] == pytest.approx([3 * GEOM.wheel_radius_m, 0.0, 0.0])
+
+
+def test_paper_wheel_range_maps_to_the_paper_speed_range():
+    assert body_twist(2.5, 2.5, GEOM)[0] == pytest.approx(0.19, abs=0.005)
+    assert body_twist(5.0, 5.0, GEOM)[0] == pytest.approx(0.38, abs=0.005)
+
+
+def test_wheel_speeds_inverts_body_twist():
+    left, right = wheel_speeds(0.3, 0.4, GEOM)
+    assert body_twist(left, right, GEOM) == pytest.approx((0.3, 0.4))
+
+
+def test_turning_in_place_and_arcs():
+    dx, dy, dth = wheel_motion(-1.0, 1.0, GEOM)
+    assert dx == pytest.approx(0.0, abs=1e-12) and dy == pytest.approx(0.0, abs=1e-12)
+    assert dth == pytest.approx(2 * GEOM.wheel_radius_m / GEOM.wheelbase_m)
+    dx, dy, dth = wheel_motion(10.0, 12.0, GEOM)
+    assert dy > 0 and dth > 0

@@ -1,8 +1,8 @@
-"""The batched SE(2) functions against the scalar Pose2D and hand-worked values.
+"""SE(2) poses: Pose2D, and the batched functions against it and hand-worked values.
 
-compose_poses had no unit test although evaluate, the HPPN node and the user test use it
-(issue 16: without its rotation every test still passed). Each batched function is checked
-on worked examples, against Pose2D on random poses, for broadcasting and for dtypes.
+Each batched function (compose_poses is used by evaluate, the HPPN node and the user test)
+is checked on worked examples, against Pose2D on random poses, for broadcasting and for
+dtypes; angles wrap, and quaternions convert to and from a heading.
 """
 
 import math
@@ -52,6 +52,13 @@ def test_relative_poses_matches_pose2d_and_inverts_compose():
     assert compose_poses(POSES, out)[:, :2] == pytest.approx(MOTIONS[:, :2], abs=1e-12)
     assert relative_poses([1.0, 2.0, math.pi / 2], [1.0, 3.0, 0.0]) == \
         pytest.approx([1.0, 0.0, -math.pi / 2])
+
+
+def test_pose_compose_and_relative_are_inverse():
+    a = Pose2D(1.0, -2.0, 0.7)
+    b = a.compose(0.3, -0.1, 0.2)
+    assert a.relative(b) == pytest.approx((0.3, -0.1, 0.2))
+    assert wrap_angle(3 * math.pi) == pytest.approx(-math.pi)
 
 
 def test_invert_poses_gives_the_pose_that_undoes_each_pose():
