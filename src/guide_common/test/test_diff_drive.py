@@ -1,9 +1,9 @@
 """Differential-drive kinematics: body twists, wheel speeds, arcs and dead reckoning.
 
 dead_reckon (the policy's robot path) and arc_motion are checked against worked arcs;
-dead_reckon also against checked against wheel_motion composed with Pose2D one step at a time, on
-straight and turning steps, with the default and a non-default geometry, batched, float32
-and at any dt.
+dead_reckon also against wheel_motion composed with Pose2D one step at a time, on straight
+and turning steps, with the default and a non-default geometry, batched, float32 and at
+any dt.
 """
 
 import math
