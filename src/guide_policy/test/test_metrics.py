@@ -1,4 +1,12 @@
-"""Fréchet distance and SPARC against values computed by hand."""
+"""Fréchet distance and SPARC against values computed by hand.
+
+And what the values leave open: the CMA-ES reward runs these in float32 on (512, M, 2)
+batches, the user test in float64 on single paths, so each function keeps the caller's
+precision exactly, batches over its leading axis, keeps (only) the corners asked for, and
+names what is wrong with its input.
+"""
+
+import warnings
 
 import numpy as np
 import pytest
@@ -7,12 +15,14 @@ from guide_policy.goal_paths import user_test_paths
 from guide_policy.metrics import (
     FRECHET_CORNER_RAD,
     _discrete_frechet_sq,
+    arc_length,
     frechet_distance,
     frechet_distance_batch,
     path_speed,
     resample,
     spectral_arc_length,
     spectral_arc_length_batch,
+    turning_rad,
 )
 
 
@@ -38,6 +48,28 @@ def brute_discrete_frechet(a, b):
     return table[-1, -1]
 
 
+L_PATH = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+
+
+TENT = np.array([[0.0, 0.0], [0.5, 0.5], [1.0, 0.0]])
+
+
+def brute_frechet_sq(a, b):
+    """Discrete Fréchet distance, squared, with the squares taken as the DP takes them."""
+    dx = a[:, None, 0] - b[None, :, 0]
+    dy = a[:, None, 1] - b[None, :, 1]
+    d = dx * dx + dy * dy
+    table = np.full(d.shape, np.inf, d.dtype)
+    for i in range(len(a)):
+        for j in range(len(b)):
+            prev = d.dtype.type(0) if i == j == 0 else min(
+                table[i - 1, j] if i else np.inf, table[i, j - 1] if j else np.inf,
+                table[i - 1, j - 1] if i and j else np.inf)
+            table[i, j] = max(prev, d[i, j])
+    return table[-1, -1]
+
+
+# --- the Fréchet distance -------------------------------------------------------------
 def test_identical_paths_are_zero():
     for path in (straight(), user_test_paths()['curve3']):
         assert frechet_distance(path, path) == pytest.approx(0.0, abs=1e-9)
@@ -100,6 +132,42 @@ def test_dp_is_the_discrete_frechet_distance():
         assert np.sqrt(_discrete_frechet_sq(a[:1], b)) == pytest.approx(want, abs=1e-12)
 
 
+@pytest.mark.parametrize('dtype', [np.float32, np.float64])
+def test_the_dp_is_exact_in_the_inputs_precision(dtype):
+    rng = np.random.default_rng(16)
+    a = rng.normal(size=(40, 5, 2)).astype(dtype)
+    b = rng.normal(size=(40, 7, 2)).astype(dtype)
+    got = _discrete_frechet_sq(a, b)
+    assert got.dtype == dtype
+    np.testing.assert_array_equal(got, [brute_frechet_sq(a[k], b[k]) for k in range(40)])
+    np.testing.assert_array_equal(_discrete_frechet_sq(b, a), got)
+
+
+def test_the_dp_widens_mixed_precision():
+    rng = np.random.default_rng(16)
+    a32 = rng.normal(size=(2, 4, 2)).astype(np.float32)
+    b64 = rng.normal(size=(2, 6, 2))
+    assert _discrete_frechet_sq(a32, b64).dtype == np.float64
+    assert _discrete_frechet_sq(b64, a32).dtype == np.float64
+
+
+def test_frechet_distance_computes_in_float64_whatever_the_input():
+    rng = np.random.default_rng(16)
+    goal = (0.05 * rng.normal(size=(30, 2))).astype(np.float32)
+    path = (0.05 * rng.normal(size=(25, 2))).astype(np.float32)
+    assert frechet_distance(goal, path) == frechet_distance(goal.astype(np.float64),
+                                                            path.astype(np.float64))
+
+
+@pytest.mark.parametrize('goal, path', [
+    (np.zeros((4, 3)), np.zeros((4, 2))), (np.zeros((4, 2)), np.zeros((4, 3))),
+    (np.zeros(4), np.zeros((4, 2))), (np.zeros((4, 2)), np.zeros(4)),
+    (np.zeros((1, 4, 2)), np.zeros((4, 2)))])
+def test_frechet_distance_names_its_input_shape(goal, path):
+    with pytest.raises(ValueError, match=r'^polylines must be \(N, 2\)$'):
+        frechet_distance(goal, path)
+
+
 def test_batch_matches_scalar_and_ignores_padding():
     rng = np.random.default_rng(1)
     goal = user_test_paths()['curve1']
@@ -135,6 +203,29 @@ def test_batch_matches_scalar_and_ignores_padding():
     assert f32 == pytest.approx(got, abs=1e-4)
 
 
+def test_frechet_distance_batch_names_its_input_shapes():
+    goal, paths = np.zeros((5, 2)), np.zeros((2, 5, 2))
+    for bad in (np.zeros((2, 5, 3)), np.zeros((5, 2)), np.zeros((1, 2, 5, 2))):
+        with pytest.raises(ValueError, match=r'^paths must be \(B, M, 2\)$'):
+            frechet_distance_batch(goal, bad)
+    for bad in (np.zeros((1, 5, 3)), np.zeros(5), np.zeros((1, 1, 5, 2)), np.zeros((5, 3))):
+        with pytest.raises(ValueError, match=r'^goals must be \(N, 2\) or \(G, N, 2\)$'):
+            frechet_distance_batch(bad, paths)
+    with pytest.raises(ValueError, match='^one goal, one per path, or goal_index$'):
+        frechet_distance_batch(np.zeros((3, 5, 2)), paths)
+
+
+def test_frechet_distance_batch_dtypes_follow_the_widest_input():
+    rng = np.random.default_rng(16)
+    goal, paths = rng.normal(size=(6, 2)), rng.normal(size=(2, 5, 2))
+    f32, f64 = np.float32, np.float64
+    assert frechet_distance_batch(goal.astype(f32), paths.astype(f32)).dtype == f32
+    assert frechet_distance_batch(goal, paths.astype(f32)).dtype == f64
+    assert frechet_distance_batch(goal.astype(f32), paths).dtype == f64
+    assert frechet_distance_batch(goal.astype(f32), np.zeros((0, 5, 2), f32)).dtype == f32
+    assert frechet_distance_batch(goal, np.zeros((0, 5, 2), f32)).dtype == f64
+
+
 def test_batch_keeps_corners_when_asked():
     seg = np.array([[0.0, 0.0], [1.0, 0.0]])
     tent = np.array([[[0.0, 0.0], [0.5, 0.5], [1.0, 0.0]]])
@@ -145,6 +236,14 @@ def test_batch_keeps_corners_when_asked():
     assert grid == pytest.approx(np.hypot(0.5 - h, h), abs=1e-7)
     kept = frechet_distance_batch(seg, tent, corner_rad=FRECHET_CORNER_RAD)[0]
     assert kept == pytest.approx(0.5, abs=1e-7)
+
+
+def test_frechet_distance_batch_keeps_the_goals_corners_too():
+    h = 0.70 * np.sqrt(0.5)
+    seg = np.array([[[0.0, 0.0], [1.0, 0.0]]])
+    grid = frechet_distance_batch(TENT, seg)[0]
+    assert grid == pytest.approx(np.hypot(0.5 - h, h), abs=1e-7)
+    assert frechet_distance_batch(TENT, seg, corner_rad=0.2)[0] == pytest.approx(0.5, abs=1e-7)
 
 
 def test_frechet_degenerate_inputs():
@@ -160,6 +259,21 @@ def test_frechet_degenerate_inputs():
     assert frechet_distance(straight(), p) == pytest.approx(0.0, abs=1e-9)
 
 
+# --- paths: arc length, resampling, turning ---------------------------------------------
+def test_arc_length_batches_over_leading_axes_in_the_inputs_precision():
+    rng = np.random.default_rng(16)
+    paths = rng.normal(size=(3, 4, 6, 2))
+    got = arc_length(paths)
+    assert got.shape == (3, 4, 6)
+    for i in range(3):
+        for j in range(4):
+            steps = np.hypot(*np.diff(paths[i, j], axis=0).T)
+            assert got[i, j] == pytest.approx(np.concatenate([[0.0], np.cumsum(steps)]))
+    assert arc_length(paths.astype(np.float32)).dtype == np.float32
+    assert arc_length(np.array([[0, 0], [3, 4]])).tolist() == [0.0, 5.0]
+    assert path_speed(paths, 0.5) == pytest.approx(np.diff(got, axis=-1) / 0.5)
+
+
 def test_resample_spacing_and_end():
     out = resample(straight(1.0, 3)[None], 0.3)[0]
     assert out[:, 0] == pytest.approx([0.0, 0.3, 0.6, 0.9, 1.0])
@@ -167,6 +281,82 @@ def test_resample_spacing_and_end():
     assert two[1, :, 0] == pytest.approx([0.0, 0.3, 0.5, 0.5, 0.5])
 
 
+def test_resample_keeps_an_exact_right_angle_only_below_its_turn():
+    assert turning_rad(L_PATH[None])[0, 1] == np.pi / 2
+    grid = resample(L_PATH[None], 0.3)
+    np.testing.assert_array_equal(resample(L_PATH[None], 0.3, corner_rad=np.pi / 2), grid)
+    kept = resample(L_PATH[None], 0.3, corner_rad=np.pi / 2 - 1e-9)[0]
+    assert kept.shape == (grid.shape[1] + 1, 2)
+    assert kept[4].tolist() == [1.0, 0.0] and kept[3] == pytest.approx([0.9, 0.0])
+
+
+def test_resample_keeps_each_corner_once_at_its_place():
+    got = resample(TENT[None], 0.5, corner_rad=0.2)[0]
+    a, b = 0.5 * np.sqrt(0.5), (1.0 - np.sqrt(0.5)) * np.sqrt(0.5)
+    # Grid at s = 0, 0.5, 1.0 and the end (sqrt 2), and the apex at s = 0.707 between.
+    want = [[0.0, 0.0], [a, a], [0.5, 0.5], [0.5 + b, 0.5 - b], [1.0, 0.0]]
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    two = resample(np.stack([TENT, TENT[::-1]]), 0.5, corner_rad=0.2)
+    assert two.shape == (2, len(want), 2)
+
+
+def test_resample_keeps_no_straight_vertex_and_nothing_past_a_paths_end():
+    straight = np.column_stack([np.linspace(0, 1, 11), np.zeros(11)])
+    np.testing.assert_array_equal(resample(straight[None], 0.3, corner_rad=0.2),
+                                  resample(straight[None], 0.3))
+    padded = np.vstack([straight[:6], [[5.0, 5.0], [-3.0, 2.0], [7.0, -1.0]]])[None]
+    got = resample(padded, 0.2, lengths=[6], corner_rad=0.2)
+    np.testing.assert_array_equal(got, resample(straight[None, :6], 0.2, corner_rad=0.2))
+
+
+def test_resample_ends_exactly_at_the_paths_end():
+    path = np.array([[[0.0, 0.0], [1.0 + 1e-8, 0.0]]])
+    out = resample(path, 0.25)[0]
+    assert out[-1].tolist() == [1.0 + 1e-8, 0.0]
+    assert out[:5, 0].tolist() == [0.0, 0.25, 0.5, 0.75, 1.0]
+
+
+@pytest.mark.parametrize('m', [1, 4])
+def test_resample_keeps_float32(m):
+    rng = np.random.default_rng(16)
+    path = rng.normal(size=(2, m, 2)).astype(np.float32)
+    assert resample(path, 0.1).dtype == np.float32
+    assert resample(path, 0.1, corner_rad=0.2).dtype == np.float32
+
+
+def test_resample_takes_whole_lengths_given_as_floats():
+    rng = np.random.default_rng(16)
+    path = rng.normal(size=(2, 5, 2))
+    np.testing.assert_array_equal(resample(path, 0.1, lengths=np.array([5.0, 3.0])),
+                                  resample(path, 0.1, lengths=[5, 3]))
+
+
+@pytest.mark.parametrize('lengths', [[0, 3], [3, 6], [-1, 2]])
+def test_resample_names_bad_lengths(lengths):
+    with pytest.raises(ValueError, match='^every path needs at least one and at most M valid '
+                                         'points$'):
+        resample(np.zeros((2, 5, 2)), 0.1, lengths=lengths)
+
+
+def test_turning_rad_of_corners_reversals_and_still_segments():
+    paths = np.array([
+        [[0, 0], [1, 0], [1, 1], [0, 1], [0, 1]],         # two left turns, then standing
+        [[0, 0], [1, 0], [0, 0], [0, 0], [0, -1]],        # a reversal, standing, a step
+        [[0, 0], [1, 1], [2, 0], [3, 1], [4, 0]],         # a zigzag
+    ], dtype=float)
+    got = turning_rad(paths)
+    assert got.shape == (3, 5)
+    np.testing.assert_allclose(got[0], [0, np.pi / 2, np.pi / 2, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(got[1], [0, np.pi, 0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(got[2], [0, np.pi / 2, np.pi / 2, np.pi / 2, 0], atol=1e-12)
+    assert turning_rad(paths.astype(np.float32)).dtype == np.float32
+    seam = turning_rad(np.array([[[0.0, 0.0], [-1.0, 1.0], [-2.0, 0.0]]]))[0]
+    np.testing.assert_allclose(seam, [0, np.pi / 2, 0], atol=1e-12)   # heading 3pi/4 to -3pi/4
+    small = turning_rad(np.array([[[0, 0], [1, 0], [2, 0.1], [3, 0.1]]]))[0]
+    np.testing.assert_allclose(small, [0, np.arctan(0.1), np.arctan(0.1), 0], atol=1e-12)
+
+
+# --- SPARC -----------------------------------------------------------------------------
 def min_jerk_speed(fs, duration_s=10.0):
     tau = np.arange(0.0, duration_s + 1e-9, 1.0 / fs) / duration_s
     return 30.0 * tau ** 2 * (1 - tau) ** 2, tau * duration_s
@@ -212,6 +402,26 @@ def test_sparc_matches_reference_code():
                                                                abs=1e-9)
 
 
+def test_sparc_cuts_off_at_fc_when_fast_content_is_above_it():
+    t = np.arange(300) / 100.0
+    speed = 1.0 + 0.5 * np.sin(2 * np.pi * 20.0 * t) + 0.3 * np.sin(2 * np.pi * 0.8 * t)
+    got = spectral_arc_length(speed, 100.0)
+    assert got == pytest.approx(reference_sparc(speed, 100.0), abs=1e-9)
+    assert got != pytest.approx(reference_sparc(speed, 100.0, fc=50.0), abs=1e-3)
+
+
+def test_sparc_passes_its_parameters_on():
+    t = np.arange(60) / 4.0
+    speed = 1.0 + 0.4 * np.sin(2 * np.pi * 0.3 * t) + 0.3 * np.sin(2 * np.pi * 1.5 * t)
+    for kwargs in ({'amp_threshold': 0.2}, {'pad_level': 2}, {'fc_hz': 1.0}):
+        ref = {'amp_th': kwargs.get('amp_threshold', 0.05), 'padlevel': kwargs.get('pad_level', 4),
+               'fc': kwargs.get('fc_hz', 10.0)}
+        assert spectral_arc_length(speed, 4.0, **kwargs) == pytest.approx(
+            reference_sparc(speed, 4.0, **ref), abs=1e-9)
+        assert spectral_arc_length(speed, 4.0, **kwargs) != pytest.approx(
+            spectral_arc_length(speed, 4.0), abs=1e-6)
+
+
 def test_sparc_hand_values_and_degenerate_inputs():
     # One sample: a flat spectrum of 1 over the normalised axis, a straight line of length 1.
     assert spectral_arc_length([0.4], 4.0) == pytest.approx(-1.0)
@@ -224,6 +434,44 @@ def test_sparc_hand_values_and_degenerate_inputs():
         spectral_arc_length(np.zeros((2, 3)), 4.0)
 
 
+def test_sparc_keeps_a_magnitude_exactly_at_the_threshold():
+    rng = np.random.default_rng(16)
+    speed = np.abs(np.cumsum(rng.normal(size=50))) + 0.5
+    mag = np.abs(np.fft.rfft(speed, n=1024))
+    mag /= mag[:1]
+    f = np.arange(513) * (4.0 / 1024)
+    inside = mag[f <= 2.0]
+    threshold = float(np.sort(inside)[-40])
+    last = np.flatnonzero(inside >= threshold)[-1]
+    assert spectral_arc_length(speed, 4.0, amp_threshold=threshold) == pytest.approx(
+        reference_sparc(speed, 4.0, amp_th=threshold), abs=1e-12)
+    assert spectral_arc_length(speed, 4.0, amp_threshold=threshold) != pytest.approx(
+        spectral_arc_length(speed, 4.0, amp_threshold=float(inside[last]) * (1 + 1e-12)),
+        abs=1e-9)
+
+
+def test_a_spectrum_with_only_dc_above_the_threshold_scores_zero_without_warnings():
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        assert spectral_arc_length(np.full(16, 0.5), 4.0, amp_threshold=0.9999) == 0.0
+
+
+def test_the_stillness_threshold_scales_with_the_number_of_samples():
+    assert spectral_arc_length(np.full(100, 1e-10), 4.0) == 0.0
+    assert spectral_arc_length([1.5e-9], 4.0) == pytest.approx(-1.0)
+    assert spectral_arc_length([0.5e-9], 4.0) == 0.0
+    assert spectral_arc_length(np.full(100, 2e-9), 4.0) < 0.0
+
+
+def test_sparc_input_errors_say_what_is_wrong():
+    with pytest.raises(ValueError, match=r'^speed must be \(T,\)$'):
+        spectral_arc_length(np.ones((2, 3)), 4.0)
+    with pytest.raises(ValueError, match=r'^speeds must be \(B, T\)$'):
+        spectral_arc_length_batch(np.ones(3), 4.0)
+    with pytest.raises(ValueError, match='^speeds must be finite$'):
+        spectral_arc_length_batch(np.array([[1.0, np.inf]]), 4.0)
+
+
 def test_sparc_batch_matches_rows():
     rng = np.random.default_rng(4)
     speeds = np.abs(rng.normal(size=(6, 101))) + 0.1
@@ -232,6 +480,31 @@ def test_sparc_batch_matches_rows():
     got = spectral_arc_length_batch(speeds, 4.0, lengths)
     want = [spectral_arc_length(speeds[k, :n], 4.0) for k, n in enumerate(lengths)]
     assert got == pytest.approx(want, abs=1e-12)
+
+
+def test_sparc_batch_computes_float32_in_float32_and_takes_float_lengths():
+    rng = np.random.default_rng(16)
+    speeds = np.abs(rng.normal(size=(3, 40))) + 0.1
+    want = spectral_arc_length_batch(speeds, 4.0, [40, 30, 20])
+    as64 = spectral_arc_length_batch(speeds.astype(np.float32).astype(np.float64), 4.0,
+                                     [40, 30, 20])
+    got32 = spectral_arc_length_batch(speeds.astype(np.float32), 4.0, [40, 30, 20])
+    assert got32.dtype == np.float64
+    # float32 arithmetic: close to the float64 result of the same inputs, but not it.
+    np.testing.assert_allclose(got32, as64, atol=1e-5)
+    assert not np.array_equal(got32, as64)
+    # Integers are taken in float64.
+    ints = np.array([[1, 2, 3, 2, 1] * 8])
+    np.testing.assert_array_equal(spectral_arc_length_batch(ints, 4.0),
+                                  spectral_arc_length_batch(ints.astype(np.float64), 4.0))
+    np.testing.assert_array_equal(spectral_arc_length_batch(speeds, 4.0, np.array([40.0, 30.0,
+                                                                                   20.0])), want)
+
+
+@pytest.mark.parametrize('lengths', [[-1, 3], [3, 41], [41, -1]])
+def test_sparc_batch_names_bad_lengths(lengths):
+    with pytest.raises(ValueError, match=r'^lengths must be within 0\.\.T$'):
+        spectral_arc_length_batch(np.ones((2, 40)), 4.0, lengths)
 
 
 def test_path_speed():
