@@ -14,6 +14,7 @@ from guide_common import paper
 from guide_sim.random_guidance import (
     STOP_COMMAND,
     GuidanceConfig,
+    Tick,
     episode_actions,
     session_rng,
     session_ticks,
@@ -29,6 +30,7 @@ def holds_of(actions):
 def test_a_session_is_episodes_of_commands_each_closed_by_a_stop_and_a_rest():
     ticks = list(session_ticks(session_rng(0, 1), 3, rest_steps=8))
     assert ticks[-1].done and ticks[-1].command == STOP_COMMAND
+    assert ticks[-1] == Tick(STOP_COMMAND, None, 2, -1, 0, done=True)
     rng = session_rng(0, 1)
     k = 0
     for episode in range(3):
@@ -40,10 +42,25 @@ def test_a_session_is_episodes_of_commands_each_closed_by_a_stop_and_a_rest():
             assert t.event == ('start' if j == 0 else None)
         k += len(actions)
         assert ticks[k].event == 'stop' and ticks[k].command == STOP_COMMAND
+        assert ticks[k] == Tick(STOP_COMMAND, 'stop', episode, -1, len(actions))
         rest = ticks[k + 1:k + 9]
         assert all(t.event is None and t.step == -1 and t.command == STOP_COMMAND for t in rest)
+        assert rest == [Tick(STOP_COMMAND, None, episode, -1, len(actions))] * 8
         k += 9
     assert k == len(ticks) - 1
+
+
+def test_a_session_rests_8_ticks_by_default_and_draws_its_episodes_from_its_config():
+    config = GuidanceConfig(wheel_min_radps=3.0, wheel_max_radps=3.5, hold_min_steps=2,
+                            hold_max_steps=3, episode_min_s=2.0, episode_max_s=2.5)
+    ticks = list(session_ticks(session_rng(0, 1), 2, config))
+    rng = session_rng(0, 1)
+    first, second = episode_actions(rng, config), episode_actions(rng, config)
+    assert [list(t.command[:2]) for t in ticks[:len(first)]] == first.tolist()
+    k = len(first) + 1 + 8
+    assert ticks[k - 1] == Tick(STOP_COMMAND, None, 0, -1, len(first)), 'a rest of 8 ticks'
+    assert ticks[k].event == 'start' and ticks[k].episode == 1
+    assert [list(t.command[:2]) for t in ticks[k:k + len(second)]] == second.tolist()
 
 
 def test_episodes_hold_pairs_4_to_20_steps_in_the_papers_range():
