@@ -222,7 +222,7 @@ def test_7_a_haptic_loop_exception_is_an_error_zero_force_and_stops_the_base(
 
 # --- 8: parameters validated at start ---------------------------------------------------------
 @pytest.mark.parametrize('name, value', [('gear_ratio', '0.0'), ('gear_ratio', '-13.71'),
-                                         ('max_wheel_radps', '.nan'), ('left_sign', '0'),
+                                         ('stamp_tolerance_s', '.nan'), ('left_sign', '0'),
                                          ('command_timeout_s', '0.0')])
 def test_8_an_invalid_parameter_refuses_to_start_with_one_clear_line(launcher, b2, name,
                                                                       value):

@@ -180,8 +180,8 @@ def test_the_node_survives_malformed_depth_and_stale_commands(launcher, probe, t
     probe.wait_message('hppn/state', lambda m: not m.action_stale, after=len(states))
 
     # A command the driver would refuse is refused and counted here too.
-    inputs.wheels = (40.0, 3.5)
+    inputs.wheels = (40.0, 3.5)  # beyond the contract's 10 rad/s refusal
     wait_for(lambda: any(int(v.get('command_refused', 0)) > 0 for a in diagnostics
                          for _, v in diag_values(a)), what='a refused command in diagnostics')
-    node.wait_line("beyond the driver's 5.0 rad/s; taken as a stop")
+    node.wait_line('limit 10.0 rad/s); taken as a stop')
     assert node.popen.poll() is None, f'hppn_node died:\n{node.text()}'

@@ -18,7 +18,7 @@ from rclpy.duration import Duration
 from std_msgs.msg import Bool
 
 from guide_common import paper
-from guide_drivers import limits
+from guide_common.command import MAX_WHEEL_RADPS
 from guide_drivers.sim_b2_controller import SimB2Controller
 from guide_drivers.stella_b2.protocol import BaseState
 from guide_drivers.stella_b2.units import cv_limit
@@ -315,7 +315,7 @@ def test_a_malformed_command_stops_the_base_with_an_error(cmd, b2, driver, diagn
 def test_over_limit_command_is_clamped_on_the_wire_value_and_logged(cmd, b2, driver,
                                                                     diagnostics):
     cmd.set(7.0, 7.0)
-    cap_cv = cv_limit(limits.MAX_WHEEL_RADPS, GEAR)
+    cap_cv = cv_limit(MAX_WHEEL_RADPS, GEAR)
     wait_for(lambda: b2.wheel_speeds_cv()[0] == pytest.approx(cap_cv, rel=0.03),
              what='the base to run at the clamped speed')
     assert max(b2.wheel_speeds_cv()) < cap_cv + 0.5

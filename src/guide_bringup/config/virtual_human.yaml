@@ -9,4 +9,3 @@ virtual_human:
     start_response: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # force (2, N) + latent (16) at START
     start_relative_pose: [-0.7, 0.0, 0.0]  # person at START in the robot frame (x, y m, rad)
     command_timeout_s: 0.5         # no wheel command this long is a stop (the driver's watchdog)
-    max_wheel_radps: 5.0           # commands clamped to this, rad/s (the driver's limit)

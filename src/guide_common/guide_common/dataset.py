@@ -14,9 +14,11 @@ DatasetError naming the bag; an episode is skipped, and recorded in the
 Report with a reason naming the bag, topic and time, when it has:
 - a missing stream, a stream that drops out, or messages out of order;
 - non-finite values;
-- a wheel command the B2 driver would refuse (a non-finite value, a stop
-  degree outside [0, 1], a wheel speed above ReadLimits.max_wheel_radps) or a
-  stop command followed by motion inside the episode (a step would be lost);
+- a wheel command the B2 driver would refuse (guide_common.command: a
+  non-finite value, a stop degree outside [0, 1], a wheel speed beyond the
+  contract's reject_wheel_radps) or a stop command followed by motion inside
+  the episode (a step would be lost); a command the driver clamps is read as
+  the clamped speed it executed;
 - depth that is not what the camera records: a format string other than
   COMPRESSED_DEPTH_FORMAT, a corrupt compressedDepth header, a PNG that is
   not single-channel 16-bit, or an image size outside ReadLimits.depth_shapes
@@ -37,6 +39,7 @@ from rosbags.rosbag2 import Reader
 
 from guide_common import bag_layout as layout
 from guide_common import paper
+from guide_common.command import CommandRefused, judge_command
 from guide_common.depth_codec import COMPRESSED_DEPTH_FORMAT, DepthCodecError, decode_png
 from guide_common.geometry import Pose2D, yaw_of_quaternion
 
@@ -44,9 +47,6 @@ SAMPLE_TOLERANCE_NS = 60_000_000
 """A stream's sample at a boundary may arrive this late (DDS delivery, timer jitter)."""
 MAX_STALENESS_NS = 600_000_000
 """A sample older than this at a boundary means the stream dropped out."""
-MAX_WHEEL_RADPS = 5.0
-"""The B2 driver's wheel-speed limit, rad/s at the wheel (guide_drivers.limits.MAX_WHEEL_RADPS;
-guide_common cannot import the drivers, a test checks the two agree)."""
 MAX_EPISODE_S = 2.0 * paper.COLLECT_EPISODE_MAX_S
 """An episode without STOP for longer than this is dropped and its buffers released, s."""
 DEPTH_SHAPES = ((paper.DEPTH_HEIGHT_PX, paper.DEPTH_WIDTH_PX),
@@ -98,17 +98,12 @@ class Episode:
 class ReadLimits:
     """What the reader accepts; an episode outside these is skipped with a reason."""
 
-    max_wheel_radps: float = MAX_WHEEL_RADPS
-    """Largest |wheel speed| of a command, rad/s (default: the B2 driver's limit)."""
     depth_shapes: tuple = DEPTH_SHAPES
     """Accepted (height, width) of the depth images."""
     max_episode_s: float = MAX_EPISODE_S
     """Longest episode, START to STOP, s."""
 
     def __post_init__(self):
-        if not (math.isfinite(self.max_wheel_radps) and self.max_wheel_radps > 0):
-            raise ValueError(f'max_wheel_radps must be finite and > 0, not '
-                             f'{self.max_wheel_radps}')
         if not (math.isfinite(self.max_episode_s) and self.max_episode_s > 0):
             raise ValueError(f'max_episode_s must be finite and > 0, not {self.max_episode_s}')
         shapes = tuple(tuple(int(v) for v in shape) for shape in self.depth_shapes)
@@ -185,24 +180,28 @@ def _sample(stream, times_ns, topic):
     return [stream[i][1] for i in _sample_indices(stream, times_ns, topic)]
 
 
-def _check_commands(stream, limits: ReadLimits):
-    """Refuse what the B2 driver would refuse, and a stop inside the episode."""
-    stopped_at = None
-    for t_ns, (left, right, stop_degree, _) in stream:
+def _executed_commands(stream):
+    """Each moving step's (receive time ns, (left, right) executed rad/s, header stamp ns).
+
+    The commands are judged by the command contract, as the base judged them: a
+    refused one skips the episode, a clamped one is what the base executed; a stop
+    followed by motion inside the episode skips it too (a step would span the stop).
+    """
+    moving, stopped_at = [], None
+    for t_ns, (left, right, stop_degree, stamp_ns) in stream:
         where = f'{layout.WHEEL_CMD} at {_stamp_text(t_ns)}'
-        if not all(math.isfinite(v) for v in (left, right, stop_degree)):
-            raise ValueError(f'{where}: non-finite command (left={left}, right={right}, '
-                             f'stop_degree={stop_degree})')
-        if not 0.0 <= stop_degree <= 1.0:
-            raise ValueError(f'{where}: stop_degree {stop_degree} outside [0, 1]')
-        if max(abs(left), abs(right)) > limits.max_wheel_radps:
-            raise ValueError(f'{where}: wheel speed ({left:.3f}, {right:.3f}) rad/s beyond the '
-                             f"driver's {limits.max_wheel_radps} rad/s")
-        if stop_degree > paper.STOP_THRESHOLD:
+        try:
+            verdict = judge_command(left, right, stop_degree)
+        except CommandRefused as refusal:
+            raise ValueError(f'{where}: {refusal}') from None
+        if verdict.stop:
             stopped_at = stopped_at if stopped_at is not None else t_ns
         elif stopped_at is not None:
             raise ValueError(f'{where}: motion after a stop command at {_stamp_text(stopped_at)} '
                              'inside the episode (a step would span the stop)')
+        else:
+            moving.append((t_ns, (verdict.left_radps, verdict.right_radps), stamp_ns))
+    return moving
 
 
 def _check_depth(t_ns, value, limits: ReadLimits):
@@ -249,18 +248,17 @@ def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform, limits: ReadLimits)
             continue
         if not buf.streams[topic]:
             raise ValueError(f'no {topic} messages in the episode')
-    _check_commands(buf.streams[layout.WHEEL_CMD], limits)
-    cmds = [(t, v) for t, v in buf.streams[layout.WHEEL_CMD] if v[2] <= paper.STOP_THRESHOLD]
+    cmds = _executed_commands(buf.streams[layout.WHEEL_CMD])
     if len(cmds) < 2:
         raise ValueError(f'{layout.WHEEL_CMD}: fewer than two moving commands')
-    stamps = np.array([v[3] for _, v in cmds], dtype=np.int64)
+    stamps = np.array([stamp for _, _, stamp in cmds], dtype=np.int64)
     if np.any(np.diff(stamps) <= 0):
         k = int(np.argmin(np.diff(stamps)))
         later, earlier = _stamp_text(int(stamps[k + 1])), _stamp_text(int(stamps[k]))
         raise ValueError(f'{layout.WHEEL_CMD} steps out of order: header stamp {later} '
                          f'follows {earlier}')
-    times = np.array([t for t, _ in cmds] + [stop_ns], dtype=np.int64)
-    action = np.array([v[:2] for _, v in cmds], dtype=np.float64)
+    times = np.array([t for t, _, _ in cmds] + [stop_ns], dtype=np.int64)
+    action = np.array([wheels for _, wheels, _ in cmds], dtype=np.float64)
     robot = np.array(_sample(buf.streams[layout.MOCAP_ROBOT], times, layout.MOCAP_ROBOT))
     human = np.array(_sample(buf.streams[layout.MOCAP_HUMAN], times, layout.MOCAP_HUMAN))
     force = np.array(_sample(buf.streams[layout.HANDLE_FORCE], times, layout.HANDLE_FORCE))

@@ -2,7 +2,7 @@
 
 Every node, trainer and simulator takes its defaults from here, so that a
 figure of the paper is written once. The safety limits of the drivers are not
-the paper's: they live in guide_drivers.limits.
+the paper's: the wheel-command contract lives in guide_common.command.
 """
 
 # Sampling and control.

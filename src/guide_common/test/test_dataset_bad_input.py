@@ -170,9 +170,9 @@ COMMAND_FAULTS = {
     'nan_wheel': ((4.0, NAN, 0.0), 'non-finite command'),
     'negative_stop_degree': ((4.0, 3.5, -0.1), 'stop_degree -0.1 outside [0, 1]'),
     'stop_degree_above_one': ((4.0, 3.5, 1.5), 'stop_degree 1.5 outside [0, 1]'),
-    'wheel_40_radps': ((40.0, 3.5, 0.0), "beyond the driver's 5.0 rad/s"),
-    'right_wheel_over_limit': ((4.0, 5.01, 0.0), "beyond the driver's 5.0 rad/s"),
-    'left_wheel_reverse_over_limit': ((-5.5, 3.5, 0.0), "beyond the driver's 5.0 rad/s"),
+    'wheel_40_radps': ((40.0, 3.5, 0.0), 'out-of-range command (left=40.000'),
+    'right_wheel_over_limit': ((4.0, 10.01, 0.0), 'limit 10.0 rad/s'),
+    'left_wheel_reverse_over_limit': ((-10.5, 3.5, 0.0), 'limit 10.0 rad/s'),
     'stop_then_motion': ((0.0, 0.0, 1.0), 'motion after a stop command'),
 }
 
@@ -196,15 +196,14 @@ def test_commands_at_the_limits_are_kept(tmp_path):
     assert tuple(episodes[0].action[3]) == (5.0, -5.0)
 
 
-def test_the_wheel_limit_is_a_reader_parameter(tmp_path):
-    bag = write_bag(tmp_path / 'fast', command=lambda ep, k: (4.0, 3.5, 0.0))
-    ids, report, _ = read(bag, limits=ReadLimits(max_wheel_radps=3.9))
-    assert ids == [] and len(report.skipped) == 2
-    assert all("driver's 3.9 rad/s" in why for _, _, why in report.skipped)
+def test_a_command_the_driver_clamps_is_read_as_the_speed_it_executed(tmp_path):
+    bag = write_bag(tmp_path / 'fast', command=lambda ep, k: (7.0, -9.5, 0.0))
+    ids, report, episodes = read(bag)
+    assert ids == [0, 1] and not report.skipped
+    assert all(tuple(row) == (5.0, -5.0) for ep in episodes for row in ep.action)
 
 
-@pytest.mark.parametrize('bad', [{'max_wheel_radps': 0.0}, {'max_wheel_radps': NAN},
-                                 {'max_episode_s': -1.0}, {'max_episode_s': float('inf')},
+@pytest.mark.parametrize('bad', [{'max_episode_s': -1.0}, {'max_episode_s': float('inf')},
                                  {'depth_shapes': ()}, {'depth_shapes': ((0, 80),)}])
 def test_nonsense_limits_are_refused(bad):
     with pytest.raises(ValueError):

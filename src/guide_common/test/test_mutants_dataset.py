@@ -265,7 +265,7 @@ def test_read_dataset_passes_its_limits_and_filters_participants(tmp_path):
     bag.episode(T0)
     bag.write(tmp_path / 'one' / 'b')
     report = Report()
-    assert list(read_dataset(tmp_path, report=report, limits=ReadLimits(max_wheel_radps=3.9))) \
+    assert list(read_dataset(tmp_path, report=report, limits=ReadLimits(depth_shapes=((1, 1),)))) \
         == [] and len(report.skipped) == 1
     assert [e.participant_id for e in read_dataset(tmp_path, participants={'P00'})] == ['P00']
     assert list(read_dataset(tmp_path, participants={'P01'})) == []
@@ -287,13 +287,10 @@ def test_load_traits_is_none_without_a_participants_file(tmp_path):
 
 
 def test_read_limits_bounds_and_messages():
-    assert ReadLimits(max_wheel_radps=0.5).max_wheel_radps == 0.5
     assert ReadLimits(max_episode_s=0.5).max_episode_s == 0.5
     assert ReadLimits(depth_shapes=[[1, 80], (60.0, 1)]).depth_shapes == ((1, 80), (60, 1))
     with pytest.raises(ValueError, match='^max_episode_s must be finite and > 0, not 0.0$'):
         ReadLimits(max_episode_s=0.0)
-    with pytest.raises(ValueError, match='^max_wheel_radps must be finite and > 0, not -1.0$'):
-        ReadLimits(max_wheel_radps=-1.0)
     with pytest.raises(ValueError, match=r'^depth_shapes must be \(height, width\) pairs, not '
                                          r'\(\(0, 80\),\)$'):
         ReadLimits(depth_shapes=((0, 80),))

@@ -1,6 +1,7 @@
 # Stella B2 wheel driver (ros2 run guide_drivers stella_b2_driver --ros-args --params-file ...).
 # The driver refuses to start (one-line error, exit 1) when a value below is zero, negative,
-# NaN or inconsistent; docs/safety.md lists what each safety parameter guards against.
+# NaN or inconsistent; docs/safety.md lists what each safety parameter guards against. The wheel
+# limits and the stop threshold are the command contract's (guide_common.command), not parameters.
 stella_b2_driver:
   ros__parameters:
     backend: serial                # 'serial': a real port; 'sim': simulated controller on a pty
@@ -12,13 +13,10 @@ stella_b2_driver:
     encoder_counts_per_motor_rev: 1024  # encoder counts per motor revolution (PPR 256 x 4)
     left_sign: 1                   # +1 or -1: +1 if positive CV on the left motor drives forward
     right_sign: 1                  # +1 or -1: +1 if positive CV on the right motor drives forward
-    max_wheel_radps: 5.0           # clamp, rad/s at the wheel, applied on the wire's CV value
-    reject_wheel_radps: 10.0       # above this a command is refused and the base stops, rad/s
     command_timeout_s: 0.5         # watchdog: two 250 ms control periods without a command
     stamp_tolerance_s: 0.1         # clock offset allowed on command stamps: older than
                                    # command_timeout_s + this, or newer than this, is refused
                                    # (one host: 0; chrony-synced hosts stay within ms)
-    stop_threshold: 0.5            # stop_degree above this stops the base
     reply_timeout_s: 0.1           # wait for a controller reply, s
     max_failures: 3                # failed exchanges in a row before the port is reopened
     reconnect_min_s: 0.5           # first reconnect back-off, s

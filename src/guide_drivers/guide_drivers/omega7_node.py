@@ -20,8 +20,7 @@ from rclpy.node import Node
 from std_msgs.msg import Bool, String
 
 from guide_common import paper, ros_util
-from guide_drivers import limits
-from guide_drivers.omega7.device import ForceDimensionOmega7, SimulatedOmega7
+from guide_drivers.omega7.device import MAX_FORCE_N, ForceDimensionOmega7, SimulatedOmega7
 from guide_drivers.omega7.haptic_loop import HapticLoop
 from guide_drivers.spring import Spring2D
 
@@ -39,7 +38,7 @@ class Omega7Node(Node):
             k_npm=d(self, 'k_npm', paper.SPRING_K_NPM, 'planar spring stiffness, N/m'),
             k_z_npm=d(self, 'k_z_npm', 2000.0, 'stiffness holding the handle to the plane, N/m'),
             damping_nspm=d(self, 'damping_nspm', 5.0, 'damping of the rendered force, N*s/m'),
-            max_force_n=d(self, 'max_force_n', limits.OMEGA7_MAX_FORCE_N,
+            max_force_n=d(self, 'max_force_n', MAX_FORCE_N,
                           'force saturation of the device, N'))
         rate_hz = d(self, 'haptic_rate_hz', 1000.0, 'haptic loop rate, Hz')
         publish_hz = d(self, 'publish_rate_hz', 1.0 / paper.STEP_S, 'handle/force rate, Hz')

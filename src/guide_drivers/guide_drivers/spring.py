@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from guide_common import paper
-from guide_drivers import limits
+from guide_drivers.omega7.device import MAX_FORCE_N
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,7 @@ class Spring2D:
     """Stiffness holding the handle to the horizontal plane, N/m."""
     damping_nspm: float = 5.0
     """Viscous damping of the rendered force, N*s/m (keeps the 1 kHz loop stable)."""
-    max_force_n: float = limits.OMEGA7_MAX_FORCE_N
+    max_force_n: float = MAX_FORCE_N
 
     def rendered_force(self, position_m, velocity_mps=(0.0, 0.0, 0.0)):
         """Force (x, y, z) the device renders on the handle, N; and whether it saturated."""

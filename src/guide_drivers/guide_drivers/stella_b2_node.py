@@ -11,6 +11,7 @@ same node runs on the robot, in tests and in the demo. A supervisor process
 holds the port and stops the base if this process freezes or dies.
 """
 
+import dataclasses
 import math
 import sys
 import time
@@ -22,16 +23,14 @@ from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import Bool
 
-from guide_common import paper, ros_util
+from guide_common import command, paper, ros_util
 from guide_common.diff_drive import DiffDriveGeometry
 from guide_common.geometry import Pose2D
-from guide_drivers import limits as driver_limits
 from guide_drivers.sim_b2_controller import SimB2Controller
 from guide_drivers.stella_b2.causes import Level
 from guide_drivers.stella_b2.driver import ConfigError, DriverConfig, StellaB2Driver
 from guide_drivers.stella_b2.health import HealthConfig
 from guide_drivers.stella_b2.protocol import STATE_TEXT, StopMode
-from guide_drivers.stella_b2.safety import SafetyLimits
 from guide_msgs.msg import RobotMotion, WheelCommand
 
 DIAGNOSTIC_LEVEL = {Level.OK: ros_util.OK, Level.WARN: ros_util.WARN,
@@ -54,16 +53,11 @@ class StellaB2Node(Node):
             encoder_counts_per_motor_rev=d(self, 'encoder_counts_per_motor_rev',
                                            paper.ENCODER_COUNTS_PER_MOTOR_REV,
                                            'encoder counts per motor revolution'))
-        limits = SafetyLimits(
-            max_wheel_radps=d(self, 'max_wheel_radps', driver_limits.MAX_WHEEL_RADPS,
-                              'wheel speeds are clamped to this, rad/s at the wheel'),
-            reject_wheel_radps=d(self, 'reject_wheel_radps', 2.0 * driver_limits.MAX_WHEEL_RADPS,
-                                 'commands above this are refused and stop the base, rad/s'),
-            command_timeout_s=d(self, 'command_timeout_s', 2.0 * paper.STEP_S,
+        limits = dataclasses.replace(
+            command.LIMITS,
+            command_timeout_s=d(self, 'command_timeout_s', command.COMMAND_TIMEOUT_S,
                                 'watchdog: stop when no command arrived for this long, s'),
-            stop_threshold=d(self, 'stop_threshold', paper.STOP_THRESHOLD,
-                             'stop_degree above this stops the base'),
-            stamp_tolerance_s=d(self, 'stamp_tolerance_s', 0.1,
+            stamp_tolerance_s=d(self, 'stamp_tolerance_s', command.STAMP_TOLERANCE_S,
                                 'clock offset allowed on command stamps, s'))
         rate_hz = d(self, 'control_rate_hz', 20.0, 'control exchanges per second')
         self.config = DriverConfig(

@@ -14,8 +14,8 @@ import threading
 
 import numpy as np
 
-from guide_drivers import limits
 from guide_drivers.depth_render import CameraModel
+from guide_drivers.omega7.device import MAX_FORCE_N
 
 
 @dataclass(frozen=True)
@@ -164,7 +164,7 @@ class OldSimulatedOmega7:
     """
 
     def __init__(self, mass_kg: float = 0.3, damping_nspm: float = 3.0,
-                 workspace_m: float = 0.08, max_force_n: float = limits.OMEGA7_MAX_FORCE_N,
+                 workspace_m: float = 0.08, max_force_n: float = MAX_FORCE_N,
                  clock=None):
         import time
 

@@ -5,12 +5,12 @@ import math
 
 import pytest
 
+from guide_common.command import CommandLimits
 from guide_drivers.stella_b2 import protocol
 from guide_drivers.stella_b2.causes import Cause, Level
 from guide_drivers.stella_b2.driver import ConfigError, DriverConfig, StellaB2Driver
 from guide_drivers.stella_b2.health import HealthConfig
 from guide_drivers.stella_b2.protocol import BaseState, FrameDecoder
-from guide_drivers.stella_b2.safety import SafetyLimits
 
 
 class FakePort:
@@ -89,7 +89,7 @@ class Supervisor:
 
 
 CONFIG = DriverConfig(
-    limits=SafetyLimits(max_wheel_radps=5.0, command_timeout_s=0.5, stamp_tolerance_s=0.1),
+    limits=CommandLimits(max_wheel_radps=5.0, command_timeout_s=0.5, stamp_tolerance_s=0.1),
     reply_timeout_s=0.005, health=HealthConfig(recover_exchanges=3, escalate_faults=3,
                                                escalate_window_s=10.0, quiet_period_s=2.0),
     grip_check=False)
@@ -266,11 +266,11 @@ def test_shutdown_stops_closes_and_is_idempotent():
     ({'geometry': dataclasses.replace(CONFIG.geometry, gear_ratio=math.nan)}, 'gear_ratio'),
     ({'geometry': dataclasses.replace(CONFIG.geometry, wheel_radius_m=-0.07)}, 'wheel_radius'),
     ({'left_sign': 0}, 'left_sign'), ({'right_sign': 2}, 'right_sign'),
-    ({'limits': SafetyLimits(max_wheel_radps=math.nan)}, 'max_wheel_radps'),
-    ({'limits': SafetyLimits(max_wheel_radps=12.0, reject_wheel_radps=10.0)},
+    ({'limits': CommandLimits(max_wheel_radps=math.nan)}, 'max_wheel_radps'),
+    ({'limits': CommandLimits(max_wheel_radps=12.0, reject_wheel_radps=10.0)},
      'reject_wheel_radps'),
-    ({'limits': SafetyLimits(command_timeout_s=0.0)}, 'command_timeout_s'),
-    ({'limits': SafetyLimits(stamp_tolerance_s=-1.0)}, 'stamp_tolerance_s'),
+    ({'limits': CommandLimits(command_timeout_s=0.0)}, 'command_timeout_s'),
+    ({'limits': CommandLimits(stamp_tolerance_s=-1.0)}, 'stamp_tolerance_s'),
     ({'reply_timeout_s': -0.1}, 'reply_timeout_s'), ({'max_failures': 0}, 'max_failures'),
     ({'grip_timeout_s': math.inf}, 'grip_timeout_s'),
     ({'supervisor_timeout_s': 0.05}, 'supervisor_timeout_s'),

@@ -14,13 +14,13 @@ import time
 
 import pytest
 
+from guide_common.command import CommandLimits
 from guide_drivers.stella_b2 import driver as driver_module
 from guide_drivers.stella_b2 import protocol
 from guide_drivers.stella_b2.causes import Cause, Level
 from guide_drivers.stella_b2.driver import ConfigError, DriverConfig, StellaB2Driver
 from guide_drivers.stella_b2.health import HealthConfig
 from guide_drivers.stella_b2.protocol import BaseState, FrameDecoder, StopMode
-from guide_drivers.stella_b2.safety import SafetyLimits
 
 
 class FakePort:
@@ -112,7 +112,7 @@ class Supervisor:
 
 
 CONFIG = DriverConfig(
-    limits=SafetyLimits(max_wheel_radps=5.0, command_timeout_s=0.5, stamp_tolerance_s=0.1),
+    limits=CommandLimits(max_wheel_radps=5.0, command_timeout_s=0.5, stamp_tolerance_s=0.1),
     reply_timeout_s=0.005, health=HealthConfig(recover_exchanges=3, escalate_faults=3,
                                                escalate_window_s=10.0, quiet_period_s=2.0),
     grip_check=False)

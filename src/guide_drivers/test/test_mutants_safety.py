@@ -2,7 +2,7 @@
 
 Boundaries (the watchdog at exactly its timeout, the refusal at exactly its limit, stop
 degree 1, stamps at the edge of the window), both wheels for every check, and the defaults
-against the paper's figures and guide_drivers.limits.
+against the paper's figures and the command contract.
 """
 
 import math
@@ -10,11 +10,11 @@ import math
 import pytest
 
 from guide_common import paper
-from guide_drivers import limits
+from guide_common.command import CommandLimits
 from guide_drivers.stella_b2.causes import Cause
-from guide_drivers.stella_b2.safety import STOPPED, CommandGate, Decision, SafetyLimits
+from guide_drivers.stella_b2.safety import STOPPED, CommandGate, Decision
 
-LIMITS = SafetyLimits(max_wheel_radps=5.0, reject_wheel_radps=10.0, command_timeout_s=0.5,
+LIMITS = CommandLimits(max_wheel_radps=5.0, reject_wheel_radps=10.0, command_timeout_s=0.5,
                       stop_threshold=0.5, stamp_tolerance_s=0.1)
 
 
@@ -25,9 +25,9 @@ def assert_stopped(d: Decision, cause: Cause, refused: bool):
 
 def test_safety_limits_defaults_are_the_papers_and_the_drivers_figures():
     # Issue 16: the defaults were never checked against the paper.
-    d = SafetyLimits()
-    assert d.max_wheel_radps == limits.MAX_WHEEL_RADPS == paper.COLLECT_WHEEL_MAX_RADPS == 5.0
-    assert d.reject_wheel_radps == 2.0 * limits.MAX_WHEEL_RADPS == 10.0
+    d = CommandLimits()
+    assert d.max_wheel_radps == paper.COLLECT_WHEEL_MAX_RADPS == 5.0
+    assert d.reject_wheel_radps == 2.0 * d.max_wheel_radps == 10.0
     assert paper.STEP_S == 0.25 and d.command_timeout_s == 2 * paper.STEP_S == 0.5
     assert d.stop_threshold == paper.STOP_THRESHOLD == 0.5
     assert d.stamp_tolerance_s == 0.1

@@ -4,10 +4,11 @@ import math
 
 import pytest
 
+from guide_common.command import CommandLimits
 from guide_drivers.stella_b2.causes import Cause, Level
-from guide_drivers.stella_b2.safety import CommandGate, SafetyLimits
+from guide_drivers.stella_b2.safety import CommandGate
 
-LIMITS = SafetyLimits(max_wheel_radps=5.0, reject_wheel_radps=10.0, command_timeout_s=0.5,
+LIMITS = CommandLimits(max_wheel_radps=5.0, reject_wheel_radps=10.0, command_timeout_s=0.5,
                       stop_threshold=0.5, stamp_tolerance_s=0.1)
 
 

@@ -9,6 +9,5 @@ hppn_node:
     episode_frame: hppn_episode    # frame of the dead-reckoned poses (robot at episode start)
     depth_height_px: 480           # accepted depth image height, px (the Xtion's); others refused
     depth_width_px: 640            # accepted depth image width, px (the Xtion's); others refused
-    max_wheel_radps: 5.0           # |wheel| above this (rad/s, the driver's limit) is refused: a stop
     depth_latent_topic: ''         # HumanResponse topic to take the depth latent from instead of depth
                                    # images ('': off; the virtual human's sim/depth_latent)

@@ -41,14 +41,8 @@ from sensor_msgs.msg import Image
 import torch
 
 from guide_common import paper, ros_util
-from guide_hppn.live import (
-    MAX_WHEEL_RADPS,
-    BadInput,
-    LiveHppn,
-    check_pair,
-    depth_image,
-    judge_command,
-)
+from guide_common.command import CommandRefused, judge_command
+from guide_hppn.live import BadInput, LiveHppn, check_pair, depth_image
 from guide_msgs.msg import EpisodeEvent, HppnState, HumanResponse, WheelCommand
 
 
@@ -83,9 +77,6 @@ class HppnNode(Node):
                               "accepted depth image height, px (the Xtion's)"),
                             d(self, 'depth_width_px', paper.DEPTH_WIDTH_PX,
                               "accepted depth image width, px (the Xtion's)"))
-        self.max_wheel_radps = d(self, 'max_wheel_radps', MAX_WHEEL_RADPS,
-                                 'commands beyond this |wheel| rad/s are refused, as the '
-                                 'driver refuses them')
         latent_topic = d(self, 'depth_latent_topic', '',
                          "take the depth latent from this HumanResponse topic instead of "
                          "encoding depth images ('': off; the virtual human's sim/depth_latent)")
@@ -132,8 +123,8 @@ class HppnNode(Node):
     def _on_cmd(self, msg: WheelCommand):
         try:
             action = judge_command(msg.left_wheel_radps, msg.right_wheel_radps,
-                                   msg.stop_degree, self.max_wheel_radps)
-        except BadInput as err:
+                                   msg.stop_degree).action
+        except CommandRefused as err:
             # The driver stops the base on a refused command: the action is zero.
             self._refuse('command', f'{err}; taken as a stop')
             action = np.zeros(2)

@@ -2,14 +2,13 @@
 
 hppn_node wires it to topics; a benchmark, the policy controller's tests or the
 virtual human can use it without importing a node. check_pair refuses an HPPN
-and a VAE that were not trained together. depth_image and judge_command are
-the node's input checks: a malformed depth image or a command the driver
-would refuse is a BadInput with its reason, never an exception that kills the
-node, and never fresh input.
+and a VAE that were not trained together. depth_image is the node's depth
+check: a malformed image is a BadInput with its reason, never an exception
+that kills the node, and never fresh input (commands are judged by the
+contract, guide_common.command).
 """
 
 from dataclasses import dataclass
-import math
 
 import numpy as np
 import torch
@@ -53,8 +52,6 @@ def check_pair(hppn_path, vae_path):
 DEPTH_ENCODING = '16UC1'
 DEPTH_SHAPE = (paper.DEPTH_HEIGHT_PX, paper.DEPTH_WIDTH_PX)
 """(height, width) of the live depth image: the Xtion's 640 x 480."""
-MAX_WHEEL_RADPS = 5.0
-"""The B2 driver's wheel-speed limit, rad/s (guide_drivers.limits.MAX_WHEEL_RADPS)."""
 
 
 class BadInput(ValueError):
@@ -80,26 +77,6 @@ def depth_image(height, width, encoding, is_bigendian, step, data,
     if len(data) != height * step:
         raise BadInput(f'{len(data)} data bytes, expected {height} x {step} = {height * step}')
     return np.frombuffer(bytes(data), dtype='<u2').reshape(height, width).copy()
-
-
-def judge_command(left, right, stop_degree, max_wheel_radps=MAX_WHEEL_RADPS):
-    """Return the action (left, right) the base executes for a wheel command, or raise BadInput.
-
-    A command the driver refuses (non-finite, stop_degree outside [0, 1],
-    |wheel| above max_wheel_radps) raises; a stop request is a zero action.
-    """
-    values = (left, right, stop_degree)
-    if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
-        raise BadInput(f'non-finite command (left={left}, right={right}, '
-                       f'stop_degree={stop_degree})')
-    if not 0.0 <= stop_degree <= 1.0:
-        raise BadInput(f'stop_degree {stop_degree} outside [0, 1]')
-    if max(abs(left), abs(right)) > max_wheel_radps:
-        raise BadInput(f"wheel speed ({left:.3f}, {right:.3f}) rad/s beyond the driver's "
-                       f'{max_wheel_radps} rad/s')
-    if stop_degree > paper.STOP_THRESHOLD:
-        return np.zeros(2)
-    return np.array([left, right], dtype=np.float64)
 
 
 @dataclass(frozen=True)

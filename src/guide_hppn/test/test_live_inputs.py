@@ -7,7 +7,7 @@ import torch
 from guide_hppn import checkpoint
 from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.hppn_numpy import NumpyHppn
-from guide_hppn.live import DEPTH_SHAPE, BadInput, LiveHppn, depth_image, judge_command
+from guide_hppn.live import DEPTH_SHAPE, BadInput, LiveHppn, depth_image
 from guide_hppn.vae import VAE, VaeConfig
 
 H, W = DEPTH_SHAPE
@@ -47,23 +47,6 @@ def test_a_malformed_depth_image_is_refused_with_its_reason(fault):
     with pytest.raises(BadInput) as err:
         depth_image(*args)
     assert reason in str(err.value)
-
-
-def test_commands_are_judged_as_the_driver_judges_them():
-    assert judge_command(4.0, 3.5, 0.0).tolist() == [4.0, 3.5]
-    assert judge_command(5.0, -5.0, 0.5).tolist() == [5.0, -5.0]
-    assert judge_command(4.0, 3.5, 0.51).tolist() == [0.0, 0.0], 'a stop request is no motion'
-    for bad, reason in (((float('nan'), 3.5, 0.0), 'non-finite'),
-                        ((4.0, 3.5, float('nan')), 'non-finite'),
-                        ((float('inf'), 3.5, 0.0), 'non-finite'),
-                        ((4.0, 3.5, -0.1), 'outside [0, 1]'),
-                        ((4.0, 3.5, 1.5), 'outside [0, 1]'),
-                        ((40.0, 3.5, 0.0), "beyond the driver's 5.0"),
-                        ((4.0, -5.01, 0.0), "beyond the driver's 5.0")):
-        with pytest.raises(BadInput, match=reason.replace('[', r'\[').replace(']', r'\]')):
-            judge_command(*bad)
-    with pytest.raises(BadInput):
-        judge_command(4.0, 3.5, 0.0, max_wheel_radps=3.9)
 
 
 @pytest.fixture(scope='module')

@@ -7,7 +7,6 @@ policy_controller:
     hppn_checkpoint: runs/hppn.pt  # the HPPN the policy was trained with (hppn_node's); else refused
     step_s: 0.25                   # control step, s (the HPPN's 4 Hz step)
     stale_steps: 2                 # an hppn/state older than this many steps aborts and stops
-    max_wheel_radps: 5.0           # wheel speeds clipped to +/- this, rad/s (the driver's limit)
     max_steps: 100                 # an episode stops after this many commands (the paper's cap)
     start_timeout_s: 1.0           # wait for hppn_node's reset after START before resending, s
     start_retries: 3               # START resends before the episode aborts

@@ -16,7 +16,7 @@ arrays. One episode runs like this:
    simulator (guide_policy.simulate).
 3. Every fresh state after the reset (stamped after START, its step count
    restarted) gives one command: the policy's wheel speeds through the one
-   action mapping, clipped to max_wheel_radps.
+   action mapping, clipped to the command contract's max_wheel_radps.
 4. The episode ends with STOP when the policy's stop degree exceeds 0.5, when
    the person's progress reaches the goal's end, or at max_steps commands;
    with ABORT on a state older than stale_steps steps, on any non-finite value
@@ -41,6 +41,7 @@ import math
 import numpy as np
 
 from guide_common import paper
+from guide_common.command import MAX_WHEEL_RADPS
 from guide_common.geometry import compose_poses
 from guide_policy import goal_paths, linear_policy
 from guide_policy.policy import Observation
@@ -179,18 +180,16 @@ class ControllerCore:
     """Decides every command of the policy controller; see the module docstring."""
 
     def __init__(self, guide, step_s=paper.STEP_S, stale_steps=2,
-                 max_wheel_radps=paper.COLLECT_WHEEL_MAX_RADPS,
                  max_steps=paper.EPISODE_CAP_STEPS, start_timeout_s=1.0, start_retries=3,
                  stop_on_stale_input=True):
-        if not (step_s > 0 and stale_steps > 0 and max_wheel_radps >= 0 and max_steps > 0
+        if not (step_s > 0 and stale_steps > 0 and max_steps > 0
                 and start_timeout_s > 0 and start_retries >= 0):
             raise ValueError('step_s, stale_steps, max_steps and start_timeout_s must be > 0, '
-                             'max_wheel_radps and start_retries >= 0')
+                             'start_retries >= 0')
         load_kernels()
         self.guide = guide
         self.step_s = float(step_s)
         self.stale_s = stale_steps * self.step_s
-        self.max_wheel = float(max_wheel_radps)
         self.max_steps = int(max_steps)
         self.start_timeout_s = float(start_timeout_s)
         self.start_retries = int(start_retries)
@@ -349,7 +348,7 @@ class ControllerCore:
         if self.steps >= self.max_steps:
             return self._end(STOP, WARN, f'step cap: {self.max_steps} steps', now_s)
         self.steps += 1
-        wheels = np.clip(wheels, -self.max_wheel, self.max_wheel)
+        wheels = np.clip(wheels, -MAX_WHEEL_RADPS, MAX_WHEEL_RADPS)
         self.action = wheels
         return self._publish((float(wheels[0]), float(wheels[1]), stop), now_s, OK,
                              f'guiding: episode {self.episode_id} step {self.steps}')

@@ -48,8 +48,6 @@ class PolicyController(Node):
                       'the HPPN the policy was trained with (the one hppn_node runs)')
         step_s = d(self, 'step_s', paper.STEP_S, 'control step, s (the HPPN step)')
         stale_steps = d(self, 'stale_steps', 2, 'a state older than this many steps stops')
-        max_wheel = d(self, 'max_wheel_radps', paper.COLLECT_WHEEL_MAX_RADPS,
-                      "wheel speeds are clipped to +/- this, rad/s (the driver's limit)")
         max_steps = d(self, 'max_steps', paper.EPISODE_CAP_STEPS,
                       'an episode stops after this many commands')
         start_timeout_s = d(self, 'start_timeout_s', 1.0,
@@ -65,7 +63,7 @@ class PolicyController(Node):
             raise ValueError(f'check_rate_hz must be > 0 (got {check_hz!r})')
         hppn_ckpt = checkpoint.load_raw(hppn_path, 'hppn')
         guide = load_policy(policy_path, hppn_ckpt)
-        self.core = ControllerCore(guide, step_s, stale_steps, max_wheel, max_steps,
+        self.core = ControllerCore(guide, step_s, stale_steps, max_steps,
                                    start_timeout_s, start_retries, stop_on_stale)
         self.pending = None
         self.pending_t = 0.0

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from guide_common import command
 from guide_policy import goal_paths, linear_policy
 from guide_policy.controller import (
     ABORT,
@@ -133,10 +134,26 @@ def test_the_step_cap_stops_the_episode():
     assert [e.kind for e in events] == [STOP] and 'step cap' in events[0].reason
 
 
-def test_commands_never_exceed_the_wheel_limit():
-    core = ControllerCore(forward_guide(wheel_raw=50.0), max_wheel_radps=3.0)
-    decision = start_episode(core)
-    assert max(abs(decision.command[0]), abs(decision.command[1])) <= 3.0
+class _FastGuide:
+    """A guide that asks for more than the base executes (a policy that maps past the range)."""
+
+    def __init__(self, wheels):
+        self.inner, self.wheels = forward_guide(), np.asarray(wheels, float)
+
+    def reset(self, goal_xy):
+        self.inner.reset(goal_xy)
+
+    def reached_end(self):
+        return self.inner.reached_end()
+
+    def act(self, obs):
+        _, stop, points = self.inner.act(obs)
+        return self.wheels[None], stop, points
+
+
+def test_commands_never_exceed_what_the_base_executes():
+    decision = start_episode(ControllerCore(_FastGuide([9.0, -7.0])))
+    assert decision.command[:2] == (command.MAX_WHEEL_RADPS, -command.MAX_WHEEL_RADPS)
 
 
 def test_goals_in_other_frames_or_malformed_are_refused():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from guide_common import paper
-from guide_drivers import limits
+from guide_common.command import MAX_WHEEL_RADPS
 from guide_policy import linear_policy as lp
 
 
@@ -16,7 +16,7 @@ def test_sizes_are_the_papers():
 
 def test_collection_range_is_inside_the_drivers_limit():
     assert 0 < paper.COLLECT_WHEEL_MIN_RADPS < paper.COLLECT_WHEEL_MAX_RADPS
-    assert paper.COLLECT_WHEEL_MAX_RADPS <= limits.MAX_WHEEL_RADPS
+    assert paper.COLLECT_WHEEL_MAX_RADPS <= MAX_WHEEL_RADPS
 
 
 def test_flatten_round_trip_and_layout():
@@ -77,7 +77,7 @@ def test_map_action_bounds_on_both_wheels():
         assert wheels[1].tolist() == [lo, hi]
         assert wheels[2] == pytest.approx([3.75, 3.75])  # the middle of the range at 0
         assert wheels[3].tolist() == [hi, lo]
-        assert np.all(wheels <= limits.MAX_WHEEL_RADPS)
+        assert np.all(wheels <= MAX_WHEEL_RADPS)
     rng = np.random.default_rng(2)
     wheels, stop = lp.map_action(rng.normal(scale=30.0, size=(10000, 3)))
     assert wheels.min() >= lo and wheels.max() <= hi

@@ -5,18 +5,19 @@ same MotorPair lags and counts as in the live path (driver + simulated
 controller on a pty), so an offline session matches a live one step by step.
 """
 
+from guide_common.command import CommandLimits
 from guide_common.diff_drive import DiffDriveGeometry, wheel_motion
 from guide_common.geometry import Pose2D
 from guide_drivers.b2_motors import MotorPair
 from guide_drivers.kinematics import EncoderOdometry
 from guide_drivers.stella_b2.protocol import StopMode
-from guide_drivers.stella_b2.safety import CommandGate, SafetyLimits
+from guide_drivers.stella_b2.safety import CommandGate
 from guide_drivers.stella_b2.units import cv_limit, wheel_to_cv
 
 
 class SimRobot:
     def __init__(self, geometry: DiffDriveGeometry = DiffDriveGeometry(),
-                 limits: SafetyLimits = SafetyLimits()):
+                 limits: CommandLimits = CommandLimits()):
         self.geometry = geometry
         self.gate = CommandGate(limits)
         self._limit_cv = cv_limit(limits.max_wheel_radps, geometry.gear_ratio)

@@ -23,27 +23,6 @@ from guide_hppn.depth_preprocess import FACTOR, MAX_RANGE_MM
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.rollout import Start, rollout
 
-REJECT_WHEEL_RADPS = 10.0
-"""Above this |wheel| the driver refuses a command and stops (stella_b2_driver's default)."""
-MAX_WHEEL_RADPS = 5.0
-"""The driver clamps commands to this, rad/s (guide_drivers.limits.MAX_WHEEL_RADPS)."""
-
-
-def driver_action(left, right, stop_degree, max_wheel_radps=MAX_WHEEL_RADPS,
-                  reject_wheel_radps=REJECT_WHEEL_RADPS):
-    """Return the wheel speeds (2,) the B2 driver would execute for a command.
-
-    Non-finite values, a stop degree outside [0, 1] or above 0.5, or a wheel
-    beyond reject_wheel_radps: a stop (zeros). Otherwise clamped to
-    +/- max_wheel_radps, as the driver clamps the wire value.
-    """
-    values = np.array([left, right, stop_degree], dtype=np.float64)
-    if not np.all(np.isfinite(values)) or not 0.0 <= stop_degree <= 1.0:
-        return np.zeros(2)
-    if stop_degree > paper.STOP_THRESHOLD or np.abs(values[:2]).max() > reject_wheel_radps:
-        return np.zeros(2)
-    return np.clip(values[:2], -max_wheel_radps, max_wheel_radps)
-
 
 class VirtualHuman:
     """The HPPN world of one robot and one person.

@@ -1,8 +1,9 @@
 """virtual_human: a trained HPPN replayed as the person and the robot, on the drivers' topics.
 
 Subscribes wheel_cmd (guide_msgs/WheelCommand, judged as stella_b2_driver
-judges it: refused or stop -> zero, clamped to max_wheel_radps; none for
-command_timeout_s -> zero, the driver's watchdog) and episode
+judged by the command contract as stella_b2_driver judges it: refused or stop
+-> zero, clamped to its max_wheel_radps; none for command_timeout_s -> zero,
+the driver's watchdog) and episode
 (guide_msgs/EpisodeEvent: START resets the HPPN and puts the person behind
 the robot at start_relative_pose with start_response). One 250 ms step per
 control step (guide_sim.virtual_human says why a step is taken when the next
@@ -34,12 +35,13 @@ from sensor_msgs.msg import Image
 import torch
 
 from guide_common import bag_layout, paper, ros_util
+from guide_common.command import COMMAND_TIMEOUT_S, executed_action
 from guide_common.geometry import quaternion_of_yaw
 from guide_hppn import checkpoint
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.vae import VAE, VaeConfig
 from guide_msgs.msg import EpisodeEvent, HumanResponse, RobotMotion, WheelCommand
-from guide_sim.virtual_human import VirtualHuman, decode_depth, driver_action
+from guide_sim.virtual_human import VirtualHuman, decode_depth
 
 DEPTH_OUTPUTS = ('image', 'latent', 'both')
 
@@ -69,9 +71,8 @@ class VirtualHumanNode(Node):
                      'force (2, N) and depth latent (16) at each episode start')
         relative = d(self, 'start_relative_pose', [-0.7, 0.0, 0.0],
                      'person pose at each episode start in the robot frame (x, y m, rad)')
-        self.timeout_s = d(self, 'command_timeout_s', 0.5,
+        self.timeout_s = d(self, 'command_timeout_s', COMMAND_TIMEOUT_S,
                            "no wheel command for this long is a stop (the driver's watchdog)")
-        self.max_wheel = d(self, 'max_wheel_radps', 5.0, 'commands clamped to this, rad/s')
         if self.depth_output not in DEPTH_OUTPUTS:
             raise ValueError(f'depth_output must be one of {DEPTH_OUTPUTS}, not '
                              f'{self.depth_output!r}')
@@ -114,8 +115,7 @@ class VirtualHumanNode(Node):
         stamp_s = _stamp_s(msg.header.stamp)
         if stamp_s < self.episode_start_s:
             return  # decided before this episode started
-        action = driver_action(msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree,
-                               self.max_wheel)
+        action = executed_action(msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree)
         # The command before this one moves the world; commands faster than a step only
         # replace it (the newest wins), except the first after START, which never waits.
         if self.pending is not None and (self.first or

@@ -23,7 +23,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from guide_drivers import limits
+MAX_FORCE_N = 12.0
+"""Largest force the Omega.7 renders, N (the device's continuous rating)."""
 
 
 class HapticDeviceError(RuntimeError):
@@ -162,7 +163,7 @@ class SimulatedOmega7(HapticDevice):
     """
 
     def __init__(self, mass_kg: float = 0.3, damping_nspm: float = 3.0,
-                 workspace_m: float = 0.08, max_force_n: float = limits.OMEGA7_MAX_FORCE_N,
+                 workspace_m: float = 0.08, max_force_n: float = MAX_FORCE_N,
                  clock=None):
         import time
 
@@ -294,7 +295,7 @@ class ForceDimensionOmega7(HapticDevice):
     succeeds, then close.
     """
 
-    def __init__(self, device_index: int = -1, max_force_n: float = limits.OMEGA7_MAX_FORCE_N,
+    def __init__(self, device_index: int = -1, max_force_n: float = MAX_FORCE_N,
                  stop_retries: int = 50):
         self.device_index = device_index
         self.max_force_n = max_force_n

@@ -11,6 +11,7 @@ and the supervisor process that stops the base if this one freezes or dies.
 from dataclasses import dataclass, field
 import math
 
+from guide_common.command import CommandLimits
 from guide_common.diff_drive import DiffDriveGeometry, wheel_speeds
 from guide_drivers.kinematics import EncoderOdometry
 from guide_drivers.stella_b2 import protocol
@@ -18,7 +19,7 @@ from guide_drivers.stella_b2.causes import Cause, Level
 from guide_drivers.stella_b2.health import HealthConfig, LinkHealth
 from guide_drivers.stella_b2.link import B2Link, LinkError, LinkLost
 from guide_drivers.stella_b2.protocol import BaseState, StopMode
-from guide_drivers.stella_b2.safety import CommandGate, Decision, SafetyLimits
+from guide_drivers.stella_b2.safety import CommandGate, Decision
 from guide_drivers.stella_b2.units import cv_limit, wheel_to_cv
 
 __all__ = ['Cause', 'ConfigError', 'DriverConfig', 'Level', 'StellaB2Driver']
@@ -36,7 +37,7 @@ class DriverConfig:
     left_sign: int = 1
     """+1 when a positive CV on the left motor drives the robot forward."""
     right_sign: int = 1
-    limits: SafetyLimits = field(default_factory=SafetyLimits)
+    limits: CommandLimits = field(default_factory=CommandLimits)
     reply_timeout_s: float = 0.1
     max_failures: int = 3
     """Consecutive failed exchanges after which the port is reopened; also the stop resends
@@ -68,9 +69,6 @@ class DriverConfig:
         for name, value in (('wheel_radius_m', g.wheel_radius_m),
                             ('wheelbase_m', g.wheelbase_m), ('gear_ratio', g.gear_ratio),
                             ('encoder_counts_per_motor_rev', g.encoder_counts_per_motor_rev),
-                            ('max_wheel_radps', lim.max_wheel_radps),
-                            ('reject_wheel_radps', lim.reject_wheel_radps),
-                            ('command_timeout_s', lim.command_timeout_s),
                             ('reply_timeout_s', self.reply_timeout_s),
                             ('reconnect_min_s', self.reconnect_min_s),
                             ('reconnect_max_s', self.reconnect_max_s),
@@ -90,17 +88,9 @@ class DriverConfig:
                             ('escalate_faults', h.escalate_faults)):
             if not isinstance(value, int) or value < 1:
                 out.append(f'{name} must be an integer >= 1 (got {value!r})')
-        if not (isinstance(lim.stamp_tolerance_s, (int, float))
-                and 0.0 <= lim.stamp_tolerance_s < math.inf):
-            out.append(f'stamp_tolerance_s must be a finite number >= 0 '
-                       f'(got {lim.stamp_tolerance_s!r})')
-        if not (isinstance(lim.stop_threshold, (int, float)) and 0 <= lim.stop_threshold <= 1):
-            out.append(f'stop_threshold must be within [0, 1] (got {lim.stop_threshold!r})')
+        out.extend(lim.problems())
         if out:
             return out
-        if lim.reject_wheel_radps < lim.max_wheel_radps:
-            out.append(f'reject_wheel_radps ({lim.reject_wheel_radps}) must not be below '
-                       f'max_wheel_radps ({lim.max_wheel_radps})')
         if self.reconnect_max_s < self.reconnect_min_s:
             out.append(f'reconnect_max_s ({self.reconnect_max_s}) must not be below '
                        f'reconnect_min_s ({self.reconnect_min_s})')

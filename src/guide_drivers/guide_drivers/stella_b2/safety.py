@@ -7,24 +7,14 @@ with wheel speeds (clamped) or a stop, its cause and the reason for it.
 from dataclasses import dataclass
 import math
 
-from guide_common import paper
-from guide_drivers import limits
+from guide_common.command import CommandLimits, CommandRefused, Refusal, judge_command
 from guide_drivers.stella_b2.causes import Cause
 
-
-@dataclass(frozen=True)
-class SafetyLimits:
-    max_wheel_radps: float = limits.MAX_WHEEL_RADPS
-    """Commands above this (rad/s at the wheel) are clamped to it."""
-    reject_wheel_radps: float = 2.0 * limits.MAX_WHEEL_RADPS
-    """Commands above this are out of range: refused, and the base stops."""
-    command_timeout_s: float = 2.0 * paper.STEP_S
-    """The watchdog stops the base when no command arrived for this long."""
-    stop_threshold: float = paper.STOP_THRESHOLD
-    """stop_degree above this stops the base."""
-    stamp_tolerance_s: float = 0.1
-    """Clock offset allowed between sender and driver: a command stamped more than
-    command_timeout_s + this in the past, or more than this in the future, is stale."""
+REFUSAL_CAUSES = {Refusal.NON_FINITE: Cause.NON_FINITE,
+                  Refusal.BAD_STOP_DEGREE: Cause.BAD_STOP_DEGREE,
+                  Refusal.OUT_OF_RANGE: Cause.OUT_OF_RANGE,
+                  Refusal.STALE: Cause.STALE_COMMAND}
+"""The driver's cause (diagnostic level) for each refusal of the command contract."""
 
 
 @dataclass(frozen=True)
@@ -53,7 +43,7 @@ class CommandGate:
     refuses every command, so motion never resumes on its own.
     """
 
-    def __init__(self, limits: SafetyLimits = SafetyLimits()):
+    def __init__(self, limits: CommandLimits = CommandLimits()):
         self.limits = limits
         self._target = STOPPED
         self._last_command_s = None
@@ -91,36 +81,20 @@ class CommandGate:
         return self._target
 
     def _judge(self, left, right, stop_degree, stamp_age_s) -> Decision:
-        lim = self.limits
-        values = (left, right, stop_degree)
-        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in values):
-            return Decision(False, reason=f'refused non-finite command (left={left}, '
-                            f'right={right}, stop_degree={stop_degree})', refused=True,
-                            cause=Cause.NON_FINITE)
-        if not 0.0 <= stop_degree <= 1.0:
-            return Decision(False, reason=f'refused stop_degree {stop_degree} outside [0, 1]',
-                            refused=True, cause=Cause.BAD_STOP_DEGREE)
-        if max(abs(left), abs(right)) > lim.reject_wheel_radps:
-            return Decision(False, reason=f'refused out-of-range command (left={left:.3f}, '
-                            f'right={right:.3f} rad/s; limit {lim.reject_wheel_radps} rad/s)',
-                            refused=True, cause=Cause.OUT_OF_RANGE)
-        if stamp_age_s is not None:
-            oldest = lim.command_timeout_s + lim.stamp_tolerance_s
-            if not math.isfinite(stamp_age_s) or stamp_age_s > oldest \
-                    or stamp_age_s < -lim.stamp_tolerance_s:
-                return Decision(False, reason=f'refused stale command (stamped '
-                                f'{stamp_age_s:.2f} s ago; accepted -{lim.stamp_tolerance_s:.2f}'
-                                f' to {oldest:.2f} s)', refused=True, cause=Cause.STALE_COMMAND)
+        try:
+            verdict = judge_command(left, right, stop_degree, self.limits, stamp_age_s)
+        except CommandRefused as refusal:
+            return Decision(False, reason=f'refused {refusal}', refused=True,
+                            cause=REFUSAL_CAUSES[refusal.refusal])
         cause = self.block_cause
         if cause is not None:
             return Decision(False, reason=f'refused command: {self.blocked_reason}',
                             refused=True, cause=cause)
-        if stop_degree > lim.stop_threshold:
+        if verdict.stop:
             return Decision(False, reason=f'stop requested (stop_degree {stop_degree:.2f})',
                             cause=Cause.STOP_REQUESTED)
-        cap = lim.max_wheel_radps
-        cl, cr = max(-cap, min(cap, left)), max(-cap, min(cap, right))
-        if (cl, cr) != (left, right):
+        if verdict.clamped:
+            cl, cr = verdict.left_radps, verdict.right_radps
             return Decision(True, cl, cr, clamped=True, cause=Cause.CLAMPED,
                             reason=f'clamped ({left:.3f}, {right:.3f}) to ({cl:.3f}, {cr:.3f})'
                             f' rad/s')
