@@ -1,0 +1,18 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>guide_eval</name>
+  <version>0.1.0</version>
+  <description>The paper's experiment on simulated participants: the statistics fixed before the results (paired differences with CIs, t and Wilcoxon tests, Holm over a family, TOST for sameness).</description>
+  <maintainer email="guide-dev@guide-robotics.org">guide developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>guide_common</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
