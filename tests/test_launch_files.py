@@ -114,7 +114,7 @@ DECLARE = re.compile(r"\bd\(\s*self,\s*'([a-z_0-9]+)',\s*[^,]+,\s*(['\"])", re.S
     ('src/guide_policy/guide_policy/policy_controller_node.py',
      'src/guide_policy/config/policy_controller.yaml', 'policy_controller'),
     ('src/guide_sim/guide_sim/virtual_human_node.py',
-     'src/guide_bringup/config/virtual_human.yaml', 'virtual_human'),
+     'src/guide_sim/config/virtual_human.yaml', 'virtual_human'),
 ])
 def test_the_new_nodes_config_yaml_lists_every_declared_parameter(module, config, node):
     # Declarations with a list default are not matched by the pattern of test_config.

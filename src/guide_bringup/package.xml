@@ -3,7 +3,7 @@
 <package format="3">
   <name>guide_bringup</name>
   <version>0.1.0</version>
-  <description>Launch files and parameters of the guide: data collection (drivers, mocap topics, random guidance, recording) and guidance (drivers, hppn_node, policy_controller), each with sim:=none|participant|hppn to swap the drivers for a simulated world.</description>
+  <description>Launch files of the guide: data collection (drivers, mocap topics, random guidance, recording) and guidance (drivers, hppn_node, policy_controller), each with sim:=none|participant|hppn to swap the drivers for a simulated world.</description>
   <maintainer email="guide-dev@guide-robotics.org">guide developers</maintainer>
   <license>Apache-2.0</license>
 

@@ -4,7 +4,7 @@ import numpy as np
 import torch
 
 from guide_hppn import checkpoint
-from guide_hppn.hppn import HPPN, HppnConfig, load_hppn
+from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.hppn_numpy import NumpyHppn
 
 
@@ -33,7 +33,8 @@ def disagreement_with_torch(path, steps: int = 100, seed: int = 0) -> float:
     same random response with random paper-range actions; every output and
     hidden value is compared.
     """
-    np_model, torch_model = NumpyHppn.load(path), load_hppn(path)
+    np_model = NumpyHppn.load(path)
+    torch_model = checkpoint.load_model(path, 'hppn', HPPN, HppnConfig)
     rng = np.random.default_rng(seed)
     actions = rng.uniform(2.5, 5.0, size=(steps, 2))
     r_np = rng.standard_normal((1, np_model.config.response))

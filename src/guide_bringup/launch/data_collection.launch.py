@@ -38,7 +38,7 @@ def _world(args):
     if sim == 'hppn':
         return [Node(package='guide_sim', executable='virtual_human', name='virtual_human',
                      output='screen', parameters=[
-                         _config('guide_bringup', 'virtual_human'),
+                         _config('guide_sim', 'virtual_human'),
                          {'hppn_checkpoint': args['hppn'], 'vae_checkpoint': args['vae']}])]
     backend = {} if sim == 'none' else {'backend': 'sim'}
     xtion = dict(backend, seed=int(args['seed'])) if backend else {}

@@ -42,7 +42,7 @@ def world_nodes(args):
     if sim == 'hppn':
         return [Node(package='guide_sim', executable='virtual_human', name='virtual_human',
                      output='screen', parameters=[
-                         _config('guide_bringup', 'virtual_human'),
+                         _config('guide_sim', 'virtual_human'),
                          {'hppn_checkpoint': args['hppn'], 'vae_checkpoint': args['vae'],
                           'depth_output': args['virtual_depth']}])]
     backend = {} if sim == 'none' else {'backend': 'sim'}

@@ -160,11 +160,6 @@ class _Box:
         return self.r1 <= self.r0 or self.c1 <= self.c0
 
 
-def _slope_range(values, lo, hi):
-    """Index range [i0, i1) of the sorted values with lo < value < hi."""
-    return int(np.searchsorted(values, lo, 'right')), int(np.searchsorted(values, hi, 'left'))
-
-
 def _render_cylinder(depth, box, cyl: Cylinder, cam, ax, ay):
     # Camera frame: Z forward (robot -x), X right (robot +y), Y down. In the
     # horizontal plane a ray is (X, Z) = t * (ax, 1), t being the depth Z.

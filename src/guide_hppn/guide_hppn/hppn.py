@@ -128,10 +128,3 @@ class HPPN(nn.Module):
         """Return the 144 values the policy reads: h of robot layers 0, 1, then human 0, 1."""
         (rh, _), (hh, _) = state
         return torch.cat([rh.permute(1, 0, 2).flatten(1), hh.permute(1, 0, 2).flatten(1)], 1)
-
-
-def load_hppn(path) -> HPPN:
-    """Load an HPPN from its checkpoint, checked and in eval mode."""
-    from guide_hppn.checkpoint import load_model
-
-    return load_model(path, 'hppn', HPPN, HppnConfig)

@@ -9,10 +9,15 @@ import torch
 from guide_hppn import checkpoint
 from guide_hppn.checkpoint import CheckpointError
 from guide_hppn.depth_preprocess import HEIGHT, WIDTH, downsample
-from guide_hppn.hppn import HPPN, HppnConfig, load_hppn
+from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.live import check_pair
 from guide_hppn.vae import VAE, VaeConfig, encode_frames, load_vae
+
+
+def load_torch_hppn(path):
+    """Load the torch HPPN of a checkpoint by the loader every torch model goes through."""
+    return checkpoint.load_model(path, 'hppn', HPPN, HppnConfig)
 
 
 def random_hppn(seed=0):
@@ -90,7 +95,7 @@ def test_tampered_weights_are_refused(tmp_path):
     ckpt['state_dict']['robot.head.bias'] += 0.1
     torch.save(ckpt, path)
     with pytest.raises(CheckpointError, match='SHA-256'):
-        load_hppn(path)
+        load_torch_hppn(path)
 
 
 def test_a_checkpoint_whose_shapes_do_not_match_its_config_is_refused(tmp_path):
@@ -98,7 +103,7 @@ def test_a_checkpoint_whose_shapes_do_not_match_its_config_is_refused(tmp_path):
     path = tmp_path / 'hppn.pt'
     checkpoint.save(path, 'hppn', model, {'model': HppnConfig().as_dict()})
     with pytest.raises(CheckpointError, match='has shape .* the config needs'):
-        load_hppn(path)
+        load_torch_hppn(path)
 
 
 def resave(ckpt, path):
@@ -113,11 +118,11 @@ def test_wrong_kind_and_missing_file_are_refused(tmp_path):
     path = tmp_path / 'vae.pt'
     checkpoint.save(path, 'vae', vae, {'model': vae.config.as_dict()})
     with pytest.raises(CheckpointError, match="expected 'hppn'"):
-        load_hppn(path)
+        load_torch_hppn(path)
     with pytest.raises(CheckpointError, match="expected 'hppn'"):
         NumpyHppn.load(path)
     with pytest.raises(CheckpointError, match='no such checkpoint'):
-        load_hppn(tmp_path / 'missing.pt')
+        load_torch_hppn(tmp_path / 'missing.pt')
 
 
 @pytest.mark.filterwarnings('ignore:Detected pickle protocol')
@@ -138,7 +143,7 @@ def test_a_malicious_pickle_is_refused_without_running_its_payload(tmp_path, con
     else:
         torch.save(payload, evil)
     assert not marker.exists()
-    load = {'torch': load_hppn, 'numpy': NumpyHppn.load, 'vae': load_vae}[loader]
+    load = {'torch': load_torch_hppn, 'numpy': NumpyHppn.load, 'vae': load_vae}[loader]
     with pytest.raises(CheckpointError, match='not a readable checkpoint'):
         load(evil)
     assert not marker.exists(), 'loading the checkpoint ran its pickled code'
@@ -188,7 +193,7 @@ def test_the_strict_loader_names_what_is_wrong_with_the_weights(tmp_path, loader
     ckpt = torch.load(path, weights_only=True)
     edit(ckpt['state_dict'])
     bad = resave(ckpt, tmp_path / f'{fault}.pt')
-    load = {'torch': load_hppn, 'numpy': NumpyHppn.load}[loader]
+    load = {'torch': load_torch_hppn, 'numpy': NumpyHppn.load}[loader]
     with pytest.raises(CheckpointError) as err:
         load(bad)
     assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
@@ -230,7 +235,7 @@ def test_the_strict_loader_names_what_is_wrong_with_the_checkpoint(tmp_path, loa
         resave(ckpt, bad)
     else:
         torch.save(ckpt, bad)
-    load = {'torch': load_hppn, 'numpy': NumpyHppn.load}[loader]
+    load = {'torch': load_torch_hppn, 'numpy': NumpyHppn.load}[loader]
     with pytest.raises(CheckpointError) as err:
         load(bad)
     assert str(bad) in str(err.value) and message in str(err.value), str(err.value)

@@ -132,11 +132,13 @@ def goal_from_path(xy, frame_id):
 
 
 class StopAtEnd:
-    """A guide that also stops when its goal's end is reached, as the controller does.
+    """A guide that also stops when its goal's end is reached, as ControllerCore does.
 
-    For the offline simulator (guide_policy.simulate.run_guide), so that it ends
-    episodes by the controller's rules: the stop degree becomes 1 where
-    guide.reached_end().
+    Wrapped around a guide given to the offline simulator (simulate.run_guide), it
+    ends episodes by the controller's rules: the stop degree becomes 1 where
+    guide.reached_end(). Only test_closed_loop_ros wraps a guide in it, to compare the
+    DDS loop with the simulator under the controller's rule; the product's simulator
+    runs (training, the user test's sim_to_real) stop on the policy's stop degree alone.
     """
 
     def __init__(self, guide):

@@ -14,9 +14,10 @@ paths: completion time (robot start to stop), Fréchet distance of the person's 
 to the goal, SPARC of the person's speed, and whether the policy stopped or the
 100-step cap ended it.
 
-Depth is rendered at the VAE's own 80 x 60 grid (every 8th pixel) instead of 640 x 480,
-8x faster per side; the report shows how far the latents of the two renderings are
-apart on the same scenes. Participants run in parallel jobs.
+Depth is rendered at the camera's full 640 x 480 (DEPTH_STEP), as in the training bags,
+and reduced to the VAE's 80 x 60 by the live HPPN core; the report shows how far the
+latents of coarser renderings (AGREEMENT_STEPS) are from it on the same scenes.
+Participants run in parallel jobs.
 """
 
 import argparse

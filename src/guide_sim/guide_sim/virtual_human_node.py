@@ -35,9 +35,8 @@ import torch
 
 from guide_common import bag_layout, paper, ros_util
 from guide_common.geometry import quaternion_of_yaw
-from guide_hppn import checkpoint
 from guide_hppn.hppn_numpy import NumpyHppn
-from guide_hppn.vae import VAE, VaeConfig
+from guide_hppn.vae import load_vae
 from guide_msgs.msg import EpisodeEvent, HumanResponse, RobotMotion, WheelCommand
 from guide_sim.virtual_human import VirtualHuman, decode_depth, driver_action
 
@@ -81,8 +80,7 @@ class VirtualHumanNode(Node):
         self.world = VirtualHuman(NumpyHppn.load(hppn_path), list(response), list(relative))
         self.vae = None
         if self.depth_output != 'latent':
-            self.vae = checkpoint.load(vae_path, 'vae', VAE, VaeConfig)
-            self.vae.eval()
+            self.vae = load_vae(vae_path)  # checked, in eval mode
         self.pending = None  # (action (2,), receipt time, stamp s): what the next step applies
         self.first = False
         self.last_step_t = -math.inf
