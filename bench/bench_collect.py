@@ -2,10 +2,10 @@
 
 Writes the same sessions (2 participants, EPISODES episodes each, full 640 x 480
 depth, PNG, mcap) four ways: the new path and the pre-#13 path (the reference
-renderer and handle loop kept in src/guide_drivers/test/reference_old.py, and
-the pre-#13 PNG settings, patched in, each frame encoded in line), each on one
-job and on two. The new path encodes frames in a thread (collect.EncodeAhead),
-so one job alone may use both cores: the 11th paper session runs alone. Prints
+renderer, handle loop and PNG settings of guide_sim.collect_pre13.PRE13, each
+frame encoded in line), each on one job and on two. The new path encodes frames
+in a thread (collect.EncodeAhead), so one job alone may use both cores: the 11th
+paper session runs alone. Prints
 depth frames/s for each, the new/old ratios, bytes per frame, the PNG encode's size and time per
 compression level on rendered frames, and the projected time and size of the
 paper-sized dataset (11 participants x 140 episodes); ends with one JSON line.
@@ -16,7 +16,6 @@ reaped workers), and what two cores would give if nobody else used them.
 Usage: python bench/bench_collect.py [EPISODES]
 """
 
-import contextlib
 import json
 import multiprocessing
 import os
@@ -26,16 +25,15 @@ import sys
 import tempfile
 import time
 
-import cv2
 import numpy as np
 
 from guide_common import paper
 from guide_common.depth_codec import encode_png
-from guide_sim import collect as collect_module
-from guide_sim.collect import Summary, collect, collect_session
+from guide_drivers.depth_render import CameraModel
+from guide_sim.collect import Summary, collect, collect_session, render_person
+from guide_sim.collect_pre13 import PRE13, old_encode_png
 from guide_sim.participant import participant_traits
 
-REFERENCE = pathlib.Path(__file__).resolve().parents[1] / 'src' / 'guide_drivers' / 'test'
 EPISODES = int(sys.argv[1]) if len(sys.argv) > 1 else 4
 PARTICIPANTS = 2
 SEED = 0
@@ -43,89 +41,10 @@ TARGET_MIN = 15.0
 PNG_LEVELS = (0, 1, 2, 3)
 
 
-def _reference():
-    if str(REFERENCE) not in sys.path:
-        sys.path.insert(0, str(REFERENCE))
-    import reference_old
-
-    return reference_old
-
-
-class _OldHandleSim:
-    """The pre-#13 world handle: the old device, stepped by the old Python loop."""
-
-    def __init__(self, spring=None, haptic_dt_s: float = 0.002):
-        from guide_drivers.spring import Spring2D
-        from guide_sim.world import SimClock
-
-        self.ref = _reference()
-        self.clock = SimClock()
-        self.spring = spring or Spring2D()
-        self.haptic_dt_s = haptic_dt_s
-        self.reset()
-
-    def advance(self, duration_s, hand_force_n):
-        self.ref.old_handle_advance(self.device, self.clock, self.spring, duration_s,
-                                    hand_force_n, self.haptic_dt_s)
-
-    def user_force_n(self):
-        return self.spring.user_force(self.device.position_m())
-
-    def reset(self):
-        self.device = self.ref.OldSimulatedOmega7(max_force_n=self.spring.max_force_n,
-                                                  clock=self.clock)
-        self.device.open()
-
-
-def _patch_old():
-    """Swap the pre-#13 renderer, handle and PNG settings into this process's collection path."""
-    from guide_sim import participant, world
-
-    ref = _reference()
-    world.HandleSim = _OldHandleSim
-
-    def old_scene(self, robot):
-        dx, dy, dth = robot.relative(self.torso_pose())
-        return (dx, dy, dth, ref.OldBody(half_width_m=self.traits.torso_half_width_m),
-                self.traits.hand_side)
-
-    def old_render(scene, camera, rng=None, step=1):
-        x, y, theta, body, hand_side = scene
-        return ref.old_render_depth(x, y, theta, cam=camera, body=body, hand_side=hand_side,
-                                    rng=rng, step=step)
-
-    participant.Participant.depth_scene = old_scene
-    collect_module.render_scene = old_render
-    collect_module.encode_png = old_encode_png
-
-
-def old_encode_png(depth_mm, level=1):
-    """encode_png as it was before #13: libpng's adaptive row filter, zlib's default strategy."""
-    from guide_common.depth_codec import _HEADER, _PNG_FORMAT
-
-    ok, png = cv2.imencode('.png', depth_mm, [cv2.IMWRITE_PNG_COMPRESSION, level])
-    assert ok
-    return _HEADER.pack(_PNG_FORMAT, 0.0, 0.0) + png.tobytes()
-
-
-@contextlib.contextmanager
-def _old_path_here():
-    from guide_sim import participant, world
-
-    saved = (world.HandleSim, participant.Participant.depth_scene, collect_module.render_scene,
-             collect_module.encode_png)
-    _patch_old()
-    try:
-        yield
-    finally:
-        (world.HandleSim, participant.Participant.depth_scene, collect_module.render_scene,
-         collect_module.encode_png) = saved
-
-
 def _old_session(args):
     out, index, episodes = args
     return collect_session(out / participant_traits(SEED, index).participant_id, SEED, index,
-                           episodes, encode_ahead=0)
+                           episodes, encode_ahead=0, models=PRE13)
 
 
 def cpu_s():
@@ -148,11 +67,10 @@ def _run(out, jobs: int, old: bool, episodes: int) -> Summary:
     began = time.perf_counter()
     args = [(out, i, episodes) for i in range(PARTICIPANTS)]
     if jobs == 1:
-        with _old_path_here():
-            sessions = [_old_session(a) for a in args]
+        sessions = [_old_session(a) for a in args]
     else:  # as collect(jobs=2) does it: spawned workers, one session each
         context = multiprocessing.get_context('spawn')
-        with context.Pool(jobs, initializer=_patch_old) as pool:
+        with context.Pool(jobs) as pool:
             sessions = pool.map(_old_session, args, chunksize=1)
     total = Summary()
     for s in sessions:
@@ -177,8 +95,7 @@ def png_levels(frames=12, repeats=3):
         world.robot.command(3.0 + 0.1 * k, 3.5)
         for _ in range(5):
             world.step()
-        images.append(collect_module.render_scene(world.person.depth_scene(world.robot.pose),
-                                                  collect_module.CameraModel(), rng=rng))
+        images.append(render_person(world.person, world.robot.pose, CameraModel(), rng, 1))
     def measure(encode):
         sizes = [len(encode(img)) for img in images]
         best = np.inf

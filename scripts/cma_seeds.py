@@ -13,12 +13,10 @@ About 4.5 minutes a seed on two cores.
 """
 
 import json
-import pathlib
 import subprocess
 import sys
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-import demo  # noqa: E402  (the demo's settings and paths: one definition)
+import demo  # scripts/demo.py, beside this file: the demo's settings and paths, one definition
 
 OUT = demo.ROOT / 'runs' / 'cma_seeds'
 SHORT = {"g_only path error below the baseline's": 'G Only < baseline (Fréchet)',

@@ -31,13 +31,17 @@ instead of libpng's per-row adaptive choice, which took half the encode time
 for no gain on depth, and zlib's run-length strategy (13 % smaller at level 1)."""
 
 
-def encode_png(depth_mm: np.ndarray, level: int = PNG_LEVEL) -> bytes:
-    """CompressedDepth bytes of a uint16 image."""
+def encode_png(depth_mm: np.ndarray, level: int = PNG_LEVEL,
+               params: tuple = PNG_ENCODE_PARAMS) -> bytes:
+    """CompressedDepth bytes of a uint16 image.
+
+    params: OpenCV's PNG settings besides the level; () is libpng's adaptive row filter
+    and zlib's default strategy, what guide used before PNG_ENCODE_PARAMS.
+    """
     if depth_mm.dtype != np.uint16 or depth_mm.ndim != 2:
         raise DepthCodecError(f'expected a 2-D uint16 image, got {depth_mm.dtype} '
                               f'{depth_mm.shape}')
-    ok, png = cv2.imencode('.png', depth_mm,
-                           [cv2.IMWRITE_PNG_COMPRESSION, level, *PNG_ENCODE_PARAMS])
+    ok, png = cv2.imencode('.png', depth_mm, [cv2.IMWRITE_PNG_COMPRESSION, level, *params])
     if not ok:
         raise DepthCodecError('PNG encoding failed')
     return _HEADER.pack(_PNG_FORMAT, 0.0, 0.0) + png.tobytes()

@@ -1,6 +1,7 @@
 """Depth rendering of a person behind the robot, and the compressedDepth codec.
 
-The renderer is also checked against the pre-#13 one (reference_old.py) on the same seeds.
+The renderer is also checked against the pre-#13 one (guide_drivers.reference_pre13) on the
+same seeds.
 """
 
 import statistics
@@ -69,7 +70,7 @@ def test_codec_rejects_bad_input():
         decode_png(b'\x00' * 12 + b'not a png at all')
 
 
-# --- The #13 renderer against the pre-#13 one (reference_old.py), on the same seeds. ------
+# --- The #13 renderer against the pre-#13 one (reference_pre13), on the same seeds. ---------
 POSES = [(-0.7, 0.0, 0.0), (-0.75, 0.1, 0.1), (-0.9, -0.2, -0.4), (-0.6, 0.15, 0.6),
          (-1.5, 0.0, 0.0), (-0.5, 0.3, 1.2), (-50.0, 0.0, 0.0)]
 
@@ -77,7 +78,7 @@ POSES = [(-0.7, 0.0, 0.0), (-0.75, 0.1, 0.1), (-0.9, -0.2, -0.4), (-0.6, 0.15, 0
 @pytest.mark.parametrize('step', [1, 8])
 def test_new_renderer_draws_what_the_old_drew_without_noise(step):
     """Noiseless: every pixel within 1 mm of the old; <= 1 % differ (float32 at half a mm)."""
-    from reference_old import OldBody, old_render_depth
+    from guide_drivers.reference_pre13 import OldBody, old_render_depth
 
     for pose in POSES:
         for hand_side in (1.0, -1.0):
@@ -97,7 +98,7 @@ def test_new_renderer_noise_is_the_old_sensor_noise():
     0.05 and spread within 10 % of 1; the share of pixels with depth (holes, shadows,
     dropouts) agrees within 0.5 percentage points.
     """
-    from reference_old import old_render_depth
+    from guide_drivers.reference_pre13 import old_render_depth
 
     for k, pose in enumerate(POSES[:6]):
         old = old_render_depth(*pose, rng=np.random.default_rng(k)).astype(float)

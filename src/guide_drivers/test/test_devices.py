@@ -70,7 +70,7 @@ def test_simulated_xtion_sees_nobody_until_a_pose_arrives():
     assert np.any(person != empty)
 
 
-# --- The #13 handle against the pre-#13 one (reference_old.py), and against its own loop. -
+# --- The #13 handle against the pre-#13 one (reference_pre13), and against its own loop. ---
 def hand_forces(seed, steps=600, scale=2.0, bursts=False):
     """Hand forces (x, y, z) held for 50 ms each: a smooth random push, optional > 12 N bursts."""
     rng = np.random.default_rng(seed)
@@ -110,7 +110,7 @@ def test_new_handle_pushes_back_as_the_old_one_did(bursts):
     The old loop integrated with semi-implicit Euler; the new motion is exact, so
     they part by the Euler error, largest in the 6.5 Hz ringing after a step change.
     """
-    from reference_old import OldSimulatedOmega7, old_handle_advance
+    from guide_drivers.reference_pre13 import OldSimulatedOmega7, old_handle_advance
 
     spring = Spring2D()
     clock = FakeClock()

@@ -8,6 +8,7 @@ participant session), plus participants.json with the traits that made them.
 
 import argparse
 from collections import deque
+from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 import json
@@ -25,7 +26,7 @@ from guide_common.messages import MessageFactory
 from guide_drivers.depth_render import CameraModel, render_scene
 from guide_sim.participant import episode_rng, participant_traits
 from guide_sim.random_guidance import GuidanceConfig, session_rng, session_ticks
-from guide_sim.world import World
+from guide_sim.world import HandleSim, World
 
 SUBSTEPS = 5
 """World steps of 50 ms per 250 ms control step."""
@@ -100,7 +101,29 @@ class EncodeAhead:
         return self.writer.bytes
 
 
-def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, last):
+def render_person(person, robot_pose, camera, rng, step):
+    """Return the depth image (uint16, mm) the robot's camera sees of the person."""
+    return render_scene(person.depth_scene(robot_pose), camera, rng=rng, step=step)
+
+
+@dataclass(frozen=True)
+class SessionModels:
+    """The handle, camera and PNG encoder a session records through.
+
+    The defaults are the product's; another implementation goes in here to be compared
+    with it on the same seeds (guide_sim.collect_pre13: the path before issue 13).
+    """
+
+    handle: Callable = HandleSim
+    """Build the world's handle: advance(duration_s, hand_force_n), user_force_n(), reset()."""
+    render: Callable = render_person
+    """(person, robot pose, camera, rng, step) -> uint16 depth image, mm."""
+    encode: Callable = encode_png
+    """uint16 depth image -> compressedDepth bytes."""
+
+
+def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, last,
+                 models=SessionModels()):
     """Write what the sensors see at stamp_ns: mocap, handle force, depth, odometry, motion.
 
     Returns (odometry pose, stamp_ns): where the next step's robot motion starts.
@@ -112,10 +135,10 @@ def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, last
         factory.pose_stamped(stamp_ns, person.torso_pose()), layout.MOCAP_HUMAN))
     writer.write(layout.HANDLE_FORCE, stamp_ns, factory.serialize(
         factory.wrench(stamp_ns, world.handle.user_force_n()), layout.HANDLE_FORCE))
-    depth = render_scene(person.depth_scene(robot.pose), camera, rng=rng, step=depth_step)
+    depth = models.render(person, robot.pose, camera, rng, depth_step)
 
     def depth_message():
-        return factory.serialize(factory.compressed_depth(stamp_ns, encode_png(depth)),
+        return factory.serialize(factory.compressed_depth(stamp_ns, models.encode(depth)),
                                  layout.DEPTH)
     if isinstance(writer, EncodeAhead):
         writer.encode(layout.DEPTH, stamp_ns, depth_message)
@@ -135,14 +158,16 @@ def record_state(writer, factory, world, stamp_ns, rng, depth_step, camera, last
 def collect_session(path, seed: int, participant_index: int, episodes: int,
                     storage='mcap', depth_step: int = 1, guidance=GuidanceConfig(),
                     start_ns: int = 1_700_000_000 * 10 ** 9, progress=None,
-                    encode_ahead: int = 4) -> Summary:
+                    encode_ahead: int = 4, models: SessionModels = SessionModels()) -> Summary:
     """One participant's session: `episodes` random-guidance episodes into one bag.
 
     encode_ahead: depth frames PNG-encoded in a thread ahead of the bag (EncodeAhead;
-    0 encodes in line). The bag is the same either way.
+    0 encodes in line). The bag is the same either way. models: the handle, camera
+    and encoder it records through (SessionModels).
     """
     traits = participant_traits(seed, participant_index)
-    world = World(traits, np.random.default_rng([seed, participant_index, 1]))
+    world = World(traits, np.random.default_rng([seed, participant_index, 1]),
+                  handle=models.handle)
     actions_rng = session_rng(seed, participant_index)
     depth_rng = np.random.default_rng([seed, participant_index, 2])
     camera = CameraModel()
@@ -167,7 +192,7 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
                 left, right, stop_degree = tick.command
                 if tick.step >= 0 or tick.event == 'stop':
                     last = record_state(writer, factory, world, t_ns, depth_rng, depth_step,
-                                        camera, last)
+                                        camera, last, models)
                     summary.frames += 1
                     writer.write(layout.WHEEL_CMD, t_ns, factory.serialize(
                         factory.wheel_command(t_ns, left, right, stop_degree), layout.WHEEL_CMD))

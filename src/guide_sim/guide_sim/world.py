@@ -58,11 +58,13 @@ class HandleSim:
 
 
 class World:
-    def __init__(self, traits: Traits, rng: np.random.Generator, dt_s: float = 0.05):
+    def __init__(self, traits: Traits, rng: np.random.Generator, dt_s: float = 0.05,
+                 handle=HandleSim):
+        """Robot, person and handle; handle() builds the handle (HandleSim's interface)."""
         self.dt_s = dt_s
         self.robot = SimRobot()
         self.person = Participant(traits, rng, dt_s, handle_k_npm=paper.SPRING_K_NPM)
-        self.handle = HandleSim()
+        self.handle = handle()
         self.time_s = 0.0
 
     def start_episode(self, rng: np.random.Generator | None = None):

@@ -1,75 +1,21 @@
 """The #13 collection path writes what the pre-#13 one wrote, and the same seed the same bag.
 
-The pre-#13 renderer and handle loop (src/guide_drivers/test/reference_old.py)
-are patched into a session; its bag and the new path's are read back and
-compared: the same actions and poses (neither the handle nor the camera acts
-on the world), forces within the old integrator's error, depth within the
-sensor noise.
+The pre-#13 handle, renderer and PNG settings (guide_sim.collect_pre13.PRE13, on
+guide_drivers.reference_pre13) record a session; its bag and the new path's are read
+back and compared: the same actions and poses (neither the handle nor the camera acts
+on the world), forces within the old integrator's error, depth within the sensor noise.
 """
-
-import pathlib
-import sys
 
 import numpy as np
 from rosbags.rosbag2 import Reader
 
 from guide_common.dataset import read_dataset
-from guide_sim import collect as collect_module
-from guide_sim import participant, world
 from guide_sim.collect import collect_session
+from guide_sim.collect_pre13 import PRE13
 from guide_sim.random_guidance import GuidanceConfig
 
-REFERENCE = pathlib.Path(__file__).resolve().parents[2] / 'guide_drivers' / 'test'
 SHORT = GuidanceConfig(episode_min_s=4.0, episode_max_s=5.0)
 SIGMA_PER_MM = 1.425e-6
-
-
-def reference():
-    if str(REFERENCE) not in sys.path:
-        sys.path.insert(0, str(REFERENCE))
-    import reference_old
-
-    return reference_old
-
-
-class OldHandleSim:
-    def __init__(self):
-        from guide_drivers.spring import Spring2D
-
-        self.ref = reference()
-        self.clock = world.SimClock()
-        self.spring = Spring2D()
-        self.reset()
-
-    def advance(self, duration_s, hand_force_n):
-        self.ref.old_handle_advance(self.device, self.clock, self.spring, duration_s,
-                                    hand_force_n)
-
-    def user_force_n(self):
-        return self.spring.user_force(self.device.position_m())
-
-    def reset(self):
-        self.device = self.ref.OldSimulatedOmega7(max_force_n=self.spring.max_force_n,
-                                                  clock=self.clock)
-        self.device.open()
-
-
-def old_path(monkeypatch):
-    ref = reference()
-
-    def old_scene(self, robot):
-        dx, dy, dth = robot.relative(self.torso_pose())
-        return dx, dy, dth, self.traits.torso_half_width_m, self.traits.hand_side
-
-    def old_render(scene, camera, rng=None, step=1):
-        x, y, theta, half_width, hand_side = scene
-        return ref.old_render_depth(x, y, theta, cam=camera,
-                                    body=ref.OldBody(half_width_m=half_width),
-                                    hand_side=hand_side, rng=rng, step=step)
-
-    monkeypatch.setattr(world, 'HandleSim', OldHandleSim)
-    monkeypatch.setattr(participant.Participant, 'depth_scene', old_scene)
-    monkeypatch.setattr(collect_module, 'render_scene', old_render)
 
 
 def messages(bag):
@@ -84,12 +30,11 @@ def test_the_same_seed_writes_the_same_bag(tmp_path):
     assert messages(tmp_path / 'a') == messages(tmp_path / 'b')
 
 
-def test_new_and_old_paths_record_the_same_session(tmp_path, monkeypatch):
+def test_new_and_old_paths_record_the_same_session(tmp_path):
     new_bag, old_bag = tmp_path / 'new', tmp_path / 'old'
     collect_session(new_bag, seed=3, participant_index=2, episodes=2, guidance=SHORT)
-    with monkeypatch.context() as patch:
-        old_path(patch)
-        collect_session(old_bag, seed=3, participant_index=2, episodes=2, guidance=SHORT)
+    collect_session(old_bag, seed=3, participant_index=2, episodes=2, guidance=SHORT,
+                    models=PRE13)
     new, old = list(read_dataset(new_bag)), list(read_dataset(old_bag))
     assert [e.episode_id for e in new] == [e.episode_id for e in old] == [0, 1]
     for a, b in zip(new, old):

@@ -1,10 +1,13 @@
-"""The collection path as it was before issue 13, kept only to test the new one against.
+"""The simulated devices as they were before issue 13, kept to check the new ones against.
 
 old_render_depth is the pre-#13 depth renderer (full-image geometry, full-image
 noise draws); OldSimulatedOmega7 and old_handle_advance are the pre-#13
 simulated handle (semi-implicit Euler at 0.5 ms substeps) and the world's
-Python spring loop at haptic_dt_s. Not product code: the tests and
-bench/bench_collect.py compare the product against these on the same seeds.
+Python spring loop at haptic_dt_s. No node uses them: the tests
+(test_depth, test_devices, guide_sim's test_collect_equivalence through
+guide_sim.collect_pre13) and bench/bench_collect.py compare the product's
+models with these on the same seeds. Written once and left as it was: it is
+the reference, so it shares no code with what it checks.
 """
 
 from dataclasses import dataclass
