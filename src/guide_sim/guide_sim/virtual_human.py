@@ -100,10 +100,6 @@ class VirtualHuman:
         self.step_index += 1
         return self.motion
 
-    def relative_human(self):
-        """Return the person's pose (3,) in the robot frame (what the depth camera sees)."""
-        return relative_poses(self.robot[None], self.human[None])[0]
-
     def force(self):
         return self.response[:paper.FORCE_SIZE]
 
