@@ -1,4 +1,7 @@
-"""Small rclpy helpers shared by the guide nodes: parameters, QoS, diagnostics, main()."""
+"""Small rclpy helpers shared by the guide nodes.
+
+Parameters, QoS, diagnostics, message classes by type name, main().
+"""
 
 import contextlib
 import math
@@ -30,6 +33,13 @@ def declare(node, name, default, description):
     """Declare a parameter with its description; return its value."""
     node.declare_parameter(name, default, ParameterDescriptor(description=description))
     return node.get_parameter(name).value
+
+
+def message_class(msgtype: str):
+    """Return the rclpy message class of a type name such as 'guide_msgs/msg/WheelCommand'."""
+    package, _, name = msgtype.split('/')
+    module = __import__(f'{package}.msg', fromlist=[name])
+    return getattr(module, name)
 
 
 def diagnostic(node, name, level, message, values):

@@ -185,6 +185,14 @@ WEIGHT_FAULTS = {
 }
 
 
+def assert_refused(loader, bad, message):
+    """Check that the torch or numpy loader refuses bad with a CheckpointError naming it, why."""
+    load = {'torch': load_torch_hppn, 'numpy': NumpyHppn.load}[loader]
+    with pytest.raises(CheckpointError) as err:
+        load(bad)
+    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+
+
 @pytest.mark.parametrize('loader', ['torch', 'numpy'])
 @pytest.mark.parametrize('fault', sorted(WEIGHT_FAULTS))
 def test_the_strict_loader_names_what_is_wrong_with_the_weights(tmp_path, loader, fault):
@@ -193,10 +201,7 @@ def test_the_strict_loader_names_what_is_wrong_with_the_weights(tmp_path, loader
     ckpt = torch.load(path, weights_only=True)
     edit(ckpt['state_dict'])
     bad = resave(ckpt, tmp_path / f'{fault}.pt')
-    load = {'torch': load_torch_hppn, 'numpy': NumpyHppn.load}[loader]
-    with pytest.raises(CheckpointError) as err:
-        load(bad)
-    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+    assert_refused(loader, bad, message)
 
 
 def _config(ckpt, **changes):
@@ -235,10 +240,7 @@ def test_the_strict_loader_names_what_is_wrong_with_the_checkpoint(tmp_path, loa
         resave(ckpt, bad)
     else:
         torch.save(ckpt, bad)
-    load = {'torch': load_torch_hppn, 'numpy': NumpyHppn.load}[loader]
-    with pytest.raises(CheckpointError) as err:
-        load(bad)
-    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+    assert_refused(loader, bad, message)
 
 
 def test_a_checkpoint_dict_given_to_numpy_hppn_is_checked_too(tmp_path):

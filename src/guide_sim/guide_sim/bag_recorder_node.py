@@ -17,12 +17,6 @@ from guide_common import bag_layout, ros_util
 from guide_common.bag_writer import SessionWriter
 
 
-def _message_class(msgtype: str):
-    package, _, name = msgtype.split('/')
-    module = __import__(f'{package}.msg', fromlist=[name])
-    return getattr(module, name)
-
-
 class BagRecorderNode(Node):
     def __init__(self):
         super().__init__('bag_recorder')
@@ -36,7 +30,7 @@ class BagRecorderNode(Node):
             for topic, msgtype in bag_layout.TOPICS.items():
                 qos = ros_util.SENSOR_QOS if topic == bag_layout.DEPTH else \
                     ros_util.COMMAND_QOS
-                self.create_subscription(_message_class(msgtype), topic.lstrip('/'),
+                self.create_subscription(ros_util.message_class(msgtype), topic.lstrip('/'),
                                          self._callback(topic), qos, raw=True)
             self.path = path
             self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)

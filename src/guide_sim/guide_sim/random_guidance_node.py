@@ -29,12 +29,6 @@ SENSOR_TOPICS = tuple(t for t in bag_layout.REQUIRED if t != bag_layout.WHEEL_CM
 """The streams an episode's first step samples as their last message before START."""
 
 
-def _message_class(msgtype: str):
-    package, _, name = msgtype.split('/')
-    module = __import__(f'{package}.msg', fromlist=[name])
-    return getattr(module, name)
-
-
 class RandomGuidanceNode(Node):
     def __init__(self):
         super().__init__('random_guidance')
@@ -82,7 +76,7 @@ class RandomGuidanceNode(Node):
             # Raw: the bytes are never deserialised; dropped once the session is ready.
             qos = ros_util.SENSOR_QOS if topic == bag_layout.DEPTH else ros_util.COMMAND_QOS
             self._waits.append(self.create_subscription(
-                _message_class(bag_layout.TOPICS[topic]), topic.lstrip('/'),
+                ros_util.message_class(bag_layout.TOPICS[topic]), topic.lstrip('/'),
                 lambda _data, topic=topic: self._seen.add(topic), qos, raw=True))
         self.create_timer(self.config.step_s, self._tick)
 
