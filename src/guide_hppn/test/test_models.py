@@ -89,9 +89,14 @@ def test_checkpoint_round_trip_keeps_weights_config_and_metrics(tmp_path):
     assert raw['metrics']['loss'] == [1.0, 0.5] and raw['data']['bags'] == ['b']
 
 
-def test_tampered_weights_are_refused(tmp_path):
+def saved_random_hppn(tmp_path):
+    """Save a random HPPN to tmp_path/hppn.pt; return the path and the dict read back."""
     path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
-    ckpt = torch.load(path, weights_only=True)
+    return path, torch.load(path, weights_only=True)
+
+
+def test_tampered_weights_are_refused(tmp_path):
+    path, ckpt = saved_random_hppn(tmp_path)
     ckpt['state_dict']['robot.head.bias'] += 0.1
     torch.save(ckpt, path)
     with pytest.raises(CheckpointError, match='SHA-256'):
@@ -197,8 +202,7 @@ def assert_refused(loader, bad, message):
 @pytest.mark.parametrize('fault', sorted(WEIGHT_FAULTS))
 def test_the_strict_loader_names_what_is_wrong_with_the_weights(tmp_path, loader, fault):
     edit, message = WEIGHT_FAULTS[fault]
-    path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
-    ckpt = torch.load(path, weights_only=True)
+    path, ckpt = saved_random_hppn(tmp_path)
     edit(ckpt['state_dict'])
     bad = resave(ckpt, tmp_path / f'{fault}.pt')
     assert_refused(loader, bad, message)
@@ -231,8 +235,7 @@ CKPT_FAULTS = {
 @pytest.mark.parametrize('fault', sorted(CKPT_FAULTS))
 def test_the_strict_loader_names_what_is_wrong_with_the_checkpoint(tmp_path, loader, fault):
     edit, message = CKPT_FAULTS[fault]
-    path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
-    ckpt = torch.load(path, weights_only=True)
+    path, ckpt = saved_random_hppn(tmp_path)
     edit(ckpt)
     bad = tmp_path / f'{fault}.pt'
     if isinstance(ckpt.get('state_dict'), dict) and all(
