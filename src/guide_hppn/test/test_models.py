@@ -9,10 +9,15 @@ import torch
 from guide_hppn import checkpoint
 from guide_hppn.checkpoint import CheckpointError
 from guide_hppn.depth_preprocess import HEIGHT, WIDTH, downsample
-from guide_hppn.hppn import HPPN, HppnConfig, load_hppn
+from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.live import check_pair
 from guide_hppn.vae import VAE, VaeConfig, encode_frames, load_vae
+
+
+def load_torch_hppn(path):
+    """Load the torch HPPN of a checkpoint by the loader every torch model goes through."""
+    return checkpoint.load_model(path, 'hppn', HPPN, HppnConfig)
 
 
 def random_hppn(seed=0):
@@ -84,13 +89,18 @@ def test_checkpoint_round_trip_keeps_weights_config_and_metrics(tmp_path):
     assert raw['metrics']['loss'] == [1.0, 0.5] and raw['data']['bags'] == ['b']
 
 
-def test_tampered_weights_are_refused(tmp_path):
+def saved_random_hppn(tmp_path):
+    """Save a random HPPN to tmp_path/hppn.pt; return the path and the dict read back."""
     path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
-    ckpt = torch.load(path, weights_only=True)
+    return path, torch.load(path, weights_only=True)
+
+
+def test_tampered_weights_are_refused(tmp_path):
+    path, ckpt = saved_random_hppn(tmp_path)
     ckpt['state_dict']['robot.head.bias'] += 0.1
     torch.save(ckpt, path)
     with pytest.raises(CheckpointError, match='SHA-256'):
-        load_hppn(path)
+        load_torch_hppn(path)
 
 
 def test_a_checkpoint_whose_shapes_do_not_match_its_config_is_refused(tmp_path):
@@ -98,7 +108,7 @@ def test_a_checkpoint_whose_shapes_do_not_match_its_config_is_refused(tmp_path):
     path = tmp_path / 'hppn.pt'
     checkpoint.save(path, 'hppn', model, {'model': HppnConfig().as_dict()})
     with pytest.raises(CheckpointError, match='has shape .* the config needs'):
-        load_hppn(path)
+        load_torch_hppn(path)
 
 
 def resave(ckpt, path):
@@ -113,11 +123,11 @@ def test_wrong_kind_and_missing_file_are_refused(tmp_path):
     path = tmp_path / 'vae.pt'
     checkpoint.save(path, 'vae', vae, {'model': vae.config.as_dict()})
     with pytest.raises(CheckpointError, match="expected 'hppn'"):
-        load_hppn(path)
+        load_torch_hppn(path)
     with pytest.raises(CheckpointError, match="expected 'hppn'"):
         NumpyHppn.load(path)
     with pytest.raises(CheckpointError, match='no such checkpoint'):
-        load_hppn(tmp_path / 'missing.pt')
+        load_torch_hppn(tmp_path / 'missing.pt')
 
 
 @pytest.mark.filterwarnings('ignore:Detected pickle protocol')
@@ -138,7 +148,7 @@ def test_a_malicious_pickle_is_refused_without_running_its_payload(tmp_path, con
     else:
         torch.save(payload, evil)
     assert not marker.exists()
-    load = {'torch': load_hppn, 'numpy': NumpyHppn.load, 'vae': load_vae}[loader]
+    load = {'torch': load_torch_hppn, 'numpy': NumpyHppn.load, 'vae': load_vae}[loader]
     with pytest.raises(CheckpointError, match='not a readable checkpoint'):
         load(evil)
     assert not marker.exists(), 'loading the checkpoint ran its pickled code'
@@ -180,18 +190,22 @@ WEIGHT_FAULTS = {
 }
 
 
+def assert_refused(loader, bad, message):
+    """Check that the torch or numpy loader refuses bad with a CheckpointError naming it, why."""
+    load = {'torch': load_torch_hppn, 'numpy': NumpyHppn.load}[loader]
+    with pytest.raises(CheckpointError) as err:
+        load(bad)
+    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+
+
 @pytest.mark.parametrize('loader', ['torch', 'numpy'])
 @pytest.mark.parametrize('fault', sorted(WEIGHT_FAULTS))
 def test_the_strict_loader_names_what_is_wrong_with_the_weights(tmp_path, loader, fault):
     edit, message = WEIGHT_FAULTS[fault]
-    path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
-    ckpt = torch.load(path, weights_only=True)
+    path, ckpt = saved_random_hppn(tmp_path)
     edit(ckpt['state_dict'])
     bad = resave(ckpt, tmp_path / f'{fault}.pt')
-    load = {'torch': load_hppn, 'numpy': NumpyHppn.load}[loader]
-    with pytest.raises(CheckpointError) as err:
-        load(bad)
-    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+    assert_refused(loader, bad, message)
 
 
 def _config(ckpt, **changes):
@@ -221,8 +235,7 @@ CKPT_FAULTS = {
 @pytest.mark.parametrize('fault', sorted(CKPT_FAULTS))
 def test_the_strict_loader_names_what_is_wrong_with_the_checkpoint(tmp_path, loader, fault):
     edit, message = CKPT_FAULTS[fault]
-    path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
-    ckpt = torch.load(path, weights_only=True)
+    path, ckpt = saved_random_hppn(tmp_path)
     edit(ckpt)
     bad = tmp_path / f'{fault}.pt'
     if isinstance(ckpt.get('state_dict'), dict) and all(
@@ -230,10 +243,7 @@ def test_the_strict_loader_names_what_is_wrong_with_the_checkpoint(tmp_path, loa
         resave(ckpt, bad)
     else:
         torch.save(ckpt, bad)
-    load = {'torch': load_hppn, 'numpy': NumpyHppn.load}[loader]
-    with pytest.raises(CheckpointError) as err:
-        load(bad)
-    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+    assert_refused(loader, bad, message)
 
 
 def test_a_checkpoint_dict_given_to_numpy_hppn_is_checked_too(tmp_path):
