@@ -55,7 +55,7 @@ class _OldHandleSim:
     """The pre-#13 world handle: the old device, stepped by the old Python loop."""
 
     def __init__(self, spring=None, haptic_dt_s: float = 0.002):
-        from guide_drivers.spring import Spring2D
+        from guide_drivers.omega7.spring import Spring2D
         from guide_sim.world import SimClock
 
         self.ref = _reference()

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from guide_common import paper
-from guide_drivers.depth_render import render_depth
+from guide_drivers.xtion.depth_render import render_depth
 from guide_hppn import checkpoint
 from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.hppn_numpy import NumpyHppn

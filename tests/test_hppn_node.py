@@ -9,7 +9,7 @@ from sensor_msgs.msg import Image
 import torch
 
 from guide_common.ros_util import SENSOR_QOS
-from guide_drivers.depth_render import render_depth
+from guide_drivers.xtion.depth_render import render_depth
 from guide_hppn import checkpoint
 from guide_hppn.vae import VAE, VaeConfig
 from guide_msgs.msg import EpisodeEvent, HppnState, WheelCommand

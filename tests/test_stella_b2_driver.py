@@ -19,8 +19,8 @@ from std_msgs.msg import Bool
 
 from guide_common import paper
 from guide_drivers import limits
-from guide_drivers.sim_b2_controller import SimB2Controller
 from guide_drivers.stella_b2.protocol import BaseState
+from guide_drivers.stella_b2.sim_controller import SimB2Controller
 from guide_drivers.stella_b2.units import cv_limit
 from guide_msgs.msg import RobotMotion, WheelCommand
 from helpers.procs import wait_for

@@ -26,7 +26,7 @@ setup(
             'stella_b2_driver = guide_drivers.stella_b2_node:main',
             'omega7_spring = guide_drivers.omega7_node:main',
             'xtion_depth = guide_drivers.xtion_node:main',
-            'sim_b2_controller = guide_drivers.sim_b2_controller:main',
+            'sim_b2_controller = guide_drivers.stella_b2.sim_controller:main',
         ],
     },
 )

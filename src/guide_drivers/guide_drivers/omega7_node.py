@@ -23,7 +23,7 @@ from guide_common import paper, ros_util
 from guide_drivers import limits
 from guide_drivers.omega7.device import ForceDimensionOmega7, SimulatedOmega7
 from guide_drivers.omega7.haptic_loop import HapticLoop
-from guide_drivers.spring import Spring2D
+from guide_drivers.omega7.spring import Spring2D
 
 
 class HapticFault(RuntimeError):

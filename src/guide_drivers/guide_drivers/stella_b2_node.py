@@ -26,12 +26,12 @@ from guide_common import paper, ros_util
 from guide_common.diff_drive import DiffDriveGeometry
 from guide_common.geometry import Pose2D
 from guide_drivers import limits as driver_limits
-from guide_drivers.sim_b2_controller import SimB2Controller
 from guide_drivers.stella_b2.causes import Level
 from guide_drivers.stella_b2.driver import ConfigError, DriverConfig, StellaB2Driver
 from guide_drivers.stella_b2.health import HealthConfig
 from guide_drivers.stella_b2.protocol import STATE_TEXT, StopMode
 from guide_drivers.stella_b2.safety import SafetyLimits
+from guide_drivers.stella_b2.sim_controller import SimB2Controller
 from guide_msgs.msg import RobotMotion, WheelCommand
 
 DIAGNOSTIC_LEVEL = {Level.OK: ros_util.OK, Level.WARN: ros_util.WARN,

@@ -17,7 +17,7 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from guide_common import paper, ros_util
 from guide_common.depth_codec import COMPRESSED_DEPTH_FORMAT, encode_png
 from guide_common.geometry import yaw_of_quaternion
-from guide_drivers.depth_render import Body, CameraModel
+from guide_drivers.xtion.depth_render import Body, CameraModel
 from guide_drivers.xtion.device import DepthDeviceError, OpenNI2Xtion, SimulatedXtion
 
 

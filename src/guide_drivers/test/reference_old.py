@@ -15,7 +15,7 @@ import threading
 import numpy as np
 
 from guide_drivers import limits
-from guide_drivers.depth_render import CameraModel
+from guide_drivers.xtion.depth_render import CameraModel
 
 
 @dataclass(frozen=True)

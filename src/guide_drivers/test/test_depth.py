@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from guide_common.depth_codec import DepthCodecError, decode_png, encode_png
-from guide_drivers.depth_render import (
+from guide_drivers.xtion.depth_render import (
     Body,
     Scene,
     SensorNoise,
@@ -129,7 +129,7 @@ def test_table_normals_are_standard_normal():
 
 
 def test_dropouts_are_bernoulli():
-    from guide_drivers.depth_render import _bernoulli_positions
+    from guide_drivers.xtion.depth_render import _bernoulli_positions
 
     rng = np.random.default_rng(0)
     counts = [(_bernoulli_positions(rng, 307_200, 0.005)).size for _ in range(50)]

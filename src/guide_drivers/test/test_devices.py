@@ -9,7 +9,7 @@ from guide_drivers.omega7.device import (
     HapticDeviceError,
     SimulatedOmega7,
 )
-from guide_drivers.spring import Spring2D
+from guide_drivers.omega7.spring import Spring2D
 from guide_drivers.xtion.device import DepthDeviceError, OpenNI2Xtion
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from guide_drivers.omega7.device import SimulatedOmega7
 from guide_drivers.omega7.haptic_loop import HapticLoop
-from guide_drivers.spring import Spring2D
+from guide_drivers.omega7.spring import Spring2D
 
 
 class FakeClock:

@@ -6,7 +6,7 @@ import pytest
 
 from guide_common.diff_drive import DiffDriveGeometry, body_twist, wheel_motion, wheel_speeds
 from guide_common.geometry import Pose2D, wrap_angle
-from guide_drivers.kinematics import EncoderOdometry, encoder_delta
+from guide_drivers.stella_b2.kinematics import EncoderOdometry, encoder_delta
 
 GEOM = DiffDriveGeometry()
 

@@ -9,7 +9,7 @@ import math
 import pytest
 
 from guide_common.diff_drive import DiffDriveGeometry, wheel_motion
-from guide_drivers.kinematics import EncoderOdometry, encoder_delta
+from guide_drivers.stella_b2.kinematics import EncoderOdometry, encoder_delta
 
 GEOM = DiffDriveGeometry()
 PER_RAD = GEOM.counts_per_wheel_rad

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from guide_drivers.spring import Spring2D
+from guide_drivers.omega7.spring import Spring2D
 
 
 def test_damping_opposes_the_handle_velocity():

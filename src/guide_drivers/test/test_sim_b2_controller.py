@@ -3,8 +3,8 @@
 import os
 import time
 
-from guide_drivers.sim_b2_controller import SimB2Controller
 from guide_drivers.stella_b2 import protocol
+from guide_drivers.stella_b2.sim_controller import SimB2Controller
 
 
 def wait(condition, deadline_s=10.0):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from guide_drivers.spring import Spring2D
+from guide_drivers.omega7.spring import Spring2D
 
 
 def test_spring_pulls_toward_the_origin_at_500_npm():

@@ -22,7 +22,7 @@ from guide_common import paper
 from guide_common.bag_writer import SessionWriter
 from guide_common.depth_codec import encode_png
 from guide_common.messages import MessageFactory
-from guide_drivers.depth_render import CameraModel, render_scene
+from guide_drivers.xtion.depth_render import CameraModel, render_scene
 from guide_sim.participant import episode_rng, participant_traits
 from guide_sim.random_guidance import GuidanceConfig, session_rng, session_ticks
 from guide_sim.world import World

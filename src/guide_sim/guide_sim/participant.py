@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from guide_common.geometry import Pose2D, points_in_frame, wrap_angle
-from guide_drivers.depth_render import Body, Scene, figure_scene
+from guide_drivers.xtion.depth_render import Body, Scene, figure_scene
 
 HANDLE_MOUNT_X_M = -0.25
 """Where the handle's rest point sits on the robot (robot frame x), m."""

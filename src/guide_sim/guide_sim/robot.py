@@ -7,8 +7,8 @@ controller on a pty), so an offline session matches a live one step by step.
 
 from guide_common.diff_drive import DiffDriveGeometry, wheel_motion
 from guide_common.geometry import Pose2D
-from guide_drivers.b2_motors import MotorPair
-from guide_drivers.kinematics import EncoderOdometry
+from guide_drivers.stella_b2.kinematics import EncoderOdometry
+from guide_drivers.stella_b2.motors import MotorPair
 from guide_drivers.stella_b2.protocol import StopMode
 from guide_drivers.stella_b2.safety import CommandGate, SafetyLimits
 from guide_drivers.stella_b2.units import cv_limit, wheel_to_cv

@@ -30,7 +30,7 @@ import numpy as np
 
 from guide_common import paper
 from guide_common.geometry import compose_poses
-from guide_drivers.depth_render import CameraModel, render_scene
+from guide_drivers.xtion.depth_render import CameraModel, render_scene
 from guide_sim.participant import draw_traits, episode_rng
 
 TEST_SEED_STREAM = 7919

@@ -11,7 +11,7 @@ import numpy as np
 from guide_common import paper
 from guide_common.geometry import Pose2D
 from guide_drivers.omega7.device import HapticSample, SimulatedOmega7
-from guide_drivers.spring import Spring2D
+from guide_drivers.omega7.spring import Spring2D
 from guide_sim.participant import Participant, Traits
 from guide_sim.robot import SimRobot
 

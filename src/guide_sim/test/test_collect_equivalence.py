@@ -34,7 +34,7 @@ def reference():
 
 class OldHandleSim:
     def __init__(self):
-        from guide_drivers.spring import Spring2D
+        from guide_drivers.omega7.spring import Spring2D
 
         self.ref = reference()
         self.clock = world.SimClock()

@@ -69,7 +69,7 @@ class HapticDevice:
     def haptic_step(self, spring) -> HapticSample:
         """Run one period of the spring loop: read the handle, render `spring`, command it.
 
-        spring: a guide_drivers.spring.Spring2D (anything with rendered_force(p, v)).
+        spring: a guide_drivers.omega7.spring.Spring2D (anything with rendered_force(p, v)).
         The omega7_spring node's haptic thread calls this once per period, whatever
         the backend; the simulated world's handle is the same loop in closed form.
         """

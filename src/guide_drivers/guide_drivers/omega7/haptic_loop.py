@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from guide_drivers.spring import Spring2D
+from guide_drivers.omega7.spring import Spring2D
 
 
 class HapticLoop:

@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 import math
 
 from guide_common.diff_drive import DiffDriveGeometry, wheel_speeds
-from guide_drivers.kinematics import EncoderOdometry
 from guide_drivers.stella_b2 import protocol
 from guide_drivers.stella_b2.causes import Cause, Level
 from guide_drivers.stella_b2.health import HealthConfig, LinkHealth
+from guide_drivers.stella_b2.kinematics import EncoderOdometry
 from guide_drivers.stella_b2.link import B2Link, LinkError, LinkLost
 from guide_drivers.stella_b2.protocol import BaseState, StopMode
 from guide_drivers.stella_b2.safety import CommandGate, Decision, SafetyLimits

@@ -10,7 +10,7 @@ import threading
 
 import numpy as np
 
-from guide_drivers.depth_render import Body, CameraModel, render_depth
+from guide_drivers.xtion.depth_render import Body, CameraModel, render_depth
 
 
 class DepthDeviceError(RuntimeError):

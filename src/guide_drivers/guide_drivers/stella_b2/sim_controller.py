@@ -18,8 +18,8 @@ import time
 import tty
 
 from guide_common import paper
-from guide_drivers.b2_motors import MotorPair
 from guide_drivers.stella_b2 import protocol
+from guide_drivers.stella_b2.motors import MotorPair
 from guide_drivers.stella_b2.protocol import BaseState, FrameDecoder
 
 
