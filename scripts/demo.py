@@ -60,7 +60,7 @@ def sizes():
 
 
 BASE = ('guide_msgs', 'guide_common')
-WORLD = BASE + ('guide_drivers', 'guide_sim')
+WORLD = BASE + ('guide_drivers', 'guide_collect', 'guide_sim')
 LEARN = BASE + ('guide_hppn',)
 STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
               'vae': LEARN, 'hppn': LEARN, 'evaluate': LEARN,

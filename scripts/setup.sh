@@ -56,6 +56,9 @@ if [ ! -f "$build_stamp" ] || [ -n "$(find src -newer "$build_stamp" -print -qui
   mkdir -p "$root/log"
   export AMENT_PREFIX_PATH="$venv" CMAKE_PREFIX_PATH="$venv"
   export PATH="$venv/bin:$PATH"
+  # A source file moved or deleted leaves a dangling link in the symlink install's build/
+  # and install/ trees, which setuptools refuses to copy: drop them first.
+  [ -d build ] && find build install -xtype l -delete 2>/dev/null || true
   "$venv/bin/colcon" build --symlink-install \
     --cmake-args -DPython3_EXECUTABLE="$py" -DBUILD_TESTING=OFF \
     --event-handlers console_cohesion- summary- status- > "$root/log/guide-build.log" 2>&1 \

@@ -63,8 +63,8 @@ def probe(domain_id):
 @pytest.fixture(scope='session')
 def tiny_dataset(tmp_path_factory):
     """Three simulated participants, two short episodes each, coarse depth."""
+    from guide_collect.random_guidance import GuidanceConfig
     from guide_sim.collect import collect
-    from guide_sim.random_guidance import GuidanceConfig
 
     root = tmp_path_factory.mktemp('tiny_bags')
     collect(root, participants=3, episodes=2, seed=11, depth_step=8, show_progress=False,

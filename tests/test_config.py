@@ -12,8 +12,8 @@ NODES = {
     ('guide_drivers', 'omega7_node.py'): 'omega7_spring',
     ('guide_drivers', 'xtion_node.py'): 'xtion_depth',
     ('guide_sim', 'participant_node.py'): 'participant',
-    ('guide_sim', 'random_guidance_node.py'): 'random_guidance',
-    ('guide_sim', 'bag_recorder_node.py'): 'bag_recorder',
+    ('guide_collect', 'random_guidance_node.py'): 'random_guidance',
+    ('guide_collect', 'bag_recorder_node.py'): 'bag_recorder',
     ('guide_hppn', 'hppn_node.py'): 'hppn_node',
 }
 DECLARE = re.compile(r"\bd\(\s*self,\s*'([a-z_0-9]+)',\s*[^,]+,\s*(['\"])", re.S)

@@ -18,7 +18,7 @@ def test_hppn_node_runs_on_the_live_drivers_topics(launcher, probe, tiny_models)
     ]
     procs = {name: launcher.run_node(pkg, name, params=params) for pkg, name, params in nodes}
     procs['hppn_node'].wait_line('stepping every')
-    guidance = launcher.run_node('guide_sim', 'random_guidance', params={
+    guidance = launcher.run_node('guide_collect', 'random_guidance', params={
         'participant_index': 2, 'episodes': 1, 'episode_min_s': 6.0, 'episode_max_s': 7.0,
         'rest_s': 0.5, 'settle_s': 1.0})
     # Whether the START reached hppn_node depends on discovery timing; stepping on fresh

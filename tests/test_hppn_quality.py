@@ -13,6 +13,7 @@ minutes on two cores. The demo reports the same figures at a larger size.
 import numpy as np
 import pytest
 
+from guide_collect.random_guidance import GuidanceConfig
 from guide_hppn import evaluate as evaluation
 from guide_hppn.checkpoint import load_raw
 from guide_hppn.data import load_episodes, split_by_participant
@@ -20,7 +21,6 @@ from guide_hppn.evaluate import evaluate
 from guide_hppn.train_hppn import TrainHppnConfig, train_hppn
 from guide_hppn.train_vae import TrainVaeConfig, train_vae
 from guide_sim.collect import collect
-from guide_sim.random_guidance import GuidanceConfig
 
 HELD_OUT = ['P08', 'P09']
 

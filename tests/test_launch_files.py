@@ -1,74 +1,30 @@
-"""guide_bringup's launch files, imported with a stand-in for launch / launch_ros.
+"""The launch files, imported with a stand-in for launch / launch_ros.
 
-`launch` is not installable here: a small recorder takes the place of its
-modules in sys.modules, each file's generate_launch_description() runs, and
-every argument, executable, parameter file and parameter name it uses is
-checked against the install tree. On the robot, `ros2 launch` runs them.
+`launch` is not installable here: helpers.launch_stand_in takes the place of its modules in
+sys.modules, each file's generate_launch_description() runs, the simulated world that
+guide_bringup's files include from guide_sim (sim:=participant|hppn) is resolved too, and
+every argument, executable, parameter file and parameter name they use is checked against
+the install tree. On the robot, `ros2 launch` runs them.
 """
 
-import importlib.util
 import pathlib
 import re
-import sys
-import types
 
 import pytest
 import yaml
+
+from helpers import launch_stand_in
 
 REPO = pathlib.Path(__file__).resolve().parents[1]
 INSTALL = REPO / 'install'
 LAUNCH = INSTALL / 'guide_bringup' / 'share' / 'guide_bringup' / 'launch'
 FILES = ['data_collection.launch.py', 'guidance.launch.py']
-
-
-class Recorded:
-    def __init__(self, *args, **kwargs):
-        self.args, self.kwargs = args, kwargs
-
-
-class DeclareLaunchArgument(Recorded):
-    pass
-
-
-class OpaqueFunction(Recorded):
-    pass
-
-
-class Node(Recorded):
-    pass
-
-
-class LaunchDescription(Recorded):
-    pass
+SIM_WORLD = INSTALL / 'guide_sim' / 'share' / 'guide_sim' / 'launch' / 'sim_world.launch.py'
 
 
 @pytest.fixture
 def stand_in(monkeypatch):
-    launch = types.ModuleType('launch')
-    launch.LaunchDescription = LaunchDescription
-    actions = types.ModuleType('launch.actions')
-    actions.DeclareLaunchArgument = DeclareLaunchArgument
-    actions.OpaqueFunction = OpaqueFunction
-    launch.actions = actions
-    launch_ros = types.ModuleType('launch_ros')
-    ros_actions = types.ModuleType('launch_ros.actions')
-    ros_actions.Node = Node
-    launch_ros.actions = ros_actions
-    for name, module in [('launch', launch), ('launch.actions', actions),
-                         ('launch_ros', launch_ros), ('launch_ros.actions', ros_actions)]:
-        monkeypatch.setitem(sys.modules, name, module)
-
-
-def load(name):
-    spec = importlib.util.spec_from_file_location(name.replace('.', '_'), LAUNCH / name)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.generate_launch_description()
-
-
-class Context:
-    def __init__(self, values):
-        self.launch_configurations = values
+    launch_stand_in.install(monkeypatch)
 
 
 def config_keys(path, node):
@@ -77,22 +33,23 @@ def config_keys(path, node):
 
 @pytest.mark.parametrize('name', FILES)
 def test_each_launch_file_declares_described_arguments_and_existing_nodes(stand_in, name):
-    description = load(name)
-    entities = description.args[0]
-    declared = [e for e in entities if isinstance(e, DeclareLaunchArgument)]
-    assert declared and all(e.kwargs.get('description') for e in declared)
-    defaults = {e.args[0]: e.kwargs['default_value'] for e in declared}
-    choices = next(e.kwargs['choices'] for e in declared if e.args[0] == 'sim')
+    description = launch_stand_in.load(LAUNCH / name)
+    for declared in (launch_stand_in.declared(description),
+                     launch_stand_in.declared(launch_stand_in.load(SIM_WORLD))):
+        assert declared and all(e.kwargs.get('description') for e in declared)
+    defaults = launch_stand_in.defaults(description)
+    choices = next(e.kwargs['choices'] for e in launch_stand_in.declared(description)
+                   if e.args[0] == 'sim')
     assert set(choices) == {'none', 'participant', 'hppn'}
-    function = next(e for e in entities if isinstance(e, OpaqueFunction)).kwargs['function']
     for sim in choices:
         values = dict(defaults, sim=sim)
         if 'goal' in values:
             values['goal'] = 'straight'
-        nodes = function(Context(values))  # a KeyError: an undeclared argument
+        nodes = launch_stand_in.resolve(description, values)  # KeyError: undeclared argument
         executables = {n.kwargs['executable'] for n in nodes}
         assert ('virtual_human' in executables) == (sim == 'hppn')
         assert ('participant' in executables) == (sim == 'participant')
+        assert ('stella_b2_driver' in executables) == (sim != 'hppn')
         for node in nodes:
             pkg, exe = node.kwargs['package'], node.kwargs['executable']
             assert (INSTALL / pkg / 'lib' / pkg / exe).exists(), f'{pkg}/{exe} not installed'
@@ -114,7 +71,7 @@ DECLARE = re.compile(r"\bd\(\s*self,\s*'([a-z_0-9]+)',\s*[^,]+,\s*(['\"])", re.S
     ('src/guide_policy/guide_policy/policy_controller_node.py',
      'src/guide_policy/config/policy_controller.yaml', 'policy_controller'),
     ('src/guide_sim/guide_sim/virtual_human_node.py',
-     'src/guide_bringup/config/virtual_human.yaml', 'virtual_human'),
+     'src/guide_sim/config/virtual_human.yaml', 'virtual_human'),
 ])
 def test_the_new_nodes_config_yaml_lists_every_declared_parameter(module, config, node):
     # Declarations with a list default are not matched by the pattern of test_config.

@@ -1,9 +1,12 @@
 """The packages' import graph: layers go one way, and every package.xml names what it imports.
 
-guide_common and guide_msgs are the bottom; guide_drivers and guide_hppn stand on them;
-guide_policy on guide_hppn; guide_sim (the simulated world and the user test) on the
-drivers, the HPPN and the policies; guide_bringup (launch files) on anything. Read from
-the source with ast, so a new upward import fails here before it can grow a cycle.
+guide_common and guide_msgs are the bottom; guide_drivers, guide_collect (the robot's
+data-collection protocol) and guide_hppn stand on them; guide_policy on guide_hppn;
+guide_sim (the simulated world and the user test) on the drivers, the collection protocol,
+the HPPN and the policies; guide_bringup (launch files) on anything the robot runs. The
+robot-side packages (ROBOT) never need guide_sim: the robot builds, imports and launches
+guidance and data collection without it (tests/test_robot_without_sim.py builds it so).
+Read from the source with ast, so a new upward import fails here before it can grow a cycle.
 """
 
 import ast
@@ -16,12 +19,17 @@ ALLOWED = {
     'guide_msgs': set(),
     'guide_common': {'guide_msgs'},
     'guide_drivers': {'guide_common', 'guide_msgs'},
+    'guide_collect': {'guide_common', 'guide_msgs'},
     'guide_hppn': {'guide_common', 'guide_msgs'},
     'guide_policy': {'guide_hppn', 'guide_common', 'guide_msgs'},
-    'guide_sim': {'guide_drivers', 'guide_hppn', 'guide_policy', 'guide_common', 'guide_msgs'},
-    'guide_bringup': {'guide_drivers', 'guide_hppn', 'guide_policy', 'guide_sim',
+    'guide_sim': {'guide_drivers', 'guide_collect', 'guide_hppn', 'guide_policy',
+                  'guide_common', 'guide_msgs'},
+    'guide_bringup': {'guide_drivers', 'guide_collect', 'guide_hppn', 'guide_policy',
                       'guide_common', 'guide_msgs'},
 }
+ROBOT = {'guide_msgs', 'guide_common', 'guide_drivers', 'guide_collect', 'guide_hppn',
+         'guide_policy', 'guide_bringup'}
+"""What the robot laptop builds and runs; none of it may need the simulated world."""
 ROSDEP = {'numpy': 'python3-numpy', 'cv2': 'python3-opencv', 'torch': 'python3-torch',
           'yaml': 'python3-yaml', 'tqdm': 'python3-tqdm', 'matplotlib': 'python3-matplotlib',
           'scipy': 'python3-scipy', 'serial': 'python3-serial', 'rclpy': 'rclpy',
@@ -93,4 +101,20 @@ def test_every_package_xml_declares_what_it_imports():
                 bad.append(f'{package}/package.xml does not declare {ROSDEP[name]} ({name})')
             elif name in NO_ROSDEP_KEY and name not in comments:
                 bad.append(f'{package}/package.xml does not say how to install {name}')
+    assert not bad, '\n'.join(bad)
+
+
+def _declared(package):
+    xml = (SRC / package / 'package.xml').read_text()
+    return set(re.findall(r'<(?:\w+_)?depend>([\w-]+)</', xml))
+
+
+def test_the_robot_side_needs_nothing_above_it():
+    bad = []
+    for package in sorted(ROBOT):
+        if ALLOWED[package] - ROBOT:
+            bad.append(f'{package} may import {sorted(ALLOWED[package] - ROBOT)}')
+        above = {d for d in _declared(package) if d.startswith('guide_')} - ROBOT
+        if above:
+            bad.append(f'{package}/package.xml depends on {sorted(above)}')
     assert not bad, '\n'.join(bad)

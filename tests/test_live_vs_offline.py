@@ -12,10 +12,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 from rosbags.rosbag2 import Reader
 
+from guide_collect.random_guidance import GuidanceConfig
 from guide_common import bag_layout
 from guide_common.dataset import Report, read_dataset
 from guide_sim.collect import collect_session
-from guide_sim.random_guidance import GuidanceConfig
 from helpers.procs import wait_for
 
 SEED, PARTICIPANT, EPISODES = 4, 2, 2
@@ -55,7 +55,7 @@ def test_live_and_offline_sessions_match(launcher, tmp_path):
 def test_recorder_closes_its_bag_on_sigterm(launcher, probe, tmp_path):
     bag = tmp_path / 'rec'
     diagnostics = probe.record(DiagnosticArray, '/diagnostics')
-    recorder = launcher.run_node('guide_sim', 'bag_recorder', params={'path': str(bag)})
+    recorder = launcher.run_node('guide_collect', 'bag_recorder', params={'path': str(bag)})
     recorder.wait_line('recording 8 topics')
     driver = launcher.run_node('guide_drivers', 'stella_b2_driver', params={'backend': 'sim'})
     driver.wait_line('connected to the B2')

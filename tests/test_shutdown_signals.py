@@ -45,7 +45,7 @@ def test_a_second_signal_during_shutdown_still_closes_the_bag(launcher, probe, t
                                                               storage, signals):
     bag = tmp_path / 'rec'
     diagnostics = probe.record(DiagnosticArray, '/diagnostics')
-    recorder = launcher.run_node('guide_sim', 'bag_recorder',
+    recorder = launcher.run_node('guide_collect', 'bag_recorder',
                                  params={'path': str(bag), 'storage': storage})
     recorder.wait_line('recording 8 topics')
     source = OdomSource(probe)
@@ -86,7 +86,7 @@ RECORDER_SIGNALLED_IN_SHUTDOWN = textwrap.dedent("""
     import sys
 
     from guide_common import ros_util
-    from guide_sim.bag_recorder_node import BagRecorderNode
+    from guide_collect.bag_recorder_node import BagRecorderNode
 
 
     class Recorder(BagRecorderNode):

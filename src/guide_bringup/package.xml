@@ -3,7 +3,7 @@
 <package format="3">
   <name>guide_bringup</name>
   <version>0.1.0</version>
-  <description>Launch files and parameters of the guide: data collection (drivers, mocap topics, random guidance, recording) and guidance (drivers, hppn_node, policy_controller), each with sim:=none|participant|hppn to swap the drivers for a simulated world.</description>
+  <description>Launch files of the guide: data collection (drivers, mocap topics, random guidance, recording) and guidance (drivers, hppn_node, policy_controller), each with sim:=none|participant|hppn: sim:=participant runs the drivers on their simulated devices, and both simulated worlds include guide_sim's sim_world.launch.py.</description>
   <maintainer email="guide-dev@guide-robotics.org">guide developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -11,9 +11,12 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>guide_drivers</exec_depend>
-  <exec_depend>guide_sim</exec_depend>
+  <exec_depend>guide_collect</exec_depend>
   <exec_depend>guide_hppn</exec_depend>
   <exec_depend>guide_policy</exec_depend>
+  <!-- Not guide_sim: the robot runs both launch files without it. sim:=participant|hppn
+       includes guide_sim's sim_world.launch.py, so a machine that runs those needs
+       guide_sim built too (the workspace's full colcon build). -->
 
   <export>
     <build_type>ament_python</build_type>

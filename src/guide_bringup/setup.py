@@ -1,4 +1,4 @@
-"""Install rules for guide_bringup: launch files and their parameter files."""
+"""Install rules for guide_bringup: the launch files."""
 
 from glob import glob
 
@@ -14,7 +14,6 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
-        ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

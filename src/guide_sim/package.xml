@@ -3,13 +3,14 @@
 <package format="3">
   <name>guide_sim</name>
   <version>0.1.0</version>
-  <description>Simulated blindfolded participants, random-guidance data collection into rosbag2 bags, and the dataset reader the trainers use.</description>
+  <description>The simulated world: simulated blindfolded participants, the offline collector that records their random-guidance sessions into rosbag2 bags, the live session that puts a simulated participant on the robot's topics, the HPPN virtual human, the user test, and sim_world.launch.py, which guide_bringup's launch files include for sim:=participant|hppn.</description>
   <maintainer email="guide-dev@guide-robotics.org">guide developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>guide_msgs</exec_depend>
   <exec_depend>guide_common</exec_depend>
+  <exec_depend>guide_collect</exec_depend>
   <exec_depend>guide_hppn</exec_depend>
   <exec_depend>guide_policy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
@@ -19,6 +20,8 @@
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-torch</exec_depend>
   <exec_depend>python3-opencv</exec_depend>

@@ -13,20 +13,20 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='guide developers',
     maintainer_email='guide-dev@guide-robotics.org',
-    description='Simulated blindfolded participants, data collection to rosbag2, dataset reader.',
+    description='The simulated world: participants, offline collection, the live session, '
+                'the virtual human, the user test.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'collect = guide_sim.collect:main',
             'participant = guide_sim.participant_node:main',
-            'random_guidance = guide_sim.random_guidance_node:main',
-            'bag_recorder = guide_sim.bag_recorder_node:main',
             'live_session = guide_sim.live_session:main',
             'virtual_human = guide_sim.virtual_human_node:main',
             'user_test = guide_sim.user_test:main',

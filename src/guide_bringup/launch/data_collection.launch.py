@@ -11,7 +11,8 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
+from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch_ros.actions import Node
 
 ARGUMENTS = [
@@ -29,17 +30,26 @@ ARGUMENTS = [
 ]
 
 
+SIM_WORLD_ARGUMENTS = ('sim', 'seed', 'participant_index', 'hppn', 'vae')
+"""What guide_sim's sim_world.launch.py is given of this file's arguments."""
+
+
 def _config(package, name):
     return os.path.join(get_package_share_directory(package), 'config', f'{name}.yaml')
+
+
+def _sim_world(args):
+    """Include guide_sim's simulated world; guide_sim is looked up only when sim:= asks."""
+    path = os.path.join(get_package_share_directory('guide_sim'), 'launch',
+                        'sim_world.launch.py')
+    return IncludeLaunchDescription(PythonLaunchDescriptionSource(path), launch_arguments=[
+        (name, args[name]) for name in SIM_WORLD_ARGUMENTS])
 
 
 def _world(args):
     sim = args['sim']
     if sim == 'hppn':
-        return [Node(package='guide_sim', executable='virtual_human', name='virtual_human',
-                     output='screen', parameters=[
-                         _config('guide_bringup', 'virtual_human'),
-                         {'hppn_checkpoint': args['hppn'], 'vae_checkpoint': args['vae']}])]
+        return [_sim_world(args)]
     backend = {} if sim == 'none' else {'backend': 'sim'}
     xtion = dict(backend, seed=int(args['seed'])) if backend else {}
     nodes = [
@@ -52,23 +62,19 @@ def _world(args):
              output='screen', parameters=[_config('guide_drivers', 'xtion_depth'), xtion]),
     ]
     if sim == 'participant':
-        nodes.append(Node(package='guide_sim', executable='participant', name='participant',
-                          output='screen', parameters=[
-                              _config('guide_sim', 'participant'),
-                              {'seed': int(args['seed']),
-                               'participant_index': int(args['participant_index'])}]))
+        nodes.append(_sim_world(args))
     return nodes
 
 
 def _nodes(context):
     args = context.launch_configurations
     return _world(args) + [
-        Node(package='guide_sim', executable='bag_recorder', name='bag_recorder',
-             output='screen', parameters=[_config('guide_sim', 'bag_recorder'),
+        Node(package='guide_collect', executable='bag_recorder', name='bag_recorder',
+             output='screen', parameters=[_config('guide_collect', 'bag_recorder'),
                                           {'path': args['bag'], 'storage': args['storage']}]),
-        Node(package='guide_sim', executable='random_guidance', name='random_guidance',
+        Node(package='guide_collect', executable='random_guidance', name='random_guidance',
              output='screen', parameters=[
-                 _config('guide_sim', 'random_guidance'),
+                 _config('guide_collect', 'random_guidance'),
                  {'seed': int(args['seed']), 'participant_index': int(args['participant_index']),
                   'participant_id': args['participant_id'],
                   'episodes': int(args['episodes'])}]),

@@ -1,1 +1,1 @@
-"""Simulated blindfolded participants, data collection to rosbag2, dataset reader."""
+"""Simulated world: participants, offline collection, live session, virtual human, user test."""

@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from guide_collect.random_guidance import GuidanceConfig, session_rng, session_ticks
 from guide_common import bag_layout as layout
 from guide_common import paper
 from guide_common.bag_writer import SessionWriter
@@ -24,7 +25,6 @@ from guide_common.depth_codec import encode_png
 from guide_common.messages import MessageFactory
 from guide_drivers.xtion.depth_render import CameraModel, render_scene
 from guide_sim.participant import episode_rng, participant_traits
-from guide_sim.random_guidance import GuidanceConfig, session_rng, session_ticks
 from guide_sim.world import World
 
 SUBSTEPS = 5

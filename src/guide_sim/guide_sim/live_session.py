@@ -103,7 +103,7 @@ def run_session(out, seed=0, participant_index=0, episodes=2, storage='mcap',
                                           'sim_torso_half_width_m': traits.torso_half_width_m,
                                           'sim_hand_side': traits.hand_side}),
         ('guide_sim', 'participant', {'seed': seed, 'participant_index': participant_index}),
-        ('guide_sim', 'bag_recorder', {'path': out, 'storage': storage}),
+        ('guide_collect', 'bag_recorder', {'path': out, 'storage': storage}),
     ]
     procs = []
     try:
@@ -113,7 +113,7 @@ def run_session(out, seed=0, participant_index=0, episodes=2, storage='mcap',
         if not wait_until_recording(ready_timeout_s, log,
                                     alive=lambda: all(p.poll() is None for _, p in procs)):
             return 1
-        guidance = subprocess.Popen([executable('guide_sim', 'random_guidance'), *ros_args({
+        guidance = subprocess.Popen([executable('guide_collect', 'random_guidance'), *ros_args({
             'seed': seed, 'participant_index': participant_index, 'episodes': episodes,
             'episode_min_s': episode_min_s, 'episode_max_s': episode_max_s,
             'rest_s': rest_s, 'episode_subscribers': 2})])
@@ -186,7 +186,7 @@ def main(argv=None):
         parser.error(f'{args.out} already exists; remove it or give a new bag folder')
     needed = [('guide_drivers', 'stella_b2_driver'), ('guide_drivers', 'omega7_spring'),
               ('guide_drivers', 'xtion_depth'), ('guide_sim', 'participant'),
-              ('guide_sim', 'bag_recorder'), ('guide_sim', 'random_guidance')]
+              ('guide_collect', 'bag_recorder'), ('guide_collect', 'random_guidance')]
     for package, name in needed:
         try:
             path = executable(package, name)

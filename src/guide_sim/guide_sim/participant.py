@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from guide_collect.random_guidance import participant_id
 from guide_common.geometry import Pose2D, points_in_frame, wrap_angle
 from guide_drivers.xtion.depth_render import Body, Scene, figure_scene
 
@@ -111,7 +112,7 @@ def draw_traits(rng: np.random.Generator, participant_id: str) -> Traits:
 
 def participant_traits(seed: int, index: int) -> Traits:
     """Return the index-th participant of a seeded population (P00, P01, ...)."""
-    return draw_traits(np.random.default_rng([seed, index]), f'P{index:02d}')
+    return draw_traits(np.random.default_rng([seed, index]), participant_id(index))
 
 
 def episode_rng(seed: int, participant_index: int, episode_id: int) -> np.random.Generator:

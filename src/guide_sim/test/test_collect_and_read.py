@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
 
+from guide_collect.random_guidance import GuidanceConfig
 from guide_common import bag_layout as layout
 from guide_common import paper
 from guide_common.bag_writer import SessionWriter
 from guide_common.dataset import DatasetError, Report, find_bags, load_traits, read_dataset
 from guide_sim.collect import EncodeAhead, collect, collect_session
-from guide_sim.random_guidance import GuidanceConfig
 
 SHORT = GuidanceConfig(episode_min_s=4.0, episode_max_s=5.0)
 

@@ -13,11 +13,11 @@ import sys
 import numpy as np
 from rosbags.rosbag2 import Reader
 
+from guide_collect.random_guidance import GuidanceConfig
 from guide_common.dataset import read_dataset
 from guide_sim import collect as collect_module
 from guide_sim import participant, world
 from guide_sim.collect import collect_session
-from guide_sim.random_guidance import GuidanceConfig
 
 REFERENCE = pathlib.Path(__file__).resolve().parents[2] / 'guide_drivers' / 'test'
 SHORT = GuidanceConfig(episode_min_s=4.0, episode_max_s=5.0)

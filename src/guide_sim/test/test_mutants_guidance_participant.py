@@ -11,10 +11,10 @@ import math
 import numpy as np
 import pytest
 
+from guide_collect.random_guidance import GuidanceConfig, episode_actions, session_rng
 from guide_common import paper
 from guide_common.geometry import Pose2D
 from guide_sim.participant import Participant, participant_traits
-from guide_sim.random_guidance import GuidanceConfig, episode_actions, session_rng
 
 
 def holds_of(actions):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
+from guide_collect.random_guidance import GuidanceConfig, episode_actions, session_rng
 from guide_sim.participant import participant_traits
-from guide_sim.random_guidance import GuidanceConfig, episode_actions, session_rng
 from guide_sim.world import World
 
 

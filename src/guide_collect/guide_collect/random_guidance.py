@@ -37,6 +37,11 @@ def episode_actions(rng: np.random.Generator, config: GuidanceConfig = GuidanceC
     return actions
 
 
+def participant_id(index: int) -> str:
+    """Return the id of a session's participant in its episode events (P00, P01, ...)."""
+    return f'P{index:02d}'
+
+
 def session_rng(seed: int, participant_index: int) -> np.random.Generator:
     """Return the generator of one participant's session of random guidance."""
     return np.random.default_rng([seed, participant_index, 7])

@@ -1,7 +1,7 @@
 """random_guidance: the paper's data-collection driver, live over DDS.
 
 Publishes wheel_cmd (guide_msgs/WheelCommand) every 250 ms with the random
-wheel-speed pairs of guide_sim.random_guidance, and episode
+wheel-speed pairs of guide_collect.random_guidance, and episode
 (guide_msgs/EpisodeEvent) START/STOP with participant and episode ids. Between
 episodes it commands a stop for rest_s. Exits 0 after `episodes` episodes.
 
@@ -20,10 +20,14 @@ import time
 from rclpy.node import Node
 from rclpy.task import Future
 
+from guide_collect.random_guidance import (
+    GuidanceConfig,
+    participant_id,
+    session_rng,
+    session_ticks,
+)
 from guide_common import bag_layout, paper, ros_util
 from guide_msgs.msg import EpisodeEvent, WheelCommand
-from guide_sim.participant import participant_traits
-from guide_sim.random_guidance import GuidanceConfig, session_rng, session_ticks
 
 SENSOR_TOPICS = tuple(t for t in bag_layout.REQUIRED if t != bag_layout.WHEEL_CMD)
 """The streams an episode's first step samples as their last message before START."""
@@ -42,7 +46,7 @@ class RandomGuidanceNode(Node):
         seed = d(self, 'seed', 0, 'session seed (the offline collector draws the same)')
         index = d(self, 'participant_index', 0, 'participant index, for ids and the seed')
         self.participant_id = d(self, 'participant_id', '', "participant id ('' : P<index>)") \
-            or participant_traits(seed, index).participant_id
+            or participant_id(index)
         self.episodes = d(self, 'episodes', 10, 'episodes to run, then exit')
         self.rest_s = d(self, 'rest_s', 2.0, 'stopped time between episodes, s')
         self.wait_s = d(self, 'wait_for_subscribers_s', 30.0,

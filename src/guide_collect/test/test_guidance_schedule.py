@@ -2,10 +2,11 @@
 
 import numpy as np
 
-from guide_sim.random_guidance import (
+from guide_collect.random_guidance import (
     STOP_COMMAND,
     GuidanceConfig,
     episode_actions,
+    participant_id,
     session_rng,
     session_ticks,
 )
@@ -51,3 +52,7 @@ def test_participants_get_different_guidance_and_the_same_seed_the_same():
     b = [t.command for t in session_ticks(session_rng(0, 1), 1)]
     assert a != b
     assert a == [t.command for t in session_ticks(session_rng(0, 0), 1)]
+
+
+def test_participants_are_named_p_and_two_digits_in_the_episode_events():
+    assert [participant_id(i) for i in (0, 3, 12)] == ['P00', 'P03', 'P12']

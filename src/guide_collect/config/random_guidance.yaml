@@ -1,4 +1,4 @@
-# Random-guidance data collection (ros2 run guide_sim random_guidance --ros-args --params-file ...).
+# Random-guidance data collection (ros2 run guide_collect random_guidance --ros-args --params-file ...).
 random_guidance:
   ros__parameters:
     seed: 0                        # session seed (the offline collector draws the same)

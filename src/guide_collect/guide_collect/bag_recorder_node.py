@@ -1,6 +1,6 @@
 """bag_recorder: records the session topics into a rosbag2 bag with rosbags.
 
-Subscribes every topic of guide_sim.bag_layout in serialised form and writes
+Subscribes every topic of guide_common.bag_layout in serialised form and writes
 the CDR bytes as received, with the receive time as log time; the same topics
 `ros2 bag record` takes on the robot laptop. The bag is closed cleanly on
 SIGINT, SIGTERM or an error, so nothing recorded is lost: a stop signal never

@@ -1,0 +1,1 @@
+"""The data-collection protocol the robot runs: random guidance and the session recorder."""
