@@ -1,1 +1,1 @@
-"""Omega.7 haptic handle: device interface, simulated twin, Force Dimension backend."""
+"""Omega.7 haptic handle: the spring, device interface, simulated twin, Force Dimension backend."""

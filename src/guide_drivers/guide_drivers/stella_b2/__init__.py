@@ -1,1 +1,1 @@
-"""Stella B2 base: serial protocol, safety gate and the link that talks to the controller."""
+"""Stella B2 base: protocol, safety gate, link, motor model, odometry, simulated controller."""

@@ -1,1 +1,1 @@
-"""Xtion depth camera: device interface, simulated twin, OpenNI2 backend, depth codecs."""
+"""Xtion depth camera: device interface, simulated twin, its renderer, OpenNI2 backend, codecs."""
