@@ -29,7 +29,7 @@ import numpy as np
 
 from guide_common import paper
 from guide_common.depth_codec import encode_png
-from guide_drivers.depth_render import CameraModel
+from guide_drivers.xtion.depth_render import CameraModel
 from guide_sim.collect import Summary, collect, collect_session, render_person
 from guide_sim.collect_pre13 import PRE13, old_encode_png
 from guide_sim.participant import participant_traits

@@ -22,7 +22,7 @@ from std_msgs.msg import Bool, String
 from guide_common import paper, ros_util
 from guide_drivers.omega7.device import MAX_FORCE_N, ForceDimensionOmega7, SimulatedOmega7
 from guide_drivers.omega7.haptic_loop import HapticLoop
-from guide_drivers.spring import Spring2D
+from guide_drivers.omega7.spring import Spring2D
 
 
 class HapticFault(RuntimeError):

@@ -17,8 +17,8 @@ import threading
 
 import numpy as np
 
-from guide_drivers.depth_render import CameraModel
 from guide_drivers.omega7.device import MAX_FORCE_N
+from guide_drivers.xtion.depth_render import CameraModel
 
 
 @dataclass(frozen=True)

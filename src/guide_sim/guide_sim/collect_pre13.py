@@ -8,13 +8,13 @@ node uses it (test_collect_equivalence and bench/bench_collect.py do).
 """
 
 from guide_common.depth_codec import PNG_LEVEL, encode_png
+from guide_drivers.omega7.spring import Spring2D
 from guide_drivers.reference_pre13 import (
     OldBody,
     OldSimulatedOmega7,
     old_handle_advance,
     old_render_depth,
 )
-from guide_drivers.spring import Spring2D
 from guide_sim.collect import SessionModels
 from guide_sim.world import SimClock
 

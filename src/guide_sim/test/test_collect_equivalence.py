@@ -9,10 +9,10 @@ on the world), forces within the old integrator's error, depth within the sensor
 import numpy as np
 from rosbags.rosbag2 import Reader
 
+from guide_collect.random_guidance import GuidanceConfig
 from guide_common.dataset import read_dataset
 from guide_sim.collect import collect_session
 from guide_sim.collect_pre13 import PRE13
-from guide_sim.random_guidance import GuidanceConfig
 
 SHORT = GuidanceConfig(episode_min_s=4.0, episode_max_s=5.0)
 SIGMA_PER_MM = 1.425e-6
