@@ -68,8 +68,11 @@ def test_a_non_finite_or_non_numeric_command_is_refused(args):
 @pytest.mark.parametrize('degree', [-0.01, 1.01, -INF])
 def test_a_stop_degree_outside_zero_to_one_is_refused(degree):
     err = refusal_of(4.0, 3.5, degree)
-    expected = Refusal.NON_FINITE if math.isinf(degree) else Refusal.BAD_STOP_DEGREE
-    assert err.refusal is expected
+    if math.isinf(degree):
+        assert err.refusal is Refusal.NON_FINITE
+    else:
+        assert err.refusal is Refusal.BAD_STOP_DEGREE
+        assert str(err) == f'stop_degree {degree} outside [0, 1]'
 
 
 def test_a_stop_request_is_no_motion_whatever_the_wheels_say():
