@@ -22,8 +22,8 @@ import pytest
 
 from guide_common.geometry import relative_poses
 from guide_hppn import checkpoint
+from guide_hppn.checks import check_pair
 from guide_hppn.hppn_numpy import NumpyHppn
-from guide_hppn.live import check_pair
 from guide_msgs.msg import EpisodeEvent, HppnState, WheelCommand
 from guide_policy import goal_paths, linear_policy, metrics, simulate
 from guide_policy.controller import StopAtEnd
@@ -47,7 +47,7 @@ def closed_loop(tiny_models, tmp_path_factory):
     path = tmp_path_factory.mktemp('test_policy') / 'policy.pt'
     save_linear(path, linear_policy.flatten(w, b), {'train': {'reward': 'hand_built'}},
                 data={'hppn_sha256': hppn_ckpt['sha256']})
-    _, vae = check_pair(tiny_models['hppn'], tiny_models['vae'])
+    vae = check_pair(tiny_models['hppn'], tiny_models['vae']).vae.model
     bank, _ = start_bank(TrainPolicyConfig([str(tiny_models['data'])], str(tiny_models['hppn']),
                                            str(tiny_models['vae']), ''), vae)
     return {'policy': path, 'hppn_ckpt': hppn_ckpt, 'bank': bank, **tiny_models}

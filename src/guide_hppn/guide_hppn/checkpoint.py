@@ -44,7 +44,7 @@ def save(path, kind: str, model: torch.nn.Module, config: dict, metrics=None, da
                 'metrics': metrics or {}, 'data': data or {}}, path)
 
 
-def _read(path) -> dict:
+def read(path) -> dict:
     """Read a checkpoint file without running code; return its (unchecked) dict."""
     path = pathlib.Path(path)
     if not path.exists():
@@ -82,7 +82,7 @@ def verify(ckpt, kind: str, path='checkpoint') -> dict:
 
 def load_raw(path, kind: str) -> dict:
     """Read and check a checkpoint file of the given kind; return its dict."""
-    return verify(_read(path), kind, pathlib.Path(path))
+    return verify(read(path), kind, pathlib.Path(path))
 
 
 def model_config(ckpt: dict, kind: str, config_class, path='checkpoint'):
@@ -143,14 +143,17 @@ def check_weights(state: dict, reference: dict, path='checkpoint'):
                 raise CheckpointError(f'{path}: {name} (a normaliser std) has values <= 0')
 
 
-def build(ckpt: dict, kind: str, model_class, config_class, path='checkpoint'):
+def build(ckpt: dict, kind: str, model_class, config_class, path='checkpoint',
+          verified=False):
     """Return model_class(config) with the checkpoint's weights, after every check.
 
     The one strict loader: verify() (layout, version, kind, SHA-256),
     model_config() (the config), check_weights() (names, shapes, dtypes,
     finiteness) against the model the config builds, then a strict load.
+    verified: ckpt is what load_raw() returned, so verify() is not run again.
     """
-    verify(ckpt, kind, path)
+    if not verified:
+        verify(ckpt, kind, path)
     config = model_config(ckpt, kind, config_class, path)
     try:
         model = model_class(config)
@@ -162,7 +165,7 @@ def build(ckpt: dict, kind: str, model_class, config_class, path='checkpoint'):
 
 def load_model(path, kind: str, model_class, config_class):
     """Build model_class(config_class(**stored config)) and load the checked weights into it."""
-    return build(_read(path), kind, model_class, config_class, pathlib.Path(path))
+    return build(read(path), kind, model_class, config_class, pathlib.Path(path))
 
 
 def load_into(model: torch.nn.Module, ckpt: dict, path='checkpoint'):

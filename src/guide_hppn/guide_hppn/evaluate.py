@@ -27,11 +27,11 @@ import numpy as np
 from guide_common import paper
 from guide_common.diff_drive import dead_reckon
 from guide_common.geometry import compose_poses, relative_poses, wrap_angle
-from guide_hppn import checkpoint, probe
+from guide_hppn import checks, probe
 from guide_hppn.data import load_episodes, responses
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.rollout import rollout, warm_start
-from guide_hppn.vae import encode_frames, load_vae
+from guide_hppn.vae import encode_frames
 
 HORIZONS_S = (1.0, 2.0, 5.0, 10.0)
 METHODS = ('hppn_open_loop', 'hppn_closed_loop', 'constant_velocity', 'follow',
@@ -178,14 +178,15 @@ def latent_probe(vae, train_episodes, test_episodes):
 
 def evaluate(hppn_path, vae_path, data, participants, out_dir, warmup: int = 8,
              stride: int = 4, episodes=None, plots: int = 4, probe_train_episodes=None,
-             closed_loop_steps: int = 100):
+             closed_loop_steps: int = 100, pair=None):
     """Evaluate on the held-out participants; probe_train_episodes adds the latent probe.
 
     Each horizon is scored on every start that has that much of its episode left, so the
-    10 s figures come from fewer (and later) starts than the 1 s ones.
+    10 s figures come from fewer (and later) starts than the 1 s ones. pair: what
+    checks.check_pair gave for hppn_path and vae_path (else it is called here).
     """
-    model = NumpyHppn.load(hppn_path)
-    vae = load_vae(vae_path)
+    pair = pair or checks.check_pair(hppn_path, vae_path)
+    model, vae = pair.hppn.model, pair.vae.model
     if episodes is None:
         episodes, _ = load_episodes(data, participants=set(participants))
     latents = [encode_frames(vae, e.depth[:, None]) for e in episodes]
@@ -332,8 +333,6 @@ def _plot(samples, path):
 
 def main(argv=None):
     """Check the arguments, data and checkpoints, then evaluate; user errors exit 2."""
-    from guide_hppn import cli
-
     p = argparse.ArgumentParser(
         prog='evaluate_hppn', description=__doc__.splitlines()[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
@@ -350,22 +349,22 @@ def main(argv=None):
     p.add_argument('--probe-episodes', type=int, default=200,
                    help='training-participant episodes to fit the latent probe on (0: none)')
     a = p.parse_args(argv)
-    cli.check_counts(p, a, non_negative=('probe_episodes',))
-    cli.check_data(p, a.data, a.participants, option='--participants', need_others=False)
-    cli.check_pair(p, a.hppn, a.vae)
-    trained_on = set(checkpoint.load_raw(a.hppn, 'hppn')['data'].get('participants', []))
+    checks.check_counts(p, a, non_negative=('probe_episodes',))
+    checks.check_data(p, a.data, a.participants, option='--participants', need_others=False)
+    pair = checks.pair_argument(p, a.hppn, a.vae)
+    trained_on = set(pair.hppn.ckpt['data'].get('participants', []))
     seen = sorted(trained_on & set(a.participants))
     if seen:
         p.error(f'--participants {", ".join(seen)}: the HPPN was trained on them; evaluate on '
                 'held-out participants')
     train_eps = None
     if a.probe_episodes:
-        trained_on = set(checkpoint.load_raw(a.vae, 'vae')['data'].get('participants', []))
+        trained_on = set(pair.vae.ckpt['data'].get('participants', []))
         train_eps, _ = load_episodes(a.data, participants=trained_on)
         train_eps = train_eps[:a.probe_episodes]
     try:
         report = evaluate(a.hppn, a.vae, a.data, a.participants, a.out,
-                          probe_train_episodes=train_eps)
+                          probe_train_episodes=train_eps, pair=pair)
     except ValueError as err:
         p.error(f'{err}; episodes must be longer than the warm-up and the 1 s horizon')
     print(markdown(report))

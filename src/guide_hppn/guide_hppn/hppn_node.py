@@ -41,11 +41,11 @@ from sensor_msgs.msg import Image
 import torch
 
 from guide_common import paper, ros_util
+from guide_hppn.checks import check_pair
 from guide_hppn.live import (
     MAX_WHEEL_RADPS,
     BadInput,
     LiveHppn,
-    check_pair,
     depth_image,
     judge_command,
 )
@@ -89,7 +89,8 @@ class HppnNode(Node):
         latent_topic = d(self, 'depth_latent_topic', '',
                          "take the depth latent from this HumanResponse topic instead of "
                          "encoding depth images ('': off; the virtual human's sim/depth_latent)")
-        model, vae = check_pair(hppn_path, vae_path)
+        pair = check_pair(hppn_path, vae_path)
+        model, vae = pair.hppn.model, pair.vae.model
         torch.set_num_threads(1)
         core = _LatentFed if latent_topic else LiveHppn
         self.core = core(model, vae, stale, int(round(horizon_s / self.step_s)),

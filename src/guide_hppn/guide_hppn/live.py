@@ -1,8 +1,8 @@
 """The live HPPN core, without ROS: one step per 250 ms from the newest inputs.
 
 hppn_node wires it to topics; a benchmark, the policy controller's tests or the
-virtual human can use it without importing a node. check_pair refuses an HPPN
-and a VAE that were not trained together. depth_image and judge_command are
+virtual human can use it without importing a node (checks.check_pair gives it an
+HPPN and the VAE it was trained with). depth_image and judge_command are
 the node's input checks: a malformed depth image or a command the driver
 would refuse is a BadInput with its reason, never an exception that kills the
 node, and never fresh input.
@@ -16,39 +16,9 @@ import torch
 
 from guide_common import paper
 from guide_common.geometry import compose_poses
-from guide_hppn import checkpoint
-from guide_hppn.checkpoint import CheckpointError, load_raw
 from guide_hppn.depth_preprocess import downsample
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.rollout import Start, rollout
-from guide_hppn.vae import VAE, VaeConfig
-
-
-def check_pair(hppn_path, vae_path):
-    """Load both checkpoints strictly; refuse a pair that was not trained together.
-
-    The HPPN must record the SHA-256 of the VAE whose latents it was trained on
-    (train_hppn stores it in data.vae_sha256), and that must be vae_path's: an
-    HPPN that records none is refused too, since nothing then ties it to the VAE.
-    """
-    hppn_ckpt = load_raw(hppn_path, 'hppn')
-    vae_ckpt = load_raw(vae_path, 'vae')
-    expected = hppn_ckpt['data'].get('vae_sha256')
-    if not isinstance(expected, str) or not expected:
-        raise CheckpointError(f'{hppn_path}: records no VAE SHA-256 (data.vae_sha256), so '
-                              f'nothing shows it was trained on the latents of {vae_path}; '
-                              'retrain it with train_hppn')
-    if expected != vae_ckpt['sha256']:
-        raise CheckpointError(f'{hppn_path} was trained on the latents of another VAE '
-                              f'(sha256 {expected[:12]}), not {vae_path} '
-                              f'({vae_ckpt["sha256"][:12]})')
-    model = NumpyHppn(hppn_ckpt, source=hppn_path)
-    vae = checkpoint.build(vae_ckpt, 'vae', VAE, VaeConfig, vae_path)
-    if vae.config.latent != model.config.latent:
-        raise CheckpointError(f'latent sizes differ: VAE {vae.config.latent}, HPPN '
-                              f'{model.config.latent}')
-    return model, vae
-
 
 DEPTH_ENCODING = '16UC1'
 DEPTH_SHAPE = (paper.DEPTH_HEIGHT_PX, paper.DEPTH_WIDTH_PX)

@@ -29,11 +29,12 @@ import torch
 from torch.nn import functional
 
 from guide_common import paper
-from guide_hppn import checkpoint
+from guide_common.cli_config import ConfigArguments, Option
+from guide_hppn import checkpoint, checks
 from guide_hppn.data import load_episodes, make_windows, provenance, split_by_participant
 from guide_hppn.hppn import HPPN, HppnConfig
-from guide_hppn.training import batches, budget, device_of, progress, seed_everything
-from guide_hppn.vae import encode_frames, load_vae
+from guide_hppn.training import DEVICES, batches, budget, device_of, progress, seed_everything
+from guide_hppn.vae import VAE, VaeConfig, encode_frames
 
 TRAININGS = ('closed_loop', 'teacher_forced')
 
@@ -41,11 +42,11 @@ TRAININGS = ('closed_loop', 'teacher_forced')
 @dataclass
 class TrainHppnConfig:
     data: list
-    """Bag folders (datasets or single bags)."""
+    """Folders of session bags (collect, live_session), datasets or single bags."""
     vae: str
-    """VAE checkpoint that encodes the depth frames."""
+    """VAE checkpoint (train_vae) that encodes the depth frames."""
     out: str
-    """Checkpoint to write."""
+    """HPPN checkpoint file to write."""
     robot_epochs: int = paper.HPPN_ROBOT_EPOCHS
     """Epochs of the robot part over the teacher-forced windows."""
     human_epochs: int = paper.HPPN_HUMAN_EPOCHS
@@ -77,9 +78,11 @@ class TrainHppnConfig:
     response_weight: float = 0.5
     """Weight of the free-run response error beside the pose error (normalised units)."""
     seed: int = 0
+    """Seed of the weights and the batch order."""
     device: str = 'cpu'
+    """Torch device."""
     held_out: list = field(default_factory=list)
-    """Participants never trained on (the evaluation's)."""
+    """Participants never trained on, e.g. P10 P11 (the evaluation's)."""
     validation: list = field(default_factory=list)
     """Training participants set aside to score the closed-loop error after each epoch
     (for choosing hyper-parameters; not trained on; empty: none)."""
@@ -88,6 +91,7 @@ class TrainHppnConfig:
     checkpoint `training='teacher_forced'` gives, for comparing the two from one run."""
     model: dict = field(default_factory=lambda: HppnConfig().as_dict())
     show_progress: bool = True
+    """Show progress bars over the epochs (on stderr)."""
 
 
 def latents_of(vae, episodes):
@@ -178,16 +182,56 @@ def _validation_error(model, t, cfg):
         return float(torch.hypot(*(pred[:, :2] - truth[:, :2]).T).mean())
 
 
-def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
-    """Train both parts and save the checkpoint; return the metrics."""
+def train_hppn(cfg: TrainHppnConfig, episodes=None, vae_ckpt=None) -> dict:
+    """Train both parts and save the checkpoint; return the metrics.
+
+    episodes: already loaded (else read cfg.data); vae_ckpt: cfg.vae as
+    checkpoint.load_raw read it (else read here).
+    """
     if cfg.training not in TRAININGS:
         raise ValueError(f'training must be one of {TRAININGS}, not {cfg.training!r}')
+    if vae_ckpt is None:
+        vae_ckpt = checkpoint.load_raw(cfg.vae, 'vae')
     seed_everything(cfg.seed)
     device = device_of(cfg.device)
     if episodes is None:
         episodes, _ = load_episodes(cfg.data)
-    vae = load_vae(cfg.vae)
+    # Built after seeding, as it always was: its initialisation draws from torch's
+    # generator before the HPPN's does, so a seed gives the weights it gave before.
+    vae = checkpoint.build(vae_ckpt, 'vae', VAE, VaeConfig, cfg.vae, verified=True)
     train_eps, _ = split_by_participant(episodes, list(cfg.held_out) + list(cfg.validation))
+    model, t = _normalised_model(cfg, train_eps, vae, device)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    started = time.perf_counter()
+    val = _validation_windows(cfg, episodes, model, vae, device)
+    val_hist = []
+
+    def score():
+        if val is not None:
+            val_hist.append(_validation_error(model, val, cfg))
+
+    model.train()
+    metrics = _teacher_forced(model, t, cfg, gen, score)
+    data = provenance(episodes, train_eps, cfg.held_out, validation=sorted(cfg.validation),
+                      vae=str(cfg.vae), vae_sha256=vae_ckpt['sha256'])
+    if cfg.teacher_forced_out:
+        _save(cfg.teacher_forced_out, model, _with(cfg, training='teacher_forced',
+                                                   teacher_forced_out=''),
+              {**metrics, 'training': 'teacher_forced',
+               'seconds': time.perf_counter() - started,
+               **({'validation_position_m': list(val_hist)} if val is not None else {})},
+              data)
+    if cfg.training == 'closed_loop' and cfg.closed_loop_epochs > 0:
+        metrics.update(_closed_loop(model, cfg, train_eps, vae, device, gen, score))
+    if val is not None:
+        metrics['validation_position_m'] = val_hist
+    metrics['seconds'] = time.perf_counter() - started
+    _save(cfg.out, model, cfg, metrics, data)
+    return metrics
+
+
+def _normalised_model(cfg, train_eps, vae, device):
+    """Return a new HPPN with its normalisers fitted to the training windows, and them."""
     w = make_windows(train_eps, latents_of(vae, train_eps), cfg.window, cfg.stride)
     model = HPPN(HppnConfig(**cfg.model))
     model.norm_action.fit(w.action)
@@ -196,10 +240,22 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
     model.norm_pose.fit(w.next_pose)
     model.norm_delta.fit(w.next_response - w.response)
     model.to(device)
-    t = _Tensors(model, w, device)
-    gen = torch.Generator().manual_seed(cfg.seed)
-    started = time.perf_counter()
+    return model, _Tensors(model, w, device)
 
+
+def _validation_windows(cfg, episodes, model, vae, device):
+    """Return the validation participants' free-run windows (None without any)."""
+    if not cfg.validation:
+        return None
+    val_eps = [e for e in episodes if e.participant_id in set(cfg.validation)]
+    length = cfg.warmup + cfg.horizon
+    if max(e.steps for e in val_eps) < length:
+        length = max(e.steps for e in val_eps)
+    return _Tensors(model, make_windows(val_eps, latents_of(vae, val_eps), length, 4), device)
+
+
+def _teacher_forced(model, t, cfg, gen, score):
+    """Fit the robot part, then the human part teacher-forced; return their loss histories."""
     def robot_loss(idx):
         pred, _ = model.robot(t.a[idx])
         return functional.mse_loss(pred, t.motion[idx])
@@ -211,58 +267,30 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None) -> dict:
         pose, delta, _ = model.human(t.a[idx], r_in)
         return functional.mse_loss(pose, t.pose[idx]) + functional.mse_loss(delta, t.delta[idx])
 
-    val = None
-    val_hist = []
-    if cfg.validation:
-        val_eps = [e for e in episodes if e.participant_id in set(cfg.validation)]
-        length = cfg.warmup + cfg.horizon
-        if max(e.steps for e in val_eps) < length:
-            length = max(e.steps for e in val_eps)
-        val = _Tensors(model, make_windows(val_eps, latents_of(vae, val_eps), length, 4),
-                       device)
-
-    def score():
-        if val is not None:
-            val_hist.append(_validation_error(model, val, cfg))
-
-    model.train()
     robot_hist = _fit(list(model.robot.parameters()), robot_loss, len(t), cfg,
                       cfg.robot_epochs, gen, 'hppn robot epochs')
     human_hist = _fit(list(model.human.parameters()), human_loss, len(t), cfg,
                       cfg.human_epochs, gen, 'hppn human epochs', after_epoch=score)
-    metrics = {'robot_loss': robot_hist, 'human_loss': human_hist, 'windows': len(t),
-               'training': cfg.training}
-    vae_ckpt = checkpoint.load_raw(cfg.vae, 'vae')
-    data = provenance(episodes, train_eps, cfg.held_out, validation=sorted(cfg.validation),
-                      vae=str(cfg.vae), vae_sha256=vae_ckpt['sha256'])
-    if cfg.teacher_forced_out:
-        _save(cfg.teacher_forced_out, model, _with(cfg, training='teacher_forced',
-                                                   teacher_forced_out=''),
-              {**metrics, 'training': 'teacher_forced',
-               'seconds': time.perf_counter() - started,
-               **({'validation_position_m': list(val_hist)} if val is not None else {})},
-              data)
-    if cfg.training == 'closed_loop' and cfg.closed_loop_epochs > 0:
-        longest = max(e.steps for e in train_eps)
-        length = min(cfg.warmup + cfg.horizon, longest)
-        if length <= cfg.warmup:
-            raise ValueError(f'no training episode is longer than the {cfg.warmup}-step warm-up')
-        cl = _Tensors(model, make_windows(train_eps, latents_of(vae, train_eps), length,
-                                          cfg.closed_loop_stride), device)
-        run_cfg = cfg if length == cfg.warmup + cfg.horizon else _with(cfg, horizon=length
-                                                                       - cfg.warmup)
-        metrics['closed_loop_loss'] = _fit(
-            list(model.human.parameters()), lambda idx: _closed_loop_loss(model, cl, idx,
-                                                                          run_cfg),
-            len(cl), cfg, cfg.closed_loop_epochs, gen, 'hppn closed-loop epochs',
-            lr=cfg.closed_loop_lr, cosine=True, after_epoch=score)
-        metrics['closed_loop_windows'] = len(cl)
-        metrics['closed_loop_window_steps'] = length
-    if val is not None:
-        metrics['validation_position_m'] = val_hist
-    metrics['seconds'] = time.perf_counter() - started
-    _save(cfg.out, model, cfg, metrics, data)
-    return metrics
+    return {'robot_loss': robot_hist, 'human_loss': human_hist, 'windows': len(t),
+            'training': cfg.training}
+
+
+def _closed_loop(model, cfg, train_eps, vae, device, gen, score):
+    """Fine-tune the human part on its own free runs; return the stage's metrics."""
+    longest = max(e.steps for e in train_eps)
+    length = min(cfg.warmup + cfg.horizon, longest)
+    if length <= cfg.warmup:
+        raise ValueError(f'no training episode is longer than the {cfg.warmup}-step warm-up')
+    cl = _Tensors(model, make_windows(train_eps, latents_of(vae, train_eps), length,
+                                      cfg.closed_loop_stride), device)
+    run_cfg = cfg if length == cfg.warmup + cfg.horizon else _with(cfg, horizon=length
+                                                                   - cfg.warmup)
+    history = _fit(
+        list(model.human.parameters()), lambda idx: _closed_loop_loss(model, cl, idx, run_cfg),
+        len(cl), cfg, cfg.closed_loop_epochs, gen, 'hppn closed-loop epochs',
+        lr=cfg.closed_loop_lr, cosine=True, after_epoch=score)
+    return {'closed_loop_loss': history, 'closed_loop_windows': len(cl),
+            'closed_loop_window_steps': length}
 
 
 def _save(path, model, cfg, metrics, data):
@@ -280,71 +308,30 @@ def _with(cfg, **changes):
     return TrainHppnConfig(**{**asdict(cfg), **changes})
 
 
+CLI = ConfigArguments(TrainHppnConfig, {
+    'data': Option(metavar='FOLDER'), 'held_out': Option(metavar='ID'),
+    'validation': Option(metavar='ID'), 'training': Option(choices=TRAININGS),
+    'device': Option(choices=DEVICES), 'show_progress': Option(flag='--no-progress')},
+    skip=('model',))
+
+
 def main(argv=None):
-    d = TrainHppnConfig([], '', '')
-    p = argparse.ArgumentParser(
+    """Check the arguments, data and VAE, then train; user errors exit 2."""
+    p = CLI.add_to(argparse.ArgumentParser(
         prog='train_hppn', description=__doc__.splitlines()[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         epilog='example: train_hppn --data bags/sim --vae runs/vae.pt --out runs/hppn.pt '
-        '--held-out P10 P11')
-    p.add_argument('--data', nargs='+', required=True, default=argparse.SUPPRESS,
-                   help='bag folders (datasets or bags)')
-    p.add_argument('--vae', required=True, default=argparse.SUPPRESS,
-                   help='VAE checkpoint (train_vae)')
-    p.add_argument('--out', required=True, default=argparse.SUPPRESS,
-                   help='HPPN checkpoint to write')
-    p.add_argument('--training', choices=TRAININGS, default=d.training,
-                   help='closed_loop: teacher-forced stage, then free-running fine-tuning '
-                   '; teacher_forced: the paper')
-    p.add_argument('--robot-epochs', type=int, default=d.robot_epochs,
-                   help='robot part epochs')
-    p.add_argument('--human-epochs', type=int, default=d.human_epochs,
-                   help='human part teacher-forced epochs')
-    p.add_argument('--closed-loop-epochs', type=int, default=d.closed_loop_epochs,
-                   help='human part closed-loop epochs')
-    p.add_argument('--lr', type=float, default=d.lr,
-                   help='Adam lr, robot part and teacher-forced stage')
-    p.add_argument('--closed-loop-lr', type=float, default=d.closed_loop_lr,
-                   help='Adam lr at the start of the closed-loop stage, decaying to 0 '
-                   '(default %(default)s)')
-    p.add_argument('--warmup', type=int, default=d.warmup,
-                   help='teacher-forced steps before a free run, steps')
-    p.add_argument('--horizon', type=int, default=d.horizon,
-                   help='free-running steps of a closed-loop window, steps of 0.25 s '
-                   '(default %(default)s)')
-    p.add_argument('--closed-loop-stride', type=int, default=d.closed_loop_stride,
-                   help='steps between closed-loop window starts')
-    p.add_argument('--batch', type=int, default=d.batch, help='windows per batch')
-    p.add_argument('--stride', type=int, default=d.stride,
-                   help='steps between teacher-forced window starts')
-    p.add_argument('--response-noise', type=float, default=d.response_noise,
-                   help='std of noise on the normalised responses fed')
-    p.add_argument('--seed', type=int, default=d.seed, help='seed of weights and batch order')
-    p.add_argument('--device', default='cpu', choices=['cpu', 'cuda'], help='torch device')
-    p.add_argument('--held-out', nargs='*', default=[], help='participants never trained on')
-    p.add_argument('--validation', nargs='*', default=[],
-                   help='training participants set aside to score the closed-loop error')
-    p.add_argument('--teacher-forced-out', default='',
-                   help='also write the model after the teacher-forced stage here (what '
-                   '--training teacher_forced gives)')
-    p.add_argument('--no-progress', action='store_true', help='no progress bars')
+        '--held-out P10 P11'))
     a = p.parse_args(argv)
-    from guide_hppn import cli
-
-    cli.check_counts(p, a, at_least_one=('robot_epochs', 'human_epochs', 'batch', 'stride',
-                                         'horizon', 'closed_loop_stride'),
-                     non_negative=('seed', 'closed_loop_epochs', 'warmup'),
-                     positive_floats=('lr', 'closed_loop_lr'))
-    cli.check_data(p, a.data, [*a.held_out, *a.validation])
-    cli.check_checkpoint(p, '--vae', a.vae, 'vae')
-    cli.check_out_file(p, a.out)
-    m = train_hppn(TrainHppnConfig(
-        a.data, a.vae, a.out, a.robot_epochs, a.human_epochs, a.lr, a.batch,
-        stride=a.stride, response_noise=a.response_noise, training=a.training,
-        closed_loop_epochs=a.closed_loop_epochs, closed_loop_lr=a.closed_loop_lr,
-        warmup=a.warmup, horizon=a.horizon, closed_loop_stride=a.closed_loop_stride,
-        seed=a.seed, device=a.device, held_out=a.held_out, validation=a.validation,
-        teacher_forced_out=a.teacher_forced_out, show_progress=not a.no_progress))
+    checks.check_counts(p, a, at_least_one=('robot_epochs', 'human_epochs', 'batch', 'stride',
+                                            'horizon', 'closed_loop_stride'),
+                        non_negative=('seed', 'closed_loop_epochs', 'warmup',
+                                      'response_weight'),
+                        positive_floats=('lr', 'closed_loop_lr'))
+    checks.check_data(p, a.data, [*a.held_out, *a.validation])
+    vae_ckpt = checks.check_checkpoint(p, '--vae', a.vae, 'vae')
+    checks.check_out_file(p, a.out)
+    m = train_hppn(CLI.config(a), vae_ckpt=vae_ckpt)
     cl = (f', closed-loop loss {m["closed_loop_loss"][0]:.4f} -> '
           f'{m["closed_loop_loss"][-1]:.4f}' if 'closed_loop_loss' in m else '')
     print(f'train_hppn ({m["training"]}): {m["windows"]} windows; robot loss '

@@ -15,30 +15,42 @@ import numpy as np
 import torch
 
 from guide_common import paper
-from guide_hppn import checkpoint
+from guide_common.cli_config import ConfigArguments, Option
+from guide_hppn import checkpoint, checks
 from guide_hppn.data import frames, load_episodes, provenance, split_by_participant
-from guide_hppn.training import batches, budget, device_of, progress, seed_everything
+from guide_hppn.training import DEVICES, batches, budget, device_of, progress, seed_everything
 from guide_hppn.vae import VAE, VaeConfig
 
 
 @dataclass
 class TrainVaeConfig:
     data: list
-    """Bag folders (datasets or single bags)."""
+    """Folders of session bags (collect, live_session), datasets or single bags."""
     out: str
-    """Checkpoint to write."""
+    """VAE checkpoint file to write."""
     epochs: int = paper.VAE_EPOCHS
-    """Passes over the training frames (when steps is 0)."""
+    """Passes over the training frames when steps is 0 (the paper: 200)."""
     steps: int = 0
     """Adam steps, whatever the number of frames (0: epochs decide)."""
     lr: float = paper.VAE_LR
+    """Adam learning rate."""
     batch: int = 64
+    """Frames per batch."""
     seed: int = 0
+    """Seed of the weights and the batch order."""
     device: str = 'cpu'
+    """Torch device."""
     held_out: list = field(default_factory=list)
-    """Participants left out (for validation; never trained on)."""
+    """Participants left out, e.g. P10 P11 (for validation; never trained on)."""
     model: dict = field(default_factory=lambda: VaeConfig().as_dict())
     show_progress: bool = True
+    """Show a progress bar over the epochs (on stderr, when that is a terminal)."""
+
+
+CLI = ConfigArguments(TrainVaeConfig, {
+    'data': Option(metavar='FOLDER'), 'held_out': Option(metavar='ID'),
+    'device': Option(choices=DEVICES), 'show_progress': Option(flag='--no-progress')},
+    skip=('model',))
 
 
 def train_vae(cfg: TrainVaeConfig, episodes=None) -> dict:
@@ -85,38 +97,17 @@ def train_vae(cfg: TrainVaeConfig, episodes=None) -> dict:
 
 def main(argv=None):
     """Check the arguments and the data, then train; user errors exit 2."""
-    from guide_hppn import cli
-
-    d = TrainVaeConfig([], '')
-    p = argparse.ArgumentParser(
+    p = CLI.add_to(argparse.ArgumentParser(
         prog='train_vae', description=__doc__.splitlines()[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         epilog='example: train_vae --data bags/sim --out runs/vae.pt --epochs 12 '
-        '--held-out P10 P11')
-    required = {'required': True, 'default': argparse.SUPPRESS}
-    p.add_argument('--data', nargs='+', metavar='FOLDER', **required,
-                   help='folders of session bags (collect, live_session)')
-    p.add_argument('--out', **required, help='VAE checkpoint file to write')
-    p.add_argument('--epochs', type=int, default=d.epochs,
-                   help='passes over the depth frames (the paper: 200)')
-    p.add_argument('--steps', type=int, default=d.steps,
-                   help='Adam steps instead of epochs, at any number of frames (0: epochs)')
-    p.add_argument('--lr', type=float, default=d.lr, help='Adam learning rate')
-    p.add_argument('--batch', type=int, default=d.batch, help='frames per batch')
-    p.add_argument('--seed', type=int, default=d.seed, help='seed of weights and batch order')
-    p.add_argument('--device', default=d.device, choices=['cpu', 'cuda'], help='torch device')
-    p.add_argument('--held-out', nargs='*', default=[], metavar='ID',
-                   help='participants never trained on, e.g. P10 P11')
-    p.add_argument('--no-progress', action='store_true',
-                   help='no progress bar (it shows on stderr when that is a terminal)')
+        '--held-out P10 P11'))
     a = p.parse_args(argv)
-    cli.check_counts(p, a, at_least_one=('epochs', 'batch'), non_negative=('seed', 'steps'),
-                     positive_floats=('lr',))
-    cli.check_data(p, a.data, a.held_out)
-    cli.check_out_file(p, a.out)
-    metrics = train_vae(TrainVaeConfig(a.data, a.out, a.epochs, a.steps, a.lr, a.batch,
-                                       a.seed, a.device, a.held_out,
-                                       show_progress=not a.no_progress))
+    checks.check_counts(p, a, at_least_one=('epochs', 'batch'), non_negative=('seed', 'steps'),
+                        positive_floats=('lr',))
+    checks.check_data(p, a.data, a.held_out)
+    checks.check_out_file(p, a.out)
+    metrics = train_vae(CLI.config(a))
     val = f', held-out loss {metrics["val_loss"]:.5f}' if 'val_loss' in metrics else ''
     print(f'train_vae: {metrics["frames"]} frames, loss {metrics["train_loss"][0]:.5f} -> '
           f'{metrics["train_loss"][-1]:.5f}{val} in {metrics["seconds"]:.0f} s; wrote {a.out}')

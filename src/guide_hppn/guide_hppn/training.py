@@ -7,6 +7,9 @@ import sys
 import numpy as np
 import torch
 
+DEVICES = ('cpu', 'cuda')
+"""The torch devices a trainer may be given."""
+
 
 def seed_everything(seed: int):
     random.seed(seed)

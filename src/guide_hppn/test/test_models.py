@@ -8,10 +8,10 @@ import torch
 
 from guide_hppn import checkpoint
 from guide_hppn.checkpoint import CheckpointError
+from guide_hppn.checks import PairError, check_pair
 from guide_hppn.depth_preprocess import HEIGHT, WIDTH, downsample
 from guide_hppn.hppn import HPPN, HppnConfig, load_hppn
 from guide_hppn.hppn_numpy import NumpyHppn
-from guide_hppn.live import check_pair
 from guide_hppn.vae import VAE, VaeConfig, encode_frames, load_vae
 
 
@@ -273,16 +273,30 @@ def _pair(tmp_path, vae_sha256):
 
 
 def test_check_pair_accepts_the_vae_the_hppn_was_trained_on(tmp_path):
-    model, vae = check_pair(*_pair(tmp_path, 'own'))
-    assert model.config.latent == vae.config.latent == 16
+    hppn_path, vae_path = _pair(tmp_path, 'own')
+    pair = check_pair(hppn_path, vae_path)
+    assert pair.hppn.model.config.latent == pair.vae.model.config.latent == 16
+    assert pair.hppn.ckpt['sha256'] == checkpoint.load_raw(hppn_path, 'hppn')['sha256']
+    assert pair.vae.sha256 == pair.hppn.ckpt['data']['vae_sha256']
 
 
 @pytest.mark.parametrize('recorded, message', [(None, 'records no VAE SHA-256'),
                                                ('', 'records no VAE SHA-256'),
                                                ('0' * 64, 'latents of another VAE')])
 def test_check_pair_refuses_an_hppn_not_tied_to_the_vae(tmp_path, recorded, message):
-    with pytest.raises(CheckpointError, match=message):
+    with pytest.raises(PairError, match=message) as err:
         check_pair(*_pair(tmp_path, recorded))
+    assert err.value.part is None
+
+
+def test_check_pair_names_the_checkpoint_that_is_unusable(tmp_path):
+    hppn_path, vae_path = _pair(tmp_path, 'own')
+    with pytest.raises(PairError, match="a 'vae' checkpoint, expected 'hppn'") as err:
+        check_pair(vae_path, vae_path)
+    assert err.value.part == 'hppn'
+    with pytest.raises(PairError, match="a 'hppn' checkpoint, expected 'vae'") as err:
+        check_pair(hppn_path, hppn_path)
+    assert err.value.part == 'vae'
 
 
 def test_linear_probe_scores_a_linear_relation_and_pools_the_position():

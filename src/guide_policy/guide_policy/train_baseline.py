@@ -26,6 +26,7 @@ policy.load_policy refuses a mismatched pair.
 
 import argparse
 from dataclasses import asdict, dataclass, field
+import pathlib
 import time
 
 import numpy as np
@@ -33,11 +34,12 @@ import torch
 from torch.nn import functional
 
 from guide_common import paper
+from guide_common.cli_config import ConfigArguments, Option
 from guide_common.geometry import relative_poses
-from guide_hppn import checkpoint
+from guide_hppn import checkpoint, checks
 from guide_hppn.data import load_episodes, provenance, responses, split_by_participant
-from guide_hppn.training import batches, device_of, progress, seed_everything
-from guide_hppn.vae import encode_frames, load_vae
+from guide_hppn.training import DEVICES, batches, device_of, progress, seed_everything
+from guide_hppn.vae import VAE, VaeConfig, encode_frames
 from guide_policy import linear_policy
 from guide_policy.baseline import Baseline, BaselineConfig, wheels_of_raw
 
@@ -47,11 +49,11 @@ DEFAULT_EPOCHS = 30
 @dataclass
 class TrainBaselineConfig:
     data: list
-    """Bag folders (datasets or single bags)."""
+    """Folders of session bags (collect, live_session) of random guidance."""
     vae: str
-    """VAE checkpoint that encodes the depth frames (the HPPN's)."""
+    """VAE checkpoint (train_vae) that encodes the depth frames (the HPPN's)."""
     out: str
-    """Policy checkpoint to write."""
+    """Policy checkpoint file to write."""
     epochs: int = DEFAULT_EPOCHS
     """Passes over the training windows (the paper does not say; see the module docstring)."""
     lr: float = paper.HPPN_LR
@@ -63,17 +65,26 @@ class TrainBaselineConfig:
     seed: int = 0
     """Seed of the weights and the batch order."""
     held_out: list = field(default_factory=list)
-    """Participants never trained on (the evaluation's; the HPPN's held-out ones)."""
+    """Participants never trained on, e.g. P10 P11 (the evaluation's; the HPPN's held-out
+    ones)."""
     device: str = 'cpu'
-    """'cpu' or 'cuda'."""
+    """Torch device."""
     show_progress: bool = True
-    """Show a progress bar over the epochs."""
+    """Show a progress bar over the epochs (on stderr, when that is a terminal)."""
     hppn: str = ''
-    """HPPN checkpoint the policy is paired with (required; only its SHA-256 is used)."""
+    """HPPN checkpoint (train_hppn) the policy is paired with, trained with the VAE
+    (required; only its SHA-256 is used, and recorded)."""
     lead: int = 0
-    """Steps from a decision to the movement fed as its target (0: estimate from the data)."""
+    """Steps of 0.25 s from a decision to the movement fed as its target (0: estimate it
+    from the turn-to-heading lag of the data)."""
     stride: int = 1
-    """Steps between window starts."""
+    """Steps of 0.25 s between window starts."""
+
+
+CLI = ConfigArguments(TrainBaselineConfig, {
+    'data': Option(metavar='FOLDER'), 'held_out': Option(metavar='ID'),
+    'device': Option(choices=DEVICES), 'show_progress': Option(flag='--no-progress'),
+    'hppn': Option(required=True)})
 
 
 def movements(episode) -> np.ndarray:
@@ -155,14 +166,19 @@ def latents_of(vae, episodes):
     return [encode_frames(vae, e.depth[:, None]) for e in episodes]
 
 
-def train_baseline(cfg: TrainBaselineConfig, episodes=None) -> dict:
-    """Train the baseline, save the checkpoint to cfg.out; return the metrics."""
+def train_baseline(cfg: TrainBaselineConfig, episodes=None, hppn_ckpt=None,
+                   vae_ckpt=None) -> dict:
+    """Train the baseline, save the checkpoint to cfg.out; return the metrics.
+
+    hppn_ckpt, vae_ckpt: cfg.hppn and cfg.vae as checkpoint.load_raw read them (main
+    hands on check_pair's); read here when None.
+    """
     if not cfg.hppn:
         raise ValueError('hppn: the HPPN checkpoint the baseline is paired with is required')
     if cfg.window < 1 or cfg.epochs < 1 or cfg.batch < 1 or cfg.lead < 0:
         raise ValueError('window, epochs and batch must be >= 1 and lead >= 0')
-    hppn_sha = checkpoint.load_raw(cfg.hppn, 'hppn')['sha256']
-    vae_sha = checkpoint.load_raw(cfg.vae, 'vae')['sha256']
+    hppn_ckpt = hppn_ckpt or checkpoint.load_raw(cfg.hppn, 'hppn')
+    vae_ckpt = vae_ckpt or checkpoint.load_raw(cfg.vae, 'vae')
     seed_everything(cfg.seed)
     device = device_of(cfg.device)
     if episodes is None:
@@ -173,20 +189,41 @@ def train_baseline(cfg: TrainBaselineConfig, episodes=None) -> dict:
     started = time.perf_counter()
     lead, lead_corr = ((cfg.lead, None) if cfg.lead else
                        estimate_lead(train_eps, max(1, min(cfg.window - 1, 15))))
-    vae = load_vae(cfg.vae)
+    # Built after seeding, as it always was: its initialisation draws from torch's
+    # generator before the baseline's does, so a seed gives the weights it gave before.
+    vae = checkpoint.build(vae_ckpt, 'vae', VAE, VaeConfig, cfg.vae, verified=True)
     w = decision_windows(train_eps, latents_of(vae, train_eps), cfg.window, lead, cfg.stride)
-    speeds = np.concatenate([np.hypot(*movements(e)[:, :2].T) for e in train_eps])
-    speeds /= paper.STEP_S
     model = Baseline(BaselineConfig(latent=vae.config.latent, lead_steps=lead))
     model.norm_input.fit(np.concatenate([w['action'], w['response'], w['movement']], -1))
     model.to(device)
     t = _tensors(w, device)
-    n = len(w['action'])
+    history = _fit(model, t, cfg)
+    model.eval()
+    rmse, hold = _rmse(model, t)
+    metrics = {'loss': history, 'windows': len(w['action']), 'lead_steps': lead,
+               'lead_correlation': lead_corr, 'train_rmse_radps': rmse,
+               'train_hold_rmse_radps': hold,
+               'human_speed_p80_mps': _speed_p80_mps(train_eps)}
+    metrics.update(_held_out_rmse(model, vae, held_eps, cfg.window, lead, device))
+    metrics['seconds'] = time.perf_counter() - started
+    model.cpu()
+    data = provenance(episodes, train_eps, cfg.held_out, vae=str(cfg.vae),
+                      vae_sha256=vae_ckpt['sha256'], hppn=str(cfg.hppn),
+                      hppn_sha256=hppn_ckpt['sha256'])
+    checkpoint.save(cfg.out, 'policy', model,
+                    {'model': {'type': 'baseline', **model.config.as_dict()},
+                     'train': asdict(cfg)}, metrics, data)
+    return metrics
+
+
+def _fit(model, t, cfg):
+    """Adam over the windows t for cfg.epochs, on one torch thread on CPU; the epoch losses."""
+    n = len(t['action'])
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     gen = torch.Generator().manual_seed(cfg.seed)
     history = []
     threads = torch.get_num_threads()
-    if device.type == 'cpu':
+    if next(model.parameters()).device.type == 'cpu':
         torch.set_num_threads(1)
     try:
         model.train()
@@ -202,82 +239,42 @@ def train_baseline(cfg: TrainBaselineConfig, episodes=None) -> dict:
             history.append(total / n)
     finally:
         torch.set_num_threads(threads)
-    model.eval()
-    rmse, hold = _rmse(model, t)
-    metrics = {'loss': history, 'windows': n, 'lead_steps': lead,
-               'lead_correlation': lead_corr, 'train_rmse_radps': rmse,
-               'train_hold_rmse_radps': hold,
-               'human_speed_p80_mps': float(np.percentile(speeds, 80))}
-    if held_eps:
-        try:
-            hw = _tensors(decision_windows(held_eps, latents_of(vae, held_eps), cfg.window,
-                                           lead), device)
-            metrics['held_out_rmse_radps'], metrics['held_out_hold_rmse_radps'] = \
-                _rmse(model, hw)
-        except ValueError:
-            pass
-    metrics['seconds'] = time.perf_counter() - started
-    model.cpu()
-    data = provenance(episodes, train_eps, cfg.held_out, vae=str(cfg.vae), vae_sha256=vae_sha,
-                      hppn=str(cfg.hppn), hppn_sha256=hppn_sha)
-    checkpoint.save(cfg.out, 'policy', model,
-                    {'model': {'type': 'baseline', **model.config.as_dict()},
-                     'train': asdict(cfg)}, metrics, data)
-    return metrics
+    return history
+
+
+def _speed_p80_mps(episodes):
+    speeds = np.concatenate([np.hypot(*movements(e)[:, :2].T) for e in episodes])
+    speeds /= paper.STEP_S
+    return float(np.percentile(speeds, 80))
+
+
+def _held_out_rmse(model, vae, held_eps, window, lead, device):
+    """Return the held-out windows' model and hold RMSE, rad/s ({} without any long enough)."""
+    if not held_eps:
+        return {}
+    try:
+        hw = _tensors(decision_windows(held_eps, latents_of(vae, held_eps), window, lead),
+                      device)
+    except ValueError:
+        return {}
+    rmse, hold = _rmse(model, hw)
+    return {'held_out_rmse_radps': rmse, 'held_out_hold_rmse_radps': hold}
 
 
 def main(argv=None):
     """Check the arguments, data and checkpoints, then train; user errors exit 2."""
-    import math
-    import pathlib
-
-    from guide_hppn import cli
-
-    d = TrainBaselineConfig([], '', '')
-    p = argparse.ArgumentParser(
+    p = CLI.add_to(argparse.ArgumentParser(
         prog='train_baseline', description=__doc__.splitlines()[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         epilog='example: ros2 run guide_policy train_baseline --data bags/sim '
-        '--vae runs/vae.pt --hppn runs/hppn.pt --out runs/baseline.pt --held-out P10 P11')
-    required = {'required': True, 'default': argparse.SUPPRESS}
-    p.add_argument('--data', nargs='+', metavar='FOLDER', **required,
-                   help='folders of session bags (collect, live_session) of random guidance')
-    p.add_argument('--vae', **required, help='VAE checkpoint that encodes depth (train_vae)')
-    p.add_argument('--hppn', **required,
-                   help='HPPN checkpoint (train_hppn) the baseline is paired with, trained '
-                   'with --vae (its SHA-256 is recorded)')
-    p.add_argument('--out', **required, help='policy checkpoint file to write')
-    p.add_argument('--epochs', type=int, default=d.epochs, help='passes over the windows')
-    p.add_argument('--lr', type=float, default=d.lr, help='Adam learning rate')
-    p.add_argument('--batch', type=int, default=d.batch, help='windows per batch')
-    p.add_argument('--window', type=int, default=d.window,
-                   help='decisions per window, steps of 0.25 s')
-    p.add_argument('--lead', type=int, default=d.lead,
-                   help='steps of 0.25 s from a decision to the movement fed as its target; 0 '
-                   'estimates it from the turn-to-heading lag of the data')
-    p.add_argument('--stride', type=int, default=d.stride,
-                   help='steps of 0.25 s between window starts')
-    p.add_argument('--seed', type=int, default=d.seed,
-                   help='seed of the weights and the batch order (>= 0)')
-    p.add_argument('--held-out', nargs='*', default=[], metavar='ID',
-                   help="participants never trained on, e.g. P10 P11 (the HPPN's held-out "
-                   'ones)')
-    p.add_argument('--device', default=d.device, choices=['cpu', 'cuda'], help='torch device')
-    p.add_argument('--no-progress', action='store_true',
-                   help='no progress bar (it shows on stderr when that is a terminal)')
+        '--vae runs/vae.pt --hppn runs/hppn.pt --out runs/baseline.pt --held-out P10 P11'))
     a = p.parse_args(argv)
-    for name in ('epochs', 'batch', 'window', 'stride'):
-        if getattr(a, name) < 1:
-            p.error(f'--{name} must be at least 1, not {getattr(a, name)}')
-    for name in ('lead', 'seed'):
-        if getattr(a, name) < 0:
-            p.error(f'--{name} must be 0 or more, not {getattr(a, name)}')
-    if not (a.lr > 0 and math.isfinite(a.lr)):
-        p.error(f'--lr must be positive, not {a.lr}')
+    checks.check_counts(p, a, at_least_one=('epochs', 'batch', 'window', 'stride'),
+                        non_negative=('lead', 'seed'), positive_floats=('lr',))
     if a.device == 'cuda' and not torch.cuda.is_available():
         p.error('--device cuda: no CUDA device here; use --device cpu')
-    cli.check_data(p, a.data, a.held_out)
-    cli.check_pair(p, a.hppn, a.vae)
+    checks.check_data(p, a.data, a.held_out)
+    pair = checks.pair_argument(p, a.hppn, a.vae)
     out = pathlib.Path(a.out)
     if out.is_dir():
         p.error(f'--out {out} is a folder; give the checkpoint file to write, e.g. '
@@ -287,10 +284,7 @@ def main(argv=None):
     except OSError as err:
         p.error(f'cannot create the folder of --out {out} ({err.strerror}); give a folder you '
                 'can write to')
-    m = train_baseline(TrainBaselineConfig(
-        a.data, a.vae, a.out, epochs=a.epochs, lr=a.lr, batch=a.batch, window=a.window,
-        seed=a.seed, held_out=a.held_out, device=a.device, show_progress=not a.no_progress,
-        hppn=a.hppn, lead=a.lead, stride=a.stride))
+    m = train_baseline(CLI.config(a), hppn_ckpt=pair.hppn.ckpt, vae_ckpt=pair.vae.ckpt)
     held = (f', held-out RMSE {m["held_out_rmse_radps"]:.3f} rad/s (holding the action: '
             f'{m["held_out_hold_rmse_radps"]:.3f})' if 'held_out_rmse_radps' in m else '')
     print(f'train_baseline: {m["windows"]} windows, lead {m["lead_steps"]} steps; loss '

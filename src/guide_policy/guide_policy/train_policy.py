@@ -16,6 +16,7 @@ same seeded sampler, which gives the same state exactly (a test checks it).
 import argparse
 import csv
 from dataclasses import asdict, dataclass, field
+import math
 import pathlib
 import sys
 import time
@@ -24,9 +25,9 @@ import numpy as np
 import torch
 
 from guide_common import paper
-from guide_hppn import checkpoint
+from guide_common.cli_config import ConfigArguments, Option
+from guide_hppn import checkpoint, checks
 from guide_hppn.data import load_episodes, participant_ids, split_by_participant
-from guide_hppn.live import check_pair
 from guide_hppn.vae import encode_frames
 from guide_policy import goal_paths
 from guide_policy.policy import save_linear
@@ -41,11 +42,12 @@ PLOT = 'convergence.png'
 @dataclass
 class TrainPolicyConfig:
     data: list
-    """Session bags: the recorded episode starts are drawn from their training participants."""
+    """Folders of session bags (collect, live_session): the recorded episode starts are
+    drawn from their training participants."""
     hppn: str
-    """HPPN checkpoint (the simulator)."""
+    """HPPN checkpoint (train_hppn): the simulator."""
     vae: str
-    """The HPPN's VAE (encodes the recorded starts' depth)."""
+    """The VAE checkpoint the HPPN was trained with (encodes the recorded starts' depth)."""
     out: str
     """Folder for the policy, the CMA-ES state, its CSV log and the convergence plot."""
     reward: str = 'g_only'
@@ -53,6 +55,7 @@ class TrainPolicyConfig:
     generations: int = 250
     """Most generations to run (the paper converged after 219 and 163)."""
     population: int = paper.CMA_POPULATION
+    """Candidates per generation (at least 2: CMA-ES ranks them)."""
     paths: int = paper.CMA_PATHS_PER_CANDIDATE
     """Goal paths (with recorded starts) each candidate is scored on per generation."""
     sigma: float = 0.1
@@ -61,16 +64,26 @@ class TrainPolicyConfig:
     """Stop when the mean fitness has not improved by min_improvement for this many
     generations (0: never; run all generations)."""
     min_improvement: float = 1.0
-    """Reward units (the rewards are ~-50 to -900)."""
+    """Improvement of the mean fitness that resets patience, reward units (the rewards are
+    ~-50 to -900)."""
     seed: int = 0
+    """Seed of the goals, the recorded starts and CMA-ES."""
     held_out: list = field(default_factory=list)
-    """Participants never used (the user test's)."""
+    """Participants never used, e.g. P10 P11 (the evaluation's)."""
     resume: bool = True
     """Continue from out/cma_state.pt when it exists."""
     jobs: int = 2
     """Processes that share a generation's candidates (simulate.Generations); other jobs
     change the fitness only by float32 rounding."""
     show_progress: bool = True
+    """Show a progress bar over the generations (on stderr, when that is a terminal)."""
+
+
+REWARDS = ('g_only', 'g_plus_h')
+CLI = ConfigArguments(TrainPolicyConfig, {
+    'data': Option(metavar='FOLDER'), 'held_out': Option(metavar='ID'),
+    'out': Option(help=f'Output folder: {CHECKPOINT}, {STATE}, {LOG}, {PLOT}.'),
+    'reward': Option(choices=REWARDS), 'show_progress': Option(flag='--no-progress')})
 
 
 def _sampler(seed):
@@ -103,50 +116,61 @@ def start_bank(cfg: TrainPolicyConfig, vae, episodes=None):
     return StartBank.from_episodes(train_eps, latents), train_eps
 
 
-def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None) -> dict:
-    """Run CMA-ES; return the metrics. stop_after (generations) interrupts it (for tests)."""
-    if cfg.reward not in ('g_only', 'g_plus_h'):
+def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None, pair=None,
+                 saved=None) -> dict:
+    """Run CMA-ES; return the metrics. stop_after (generations) interrupts it (for tests).
+
+    pair (checks.check_pair of cfg.hppn and cfg.vae) and saved (resume_state(cfg)) are
+    what main already read; when None they are read here.
+    """
+    if cfg.reward not in REWARDS:
         raise ValueError(f'reward must be g_only or g_plus_h, not {cfg.reward!r}')
     torch.set_num_threads(1)
-    hppn_ckpt = checkpoint.load_raw(cfg.hppn, 'hppn')
-    model, vae = check_pair(cfg.hppn, cfg.vae)
-    del model
-    bank, train_eps = start_bank(cfg, vae, episodes)
-    with Generations(hppn_ckpt, bank, cfg.jobs) as run_generation:
-        return _search(cfg, run_generation, hppn_ckpt, bank, train_eps, stop_after)
+    pair = pair or checks.check_pair(cfg.hppn, cfg.vae)
+    saved = saved or resume_state(cfg)
+    bank, train_eps = start_bank(cfg, pair.vae.model, episodes)
+    with Generations(pair.hppn.ckpt, bank, cfg.jobs) as run_generation:
+        return _search(cfg, run_generation, pair.hppn.ckpt, bank, train_eps, stop_after, saved)
 
 
-def _search(cfg, run_generation, hppn_ckpt, bank, train_eps, stop_after):
+def resume_state(cfg: TrainPolicyConfig):
+    """Return the dict of out/cma_state.pt when cfg resumes from one, else None.
+
+    An unreadable state is a CheckpointError; one of another run (another seed or
+    reward) a ValueError.
+    """
+    path = pathlib.Path(cfg.out) / STATE
+    if not (cfg.resume and path.exists()):
+        return None
+    saved = checkpoint.load_raw(path, 'cma_state')
+    train = saved['config'].get('train', {})
+    if train.get('seed') != cfg.seed or train.get('reward') != cfg.reward:
+        raise ValueError(f'{path} is of another run (seed {train.get("seed")}, reward '
+                         f'{train.get("reward")})')
+    return saved
+
+
+def _replay(es, saved):
+    """Tell es every saved generation's fitness again; return the saved history."""
+    if saved is None:
+        return []
+    fitness = saved['state_dict']['fitness'].numpy()
+    for row in fitness:
+        es.tell(es.ask(), (-row).tolist())
+    return [dict(h, fitness=row.tolist()) for h, row in zip(saved['metrics']['history'], fitness)]
+
+
+def _search(cfg, run_generation, hppn_ckpt, bank, train_eps, stop_after, saved):
     out = pathlib.Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     es = _strategy(cfg)
-    history = []
-    state_path = out / STATE
-    if cfg.resume and state_path.exists():
-        saved = checkpoint.load_raw(state_path, 'cma_state')
-        if saved['config'].get('train', {}).get('seed') != cfg.seed or \
-                saved['config']['train'].get('reward') != cfg.reward:
-            raise ValueError(f'{state_path} belongs to another run (seed or reward differ)')
-        fitness = saved['state_dict']['fitness'].numpy()
-        for row in fitness:
-            es.tell(es.ask(), (-row).tolist())
-        history = [dict(h, fitness=row.tolist())
-                   for h, row in zip(saved['metrics']['history'], fitness)]
+    history = _replay(es, saved)
     started = time.perf_counter()
     gens = range(len(history), cfg.generations)
     bar = _progress(gens, cfg)
     stop_reason = 'generations'
     for gen in bar:
-        xs = np.array(es.ask())
-        goals, starts = generation_draw(cfg.seed, gen, cfg.paths, len(bank))
-        fit, scores = run_generation(xs, goals, starts, cfg.reward)
-        es.tell(list(xs), (-fit).tolist())
-        stopped = scores.stopped.reshape(len(xs), -1)
-        history.append({'generation': gen, 'best': float(fit.max()), 'mean': float(fit.mean()),
-                        'median': float(np.median(fit)), 'sigma': float(es.sigma),
-                        'stopped_share': float(stopped.mean()),
-                        'frechet_m': float(scores.frechet_m.mean()),
-                        'time_s': float(scores.time_s.mean()), 'fitness': fit.tolist()})
+        fit = _generation(es, gen, cfg, run_generation, len(bank), history)
         _save(cfg, es, history, hppn_ckpt, bank, train_eps)
         if hasattr(bar, 'set_postfix'):
             bar.set_postfix(best=f'{fit.max():.0f}', mean=f'{fit.mean():.0f}')
@@ -164,6 +188,21 @@ def _search(cfg, run_generation, hppn_ckpt, bank, train_eps, stop_after):
     _write_log(out, history)
     _plot(out / PLOT, history, cfg.reward)
     return metrics
+
+
+def _generation(es, gen, cfg, run_generation, bank_size, history):
+    """Score one generation's candidates, tell es, append its row to history; its fitness."""
+    xs = np.array(es.ask())
+    goals, starts = generation_draw(cfg.seed, gen, cfg.paths, bank_size)
+    fit, scores = run_generation(xs, goals, starts, cfg.reward)
+    es.tell(list(xs), (-fit).tolist())
+    stopped = scores.stopped.reshape(len(xs), -1)
+    history.append({'generation': gen, 'best': float(fit.max()), 'mean': float(fit.mean()),
+                    'median': float(np.median(fit)), 'sigma': float(es.sigma),
+                    'stopped_share': float(stopped.mean()),
+                    'frechet_m': float(scores.frechet_m.mean()),
+                    'time_s': float(scores.time_s.mean()), 'fitness': fit.tolist()})
+    return fit
 
 
 def _converged(history, cfg):
@@ -231,88 +270,41 @@ def _progress(iterable, cfg):
 
 def main(argv=None):
     """Check the arguments, data and checkpoints, then train; user errors exit 2."""
-    import math
-
-    from guide_hppn import cli
-
-    p = argparse.ArgumentParser(
+    p = CLI.add_to(argparse.ArgumentParser(
         prog='train_policy', description=__doc__.splitlines()[0],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         epilog='example: train_policy --reward g_plus_h --data bags/sim --hppn runs/hppn.pt '
-               '--vae runs/vae.pt --held-out P10 P11 --out runs/policy_g_plus_h')
-    d = TrainPolicyConfig
-    required = {'required': True, 'default': argparse.SUPPRESS}
-    p.add_argument('--data', nargs='+', metavar='FOLDER', **required,
-                   help='folders of session bags (collect, live_session): the recorded '
-                   'episode starts are drawn from their training participants')
-    p.add_argument('--hppn', **required, help='HPPN checkpoint (train_hppn): the simulator')
-    p.add_argument('--vae', **required, help='the VAE checkpoint the HPPN was trained with')
-    p.add_argument('--out', **required,
-                   help=f'output folder: {CHECKPOINT}, {STATE}, {LOG}, {PLOT}')
-    p.add_argument('--reward', default=d.reward, choices=['g_only', 'g_plus_h'],
-                   help='g_only: -time - 100 x Frechet; g_plus_h: adds 30 x SPARC')
-    p.add_argument('--generations', type=int, default=d.generations,
-                   help='most CMA-ES generations')
-    p.add_argument('--population', type=int, default=d.population,
-                   help='candidates per generation (>= 2)')
-    p.add_argument('--paths', type=int, default=d.paths,
-                   help='goal paths (4 m, with recorded starts) per candidate per generation')
-    p.add_argument('--sigma', type=float, default=d.sigma,
-                   help='initial CMA-ES step size, policy-parameter units (the policy starts '
-                   'at zero)')
-    p.add_argument('--patience', type=int, default=d.patience,
-                   help='generations without min-improvement before stopping (0: never)')
-    p.add_argument('--min-improvement', type=float, default=d.min_improvement,
-                   help='improvement of the mean fitness that resets patience, reward units '
-                   '(rewards are about -50 to -900)')
-    p.add_argument('--seed', type=int, default=d.seed,
-                   help='seed of goals, starts and CMA-ES (>= 0)')
-    p.add_argument('--held-out', nargs='*', default=[], metavar='ID',
-                   help="participants never used, e.g. P10 P11 (the evaluation's)")
-    p.add_argument('--jobs', type=int, default=d.jobs,
-                   help='processes sharing each generation (one per core); other values '
-                   'change the fitness only by float32 rounding')
-    p.add_argument('--no-resume', action='store_true', help=f'start over even if --out holds '
-                   f'a {STATE}')
-    p.add_argument('--no-progress', action='store_true',
-                   help='no progress bar (it shows on stderr when that is a terminal)')
+               '--vae runs/vae.pt --held-out P10 P11 --out runs/policy_g_plus_h'))
     a = p.parse_args(argv)
-    for name in ('generations', 'paths', 'jobs'):
-        if getattr(a, name) < 1:
-            p.error(f'--{name} must be at least 1, not {getattr(a, name)}')
+    _check_counts(p, a)
+    checks.check_data(p, a.data, a.held_out)
+    pair = checks.pair_argument(p, a.hppn, a.vae)
+    out = pathlib.Path(a.out)
+    if out.exists() and not out.is_dir():
+        p.error(f'--out {out} is a file; give a folder')
+    cfg = CLI.config(a)
+    try:
+        saved = resume_state(cfg)
+    except checkpoint.CheckpointError as err:
+        p.error(f'{err}; remove it, or start over with --no-resume')
+    except ValueError as err:
+        p.error(f'{err}; start over with --no-resume or give another --out')
+    m = train_policy(cfg, pair=pair, saved=saved)
+    print(f'train_policy: {a.reward}, {m["generations"]} generations ({m["stop"]}), mean '
+          f'reward {m["first_mean"]:.1f} -> {m["last_mean"]:.1f}, {m["episodes"]} virtual '
+          f'episodes in {m["seconds"]:.0f} s; wrote {a.out}/{CHECKPOINT}')
+
+
+def _check_counts(p, a):
+    checks.check_counts(p, a, at_least_one=('generations', 'paths', 'jobs'),
+                        non_negative=('seed',), positive_floats=('sigma',))
     if a.population < 2:
         p.error(f'--population must be at least 2 (CMA-ES ranks candidates), not '
                 f'{a.population}')
-    if not (a.sigma > 0 and math.isfinite(a.sigma)):
-        p.error(f'--sigma must be positive, not {a.sigma}')
     if a.patience < 0:
         p.error(f'--patience must be 0 (never stop early) or more, not {a.patience}')
     if not (a.min_improvement >= 0 and math.isfinite(a.min_improvement)):
         p.error(f'--min-improvement must be 0 or more reward units, not {a.min_improvement}')
-    if a.seed < 0:
-        p.error(f'--seed must be 0 or more, not {a.seed}')
-    cli.check_data(p, a.data, a.held_out)
-    cli.check_pair(p, a.hppn, a.vae)
-    out = pathlib.Path(a.out)
-    if out.exists() and not out.is_dir():
-        p.error(f'--out {out} is a file; give a folder')
-    state = out / STATE
-    if not a.no_resume and state.exists():
-        try:
-            train = checkpoint.load_raw(state, 'cma_state')['config'].get('train', {})
-        except checkpoint.CheckpointError as err:
-            p.error(f'{err}; remove it, or start over with --no-resume')
-        if train.get('seed') != a.seed or train.get('reward') != a.reward:
-            p.error(f'{state} is of another run (seed {train.get("seed")}, reward '
-                    f'{train.get("reward")}); start over with --no-resume or give another '
-                    '--out')
-    m = train_policy(TrainPolicyConfig(
-        a.data, a.hppn, a.vae, a.out, a.reward, a.generations, a.population, a.paths, a.sigma,
-        a.patience, a.min_improvement, a.seed, a.held_out, resume=not a.no_resume,
-        jobs=a.jobs, show_progress=not a.no_progress))
-    print(f'train_policy: {a.reward}, {m["generations"]} generations ({m["stop"]}), mean '
-          f'reward {m["first_mean"]:.1f} -> {m["last_mean"]:.1f}, {m["episodes"]} virtual '
-          f'episodes in {m["seconds"]:.0f} s; wrote {a.out}/{CHECKPOINT}')
 
 
 if __name__ == '__main__':

@@ -140,19 +140,19 @@ def run_participant(args) -> list:
     """All episodes of one test participant (a worker's job)."""
     import torch
 
-    from guide_hppn import checkpoint
-    from guide_hppn.live import LiveHppn, check_pair
+    from guide_hppn.checks import check_pair
+    from guide_hppn.live import LiveHppn
     from guide_policy import goal_paths
     from guide_policy.policy import load_policy
     from guide_sim.world import World
 
     torch.set_num_threads(1)
     seed, index, hppn, vae, policy_paths, path_names, trials = args
-    model, vae_model = check_pair(hppn, vae)
-    hppn_ckpt = checkpoint.load_raw(hppn, 'hppn')
-    guides = {name: load_policy(path, hppn_ckpt) for name, path in policy_paths.items()}
-    live = LiveHppn(model, vae_model, depth_shape=(paper.DEPTH_HEIGHT_PX // DEPTH_STEP,
-                                                   paper.DEPTH_WIDTH_PX // DEPTH_STEP))
+    pair = check_pair(hppn, vae)
+    guides = {name: load_policy(path, pair.hppn.ckpt) for name, path in policy_paths.items()}
+    live = LiveHppn(pair.hppn.model, pair.vae.model,
+                    depth_shape=(paper.DEPTH_HEIGHT_PX // DEPTH_STEP,
+                                 paper.DEPTH_WIDTH_PX // DEPTH_STEP))
     traits = held_out_traits(seed, index)
     world = World(traits, np.random.default_rng([TEST_SEED_STREAM, seed, index, 1]))
     depth_rng = np.random.default_rng([TEST_SEED_STREAM, seed, index, 2])
@@ -298,15 +298,11 @@ def main(argv=None):
     p.add_argument('--no-progress', action='store_true',
                    help='no progress bar (it shows on stderr when that is a terminal)')
     a = p.parse_args(argv)
-    from guide_hppn import checkpoint
-    from guide_hppn.live import check_pair
+    from guide_hppn import checkpoint, checks
     from guide_policy.policy import load_policy
 
-    for name in ('participants', 'trials', 'jobs'):
-        if getattr(a, name) < 1:
-            p.error(f'--{name} must be at least 1, not {getattr(a, name)}')
-    if a.seed < 0:
-        p.error(f'--seed must be 0 or more, not {a.seed}')
+    checks.check_counts(p, a, at_least_one=('participants', 'trials', 'jobs'),
+                        non_negative=('seed',))
     for name in a.paths:
         if name not in known:
             p.error(f'unknown path {name!r}; the seven are {", ".join(known)}')
@@ -315,25 +311,14 @@ def main(argv=None):
     if twice:
         p.error(f'--policy {", ".join(twice)} given more than once; give each name once')
     policies = dict(a.policy)
-    for option, path, what in [('--hppn', a.hppn, 'train_hppn'), ('--vae', a.vae, 'train_vae'),
-                               *[(f'--policy {k}', v, 'train_policy or train_baseline')
-                                 for k, v in policies.items()]]:
+    for name, path in policies.items():
         if not pathlib.Path(path).is_file():
-            p.error(f'{option}: {path} does not exist; give the checkpoint {what} wrote')
-    for option, path, kind, what in (('--hppn', a.hppn, 'hppn', 'train_hppn'),
-                                     ('--vae', a.vae, 'vae', 'train_vae')):
-        try:
-            checkpoint.load_raw(path, kind)
-        except checkpoint.CheckpointError as err:
-            p.error(f'{option} {err}; give the checkpoint {what} wrote')
-    try:
-        check_pair(a.hppn, a.vae)
-    except checkpoint.CheckpointError as err:
-        p.error(f'{err}; give --vae the VAE that --hppn was trained with')
-    hppn_ckpt = checkpoint.load_raw(a.hppn, 'hppn')
+            p.error(f'--policy {name}: {path} does not exist; give the checkpoint '
+                    f'{checks.WRITERS["policy"]} wrote')
+    pair = checks.pair_argument(p, a.hppn, a.vae)
     for name, path in policies.items():
         try:
-            load_policy(path, hppn_ckpt)
+            load_policy(path, pair.hppn.ckpt)
         except checkpoint.CheckpointError as err:
             p.error(f'--policy {name}: {err}; give a policy trained on {a.hppn}')
     out = pathlib.Path(a.out)
