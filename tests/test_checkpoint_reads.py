@@ -26,7 +26,7 @@ def reads(monkeypatch):
 
 
 def _once_each(reads, *paths):
-    assert {p: reads[pathlib.Path(p).resolve()] for p in paths} == {p: 1 for p in paths}, \
+    assert {p: reads[pathlib.Path(p).resolve()] for p in paths} == dict.fromkeys(paths, 1), \
         dict(reads)
 
 
