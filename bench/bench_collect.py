@@ -25,6 +25,7 @@ import resource
 import sys
 import tempfile
 import time
+import types
 
 import cv2
 import numpy as np
@@ -197,10 +198,17 @@ def png_levels(frames=12, repeats=3):
 
 
 def main():
-    paper_sessions = paper.PAPER_PARTICIPANTS
-    paper_episodes = paper_sessions * paper.PAPER_EPISODES_PER_PARTICIPANT
-    results, cpu, start = {}, {}, {}
     load = os.getloadavg()[0]
+    results, cpu, start = _runs()
+    levels = png_levels()
+    m = _rates(results, cpu, start)
+    _print_rates(results, start, levels, load, m)
+    print(json.dumps(_figures(start, levels, load, m)))
+
+
+def _runs():
+    """Run both paths on 1 and 2 jobs, with episodes and without; return their measures."""
+    results, cpu, start = {}, {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for old in (True, False):
             for jobs in (1, 2):
@@ -209,7 +217,13 @@ def main():
                 # The same with no episodes: start-up (workers, imports, bags), once a run.
                 empty, empty_cpu = run(pathlib.Path(tmp) / f'{name}_empty', jobs, old, 0)
                 start[name] = (empty.seconds, empty_cpu)
-    levels = png_levels()
+    return results, cpu, start
+
+
+def _rates(results, cpu, start):
+    """Return the rates measured and what they project for a paper-sized dataset."""
+    paper_sessions = paper.PAPER_PARTICIPANTS
+    paper_episodes = paper_sessions * paper.PAPER_EPISODES_PER_PARTICIPANT
     fps = {k: s.frames / s.seconds for k, s in results.items()}
     cpu_ms = {k: cpu[k] / s.frames * 1e3 for k, s in results.items()}
     # Steady state: without the start-up, which a paper-sized run pays once.
@@ -229,65 +243,80 @@ def main():
     projected_s = (pairs * 2 * session_frames / steady_fps['new_2']
                    + alone * session_frames / steady_fps['new_1'])
     balanced_s = paper_frames / steady_fps['new_2']
+    free_s = (pairs * 2 * session_frames + alone * 2 * session_frames) / free_fps['new']
+    return types.SimpleNamespace(
+        paper_episodes=paper_episodes, fps=fps, cpu_ms=cpu_ms, steady_fps=steady_fps,
+        steady_cpu_ms=steady_cpu_ms, free_fps=free_fps, paper_frames=paper_frames,
+        bytes_per_frame=bytes_per_frame, session_frames=session_frames, pairs=pairs,
+        alone=alone, projected_s=projected_s, balanced_s=balanced_s, free_s=free_s)
+
+
+def _print_rates(results, start, levels, load, m):
     print(f'bench_collect: offline collection, {PARTICIPANTS} participants x {EPISODES} '
           f'episodes, full 640 x 480 depth, PNG level 1, mcap; {os.cpu_count()} cores, '
           f'load average {load:.1f} at the start (others share them)')
     for k, s in results.items():
-        print(f'  {k.replace("_", " path, ")} job(s): {s.line()}; {cpu_ms[k]:.1f} ms CPU/frame; '
+        print(f'  {k.replace("_", " path, ")} job(s): {s.line()}; '
+              f'{m.cpu_ms[k]:.1f} ms CPU/frame; '
               f'without the start-up ({start[k][0]:.1f} s, {start[k][1]:.1f} CPU s): '
-              f'{steady_fps[k]:.1f} frames/s, {steady_cpu_ms[k]:.1f} ms CPU/frame')
-    print(f'  new/old: {fps["new_1"] / fps["old_1"]:.2f}x on 1 job, '
-          f'{fps["new_2"] / fps["old_2"]:.2f}x on 2 jobs; 2 jobs/1 job: '
-          f'{fps["old_2"] / fps["old_1"]:.2f}x old, {fps["new_2"] / fps["new_1"]:.2f}x new')
-    print(f'  steady state new/old: {steady_fps["new_1"] / steady_fps["old_1"]:.2f}x on 1 job, '
-          f'{steady_fps["new_2"] / steady_fps["old_2"]:.2f}x on 2 jobs; CPU time per frame '
-          f'{steady_cpu_ms["old_2"] / steady_cpu_ms["new_2"]:.2f}x less; on 2 free cores '
-          f'(2 / CPU time per frame): {free_fps["old"]:.0f} frames/s old, '
-          f'{free_fps["new"]:.0f} new')
+              f'{m.steady_fps[k]:.1f} frames/s, {m.steady_cpu_ms[k]:.1f} ms CPU/frame')
+    print(f'  new/old: {m.fps["new_1"] / m.fps["old_1"]:.2f}x on 1 job, '
+          f'{m.fps["new_2"] / m.fps["old_2"]:.2f}x on 2 jobs; 2 jobs/1 job: '
+          f'{m.fps["old_2"] / m.fps["old_1"]:.2f}x old, '
+          f'{m.fps["new_2"] / m.fps["new_1"]:.2f}x new')
+    print(f'  steady state new/old: '
+          f'{m.steady_fps["new_1"] / m.steady_fps["old_1"]:.2f}x on 1 job, '
+          f'{m.steady_fps["new_2"] / m.steady_fps["old_2"]:.2f}x on 2 jobs; CPU time per frame '
+          f'{m.steady_cpu_ms["old_2"] / m.steady_cpu_ms["new_2"]:.2f}x less; on 2 free cores '
+          f'(2 / CPU time per frame): {m.free_fps["old"]:.0f} frames/s old, '
+          f'{m.free_fps["new"]:.0f} new')
     print('  PNG encode (rendered frames, CPU time; the bags use level 1):')
     for level, (size, ms) in levels.items():
         what = ('level 1, pre-#13 settings (adaptive filter)' if level == '1-pre13'
                 else f'level {level}')
         print(f'    {what}: {size / 1e3:6.1f} KB/frame, {ms:5.2f} ms/frame, '
-              f'{paper_frames * size / 1e9:5.1f} GB for the paper-sized dataset')
+              f'{m.paper_frames * size / 1e9:5.1f} GB for the paper-sized dataset')
     print(f'  paper-sized dataset ({paper.PAPER_PARTICIPANTS} x '
-          f'{paper.PAPER_EPISODES_PER_PARTICIPANT} = {paper_episodes} episodes, '
-          f'~{paper_frames / 1e3:.0f}K frames, {paper_frames * bytes_per_frame / 1e9:.1f} GB):')
-    print(f'    new path on 2 jobs at the rates measured here: {projected_s / 60:.1f} min '
-          f'({pairs} rounds of two sessions, {alone} alone; {balanced_s / 60:.1f} min if '
+          f'{paper.PAPER_EPISODES_PER_PARTICIPANT} = {m.paper_episodes} episodes, '
+          f'~{m.paper_frames / 1e3:.0f}K frames, '
+          f'{m.paper_frames * m.bytes_per_frame / 1e9:.1f} GB):')
+    print(f'    new path on 2 jobs at the rates measured here: {m.projected_s / 60:.1f} min '
+          f'({m.pairs} rounds of two sessions, {m.alone} alone; {m.balanced_s / 60:.1f} min if '
           f'perfectly balanced); target <= {TARGET_MIN:.0f} min, '
-          f'>= {paper_frames / (TARGET_MIN * 60):.0f} frames/s')
-    free_s = (pairs * 2 * session_frames + alone * 2 * session_frames) / free_fps['new']
+          f'>= {m.paper_frames / (TARGET_MIN * 60):.0f} frames/s')
     print(f'    old path on 2 jobs at the rates measured here: '
-          f'{paper_frames / steady_fps["old_2"] / 60:.1f} min (balanced)')
-    print(f'    on 2 free cores (from CPU time): {free_s / 60:.1f} min new, '
-          f'{paper_frames / free_fps["old"] / 60:.1f} min old')
-    figures = {
+          f'{m.paper_frames / m.steady_fps["old_2"] / 60:.1f} min (balanced)')
+    print(f'    on 2 free cores (from CPU time): {m.free_s / 60:.1f} min new, '
+          f'{m.paper_frames / m.free_fps["old"] / 60:.1f} min old')
+
+
+def _figures(start, levels, load, m):
+    """Return the figures of the run as the JSON line the bench prints last."""
+    return {
         'bench': 'collect', 'participants': PARTICIPANTS, 'episodes': EPISODES,
-        'frames_per_s_old_1job': round(fps['old_1'], 1),
-        'frames_per_s_old_2jobs': round(fps['old_2'], 1),
-        'frames_per_s_new_1job': round(fps['new_1'], 1),
-        'frames_per_s_new_2jobs': round(fps['new_2'], 1),
-        'ratio_new_old_1job': round(fps['new_1'] / fps['old_1'], 2),
-        'ratio_new_old_2jobs': round(fps['new_2'] / fps['old_2'], 2),
-        'cpu_ms_per_frame': {k: round(v, 2) for k, v in cpu_ms.items()},
-        'steady_frames_per_s': {k: round(v, 1) for k, v in steady_fps.items()},
-        'steady_cpu_ms_per_frame': {k: round(v, 2) for k, v in steady_cpu_ms.items()},
+        'frames_per_s_old_1job': round(m.fps['old_1'], 1),
+        'frames_per_s_old_2jobs': round(m.fps['old_2'], 1),
+        'frames_per_s_new_1job': round(m.fps['new_1'], 1),
+        'frames_per_s_new_2jobs': round(m.fps['new_2'], 1),
+        'ratio_new_old_1job': round(m.fps['new_1'] / m.fps['old_1'], 2),
+        'ratio_new_old_2jobs': round(m.fps['new_2'] / m.fps['old_2'], 2),
+        'cpu_ms_per_frame': {k: round(v, 2) for k, v in m.cpu_ms.items()},
+        'steady_frames_per_s': {k: round(v, 1) for k, v in m.steady_fps.items()},
+        'steady_cpu_ms_per_frame': {k: round(v, 2) for k, v in m.steady_cpu_ms.items()},
         'startup_s': {k: round(v[0], 2) for k, v in start.items()},
-        'frames_per_s_2_free_cores_old': round(free_fps['old'], 1),
-        'frames_per_s_2_free_cores_new': round(free_fps['new'], 1),
+        'frames_per_s_2_free_cores_old': round(m.free_fps['old'], 1),
+        'frames_per_s_2_free_cores_new': round(m.free_fps['new'], 1),
         'load_average': round(load, 1),
-        'bytes_per_frame': round(bytes_per_frame),
+        'bytes_per_frame': round(m.bytes_per_frame),
         'png_levels': {k: {'bytes': round(v[0]), 'ms': round(v[1], 2)}
                        for k, v in levels.items()},
-        'paper_frames': round(paper_frames),
-        'paper_minutes_2jobs': round(projected_s / 60, 1),
-        'paper_minutes_2jobs_balanced': round(balanced_s / 60, 1),
-        'paper_minutes_2_free_cores': round(free_s / 60, 1),
-        'paper_gb': round(paper_frames * bytes_per_frame / 1e9, 1),
-        'target_frames_per_s_2jobs': round(paper_frames / (TARGET_MIN * 60)),
+        'paper_frames': round(m.paper_frames),
+        'paper_minutes_2jobs': round(m.projected_s / 60, 1),
+        'paper_minutes_2jobs_balanced': round(m.balanced_s / 60, 1),
+        'paper_minutes_2_free_cores': round(m.free_s / 60, 1),
+        'paper_gb': round(m.paper_frames * m.bytes_per_frame / 1e9, 1),
+        'target_frames_per_s_2jobs': round(m.paper_frames / (TARGET_MIN * 60)),
     }
-    print(json.dumps(figures))
 
 
 if __name__ == '__main__':

@@ -138,6 +138,21 @@ def main():
     (RUNS / 'logs').mkdir(exist_ok=True)
     n = s['participants']
     held_out = [f'P{n - 2:02d}', f'P{n - 1:02d}']
+    _announce(scale, s, held_out)
+    env_progress = [] if sys.stderr.isatty() else ['--no-progress']
+    st = Stages()
+    data = _data_stages(st, s, env_progress)
+    vae, hppn = _model_stages(st, s, data, held_out, env_progress)
+    policies = _policy_stages(st, s, data, vae, hppn, held_out, env_progress)
+    ut = _user_test_stage(st, s, vae, hppn, policies, env_progress)
+    report = RUNS / 'report.md'
+    st.run('report', 'writing the report', {}, ['evaluate', 'user_test'],
+           [lambda: write_report(report, ut, RUNS / 'eval', s, held_out)], [report])
+    print(f'demo: done in {time.perf_counter() - st.began:.0f} s; report {report}')
+
+
+def _announce(scale, s, held_out):
+    n = s['participants']
     print(f'demo ({scale} scale): {n} simulated participants x {s["episodes"]} episodes '
           f'(held out of all training: {" ".join(held_out)}), VAE {s["vae_steps"]} steps, '
           f'HPPN {s["robot_epochs"]} / {s["human_epochs"]} epochs, CMA-ES up to '
@@ -148,16 +163,20 @@ def main():
     else:
         print('About 20 minutes on two cores. With DEMO_SCALE=paper: '
               + PAPER_NOTE.split(': ', 1)[1].split('. ')[0] + '; about a day on two cores.')
-    env_progress = [] if sys.stderr.isatty() else ['--no-progress']
-    st = Stages()
+
+
+def fresh(path):
+    """Return a stage command that removes path (a stage that rewrites it from scratch)."""
+    def clear():
+        shutil.rmtree(path, ignore_errors=True)
+    return clear
+
+
+def _data_stages(st, s, env_progress):
+    """Run the live session, collect the offline dataset, read both back; return the dataset."""
+    n = s['participants']
     live = BAGS / 'live'
     data = BAGS / 'sim'
-
-    def fresh(path):
-        def clear():
-            shutil.rmtree(path, ignore_errors=True)
-        return clear
-
     st.run('live', 'live session over DDS (drivers, participant, recorder, random guidance; '
            'one episode)', {'episodes': 1}, [],
            [fresh(live), [exe('guide_sim', 'live_session'), live / 'P00', '--episodes', 1]],
@@ -169,6 +188,11 @@ def main():
                           *env_progress]], [data])
     st.run('read', 'reading the bags back', {}, ['live', 'collect'],
            [[sys.executable, ROOT / 'scripts' / 'demo_report.py', live, data]], [])
+    return data
+
+
+def _model_stages(st, s, data, held_out, env_progress):
+    """Train the VAE and the HPPN, evaluate the HPPN; return their checkpoints."""
     vae, hppn = RUNS / 'vae.pt', RUNS / 'hppn.pt'
     st.run('vae', 'training the depth VAE', {'steps': s['vae_steps'], 'held': held_out,
                                               'device': s['device']}, ['collect'],
@@ -186,6 +210,11 @@ def main():
            [[exe('guide_hppn', 'evaluate_hppn'), '--data', data, '--hppn', hppn, '--vae', vae,
              '--participants', *held_out, '--out', RUNS / 'eval']],
            [RUNS / 'eval' / 'hppn_eval.md'])
+    return vae, hppn
+
+
+def _policy_stages(st, s, data, vae, hppn, held_out, env_progress):
+    """CMA-ES for both rewards and the supervised baseline; return {name: checkpoint}."""
     policies = {}
     for reward in ('g_only', 'g_plus_h'):
         out = RUNS / reward
@@ -204,6 +233,11 @@ def main():
            [[exe('guide_policy', 'train_baseline'), '--data', data, '--vae', vae, '--hppn',
              hppn, '--out', baseline, '--epochs', s['baseline_epochs'], '--held-out',
              *held_out, *env_progress]], [baseline])
+    return policies
+
+
+def _user_test_stage(st, s, vae, hppn, policies, env_progress):
+    """Run the user test; return its folder."""
     ut = RUNS / 'user_test'
     st.run('user_test', f'user test: {s["test_participants"]} new participants x 7 paths x 3 '
            f'policies x {s["trials"]} trials', {'participants': s['test_participants'],
@@ -214,10 +248,7 @@ def main():
                                       ('baseline', 'g_only', 'g_plus_h')],
                         '--participants', s['test_participants'], '--trials', s['trials'],
                         '--jobs', 2, '--out', ut, *env_progress]], [ut / 'report.md'])
-    report = RUNS / 'report.md'
-    st.run('report', 'writing the report', {}, ['evaluate', 'user_test'],
-           [lambda: write_report(report, ut, RUNS / 'eval', s, held_out)], [report])
-    print(f'demo: done in {time.perf_counter() - st.began:.0f} s; report {report}')
+    return ut
 
 
 def write_report(path, ut, ev, s, held_out):

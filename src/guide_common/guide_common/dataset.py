@@ -317,8 +317,6 @@ def read_bag(path, depth_transform=None, report: Report | None = None,
     """
     path = pathlib.Path(path)
     report = report if report is not None else Report()
-    max_episode_ns = int(limits.max_episode_s * 1e9)
-    store = layout.typestore()
     wanted = set(layout.TOPICS)
     if depth_transform is False:
         wanted.discard(layout.DEPTH)
@@ -332,74 +330,103 @@ def read_bag(path, depth_transform=None, report: Report | None = None,
         if missing:
             raise DatasetError(f'{path}: not a guide session bag: no {", ".join(missing)}')
         conns = [c for c in reader.connections if c.topic in wanted]
-        buf = None
-        passed_over = None  # START time of another participant's episode, passed over
-        latest = {}
-        t_ns = None
+        scan = _BagScan(path, report, limits, depth_transform, participants)
+        yield from scan.episodes(reader.messages(connections=conns))
+    finally:
+        reader.close()
+
+
+class _BagScan:
+    """One pass over a bag's messages: the episode being buffered and the state before it."""
+
+    def __init__(self, path, report, limits, depth_transform, participants):
+        self.path, self.report, self.limits = path, report, limits
+        self.depth_transform, self.participants = depth_transform, participants
+        self.store = layout.typestore()
+        self.max_episode_ns = int(limits.max_episode_s * 1e9)
+        self.buf = None
+        self.passed_over = None  # START time of another participant's episode, passed over
+        self.latest = {}
+
+    def episodes(self, messages):
+        """Yield the good episodes of (connection, time, raw) messages; report the rest."""
+        path, t_ns = self.path, None
         try:
-            for conn, t_ns, raw in reader.messages(connections=conns):
-                if passed_over is not None:
-                    if t_ns - passed_over > max_episode_ns:
-                        passed_over = None  # as a dropped episode: what follows is state
-                    elif conn.topic != layout.EPISODE:
-                        continue
-                try:
-                    value = _decode(store, conn.topic, raw, conn.msgtype)
-                except Exception as err:
-                    raise DatasetError(f'{path}: cannot decode {conn.topic} at '
-                                       f'{_stamp_text(t_ns)}: {err}') from err
-                if buf is not None and t_ns - buf.start_ns > max_episode_ns:
-                    report.skip(path, buf.episode_id,
-                                f'{path}: {conn.topic} at {_stamp_text(t_ns)}: no STOP '
-                                f'{limits.max_episode_s:.0f} s after START at '
-                                f'{_stamp_text(buf.start_ns)} (episode dropped)')
-                    buf.release()
-                    buf = None
-                if conn.topic == layout.EPISODE:
-                    if value.event == value.START:
-                        if buf is not None:
-                            report.skip(path, buf.episode_id,
-                                        f'{path}: {layout.EPISODE} at {_stamp_text(t_ns)}: no '
-                                        'STOP before the next START')
-                            buf.release()
-                        buf, passed_over = None, None
-                        if participants is None or value.participant_id in participants:
-                            buf = _EpisodeBuffer(path, value, t_ns, latest)
-                        else:
-                            passed_over = t_ns
-                    elif passed_over is not None:
-                        passed_over = None
-                    elif buf is not None:
-                        done, buf = buf, None
-                        if value.event == value.ABORT:
-                            report.skip(path, done.episode_id,
-                                        f'{path}: {layout.EPISODE} at {_stamp_text(t_ns)}: '
-                                        f'aborted: {value.reason}')
-                            continue
-                        try:
-                            episode = _assemble(done, t_ns, depth_transform, limits)
-                        except ValueError as err:
-                            report.skip(path, done.episode_id, f'{path}: {err}')
-                            continue
-                        report.episodes += 1
-                        report.steps += episode.steps
-                        yield episode
-                elif buf is not None:
-                    buf.add(conn.topic, t_ns, value)
-                else:
-                    latest[conn.topic] = (t_ns, value)
+            for conn, t_ns, raw in messages:
+                episode = self._message(conn, t_ns, raw)
+                if episode is not None:
+                    yield episode
         except DatasetError:
             raise
         except Exception as err:
             where = f' after {_stamp_text(t_ns)}' if t_ns is not None else ''
             raise DatasetError(f'{path}: the bag is truncated or corrupted{where} '
                                f'({type(err).__name__}: {err})') from err
-        if buf is not None:
-            report.skip(path, buf.episode_id, f'{path}: {layout.EPISODE} after START at '
-                        f'{_stamp_text(buf.start_ns)}: the episode never stopped (recording '
-                        'cut short?)')
-    finally:
-        reader.close()
+        if self.buf is not None:
+            self.report.skip(path, self.buf.episode_id, f'{path}: {layout.EPISODE} after '
+                             f'START at {_stamp_text(self.buf.start_ns)}: the episode never '
+                             'stopped (recording cut short?)')
+
+    def _message(self, conn, t_ns, raw):
+        """Take one message; return the episode it completes, if any."""
+        if self.passed_over is not None:
+            if t_ns - self.passed_over > self.max_episode_ns:
+                self.passed_over = None  # as a dropped episode: what follows is state
+            elif conn.topic != layout.EPISODE:
+                return None
+        try:
+            value = _decode(self.store, conn.topic, raw, conn.msgtype)
+        except Exception as err:
+            raise DatasetError(f'{self.path}: cannot decode {conn.topic} at '
+                               f'{_stamp_text(t_ns)}: {err}') from err
+        if self.buf is not None and t_ns - self.buf.start_ns > self.max_episode_ns:
+            self._drop(f'{self.path}: {conn.topic} at {_stamp_text(t_ns)}: no STOP '
+                       f'{self.limits.max_episode_s:.0f} s after START at '
+                       f'{_stamp_text(self.buf.start_ns)} (episode dropped)')
+        if conn.topic == layout.EPISODE:
+            return self._event(value, t_ns)
+        if self.buf is not None:
+            self.buf.add(conn.topic, t_ns, value)
+        else:
+            self.latest[conn.topic] = (t_ns, value)
+        return None
+
+    def _drop(self, reason):
+        self.report.skip(self.path, self.buf.episode_id, reason)
+        self.buf.release()
+        self.buf = None
+
+    def _event(self, value, t_ns):
+        """Take an episode event; return the episode a STOP completes, if it is good."""
+        path = self.path
+        if value.event == value.START:
+            if self.buf is not None:
+                self._drop(f'{path}: {layout.EPISODE} at {_stamp_text(t_ns)}: no STOP before '
+                           'the next START')
+            self.passed_over = None
+            if self.participants is None or value.participant_id in self.participants:
+                self.buf = _EpisodeBuffer(path, value, t_ns, self.latest)
+            else:
+                self.passed_over = t_ns
+            return None
+        if self.passed_over is not None:
+            self.passed_over = None
+            return None
+        if self.buf is None:
+            return None
+        done, self.buf = self.buf, None
+        if value.event == value.ABORT:
+            self.report.skip(path, done.episode_id, f'{path}: {layout.EPISODE} at '
+                             f'{_stamp_text(t_ns)}: aborted: {value.reason}')
+            return None
+        try:
+            episode = _assemble(done, t_ns, self.depth_transform, self.limits)
+        except ValueError as err:
+            self.report.skip(path, done.episode_id, f'{path}: {err}')
+            return None
+        self.report.episodes += 1
+        self.report.steps += episode.steps
+        return episode
 
 
 def find_bags(root):

@@ -46,14 +46,7 @@ class StellaB2Node(Node):
                     'controller on a pseudo-terminal')
         port = d(self, 'port', '/dev/ttyUSB0', 'serial device of the B2 controller')
         baud = d(self, 'baud', 115200, 'serial baud rate (B2: 115200 8N1)')
-        geometry = DiffDriveGeometry(
-            wheel_radius_m=d(self, 'wheel_radius_m', paper.WHEEL_RADIUS_M, 'wheel radius, m'),
-            wheelbase_m=d(self, 'wheelbase_m', paper.WHEELBASE_M, 'distance between wheels, m'),
-            gear_ratio=d(self, 'gear_ratio', paper.GEAR_RATIO,
-                         'motor revolutions per wheel revolution'),
-            encoder_counts_per_motor_rev=d(self, 'encoder_counts_per_motor_rev',
-                                           paper.ENCODER_COUNTS_PER_MOTOR_REV,
-                                           'encoder counts per motor revolution'))
+        geometry = self._declare_geometry()
         limits = SafetyLimits(
             max_wheel_radps=d(self, 'max_wheel_radps', driver_limits.MAX_WHEEL_RADPS,
                               'wheel speeds are clamped to this, rad/s at the wheel'),
@@ -66,7 +59,30 @@ class StellaB2Node(Node):
             stamp_tolerance_s=d(self, 'stamp_tolerance_s', 0.1,
                                 'clock offset allowed on command stamps, s'))
         rate_hz = d(self, 'control_rate_hz', 20.0, 'control exchanges per second')
-        self.config = DriverConfig(
+        self.config = self._declare_config(port, baud, geometry, limits, rate_hz)
+        self.step_s = d(self, 'step_s', paper.STEP_S, 'robot_motion period, s')
+        self.odom_frame = d(self, 'odom_frame', 'odom', 'frame of the odometry pose')
+        self.base_frame = d(self, 'base_frame', 'base_link', 'frame of the robot')
+        self._check_parameters(backend)
+        # Validates every parameter before any port or pty is opened.
+        self.driver = StellaB2Driver(self.config, self._log)
+        self._start(backend, rate_hz)
+
+    def _declare_geometry(self):
+        d = ros_util.declare
+        return DiffDriveGeometry(
+            wheel_radius_m=d(self, 'wheel_radius_m', paper.WHEEL_RADIUS_M, 'wheel radius, m'),
+            wheelbase_m=d(self, 'wheelbase_m', paper.WHEELBASE_M, 'distance between wheels, m'),
+            gear_ratio=d(self, 'gear_ratio', paper.GEAR_RATIO,
+                         'motor revolutions per wheel revolution'),
+            encoder_counts_per_motor_rev=d(self, 'encoder_counts_per_motor_rev',
+                                           paper.ENCODER_COUNTS_PER_MOTOR_REV,
+                                           'encoder counts per motor revolution'))
+
+    def _declare_config(self, port, baud, geometry, limits, rate_hz):
+        """Declare the link, recovery, stop and grip parameters; return the driver's config."""
+        d = ros_util.declare
+        return DriverConfig(
             port=port, baud=baud, geometry=geometry, limits=limits,
             left_sign=d(self, 'left_sign', 1, '+1 if positive CV on the left motor is forward'),
             right_sign=d(self, 'right_sign', 1, '+1 if positive CV on the right motor is '
@@ -98,9 +114,9 @@ class StellaB2Node(Node):
                          'heartbeats say the user holds the handle'),
             grip_timeout_s=d(self, 'grip_timeout_s', 0.5, 'grip heartbeat silence after which '
                              'the grip counts as lost, s'))
-        self.step_s = d(self, 'step_s', paper.STEP_S, 'robot_motion period, s')
-        self.odom_frame = d(self, 'odom_frame', 'odom', 'frame of the odometry pose')
-        self.base_frame = d(self, 'base_frame', 'base_link', 'frame of the robot')
+
+    def _check_parameters(self, backend):
+        """Refuse the node's own parameters the driver does not check."""
         if self.config.stop_mode not in tuple(StopMode):
             raise ConfigError(f'invalid stella_b2_driver parameters: stop_mode must be 1, 2 '
                               f'or 3 (got {self.config.stop_mode!r})')
@@ -110,9 +126,9 @@ class StellaB2Node(Node):
                               f'finite number > 0 (got {self.step_s!r})')
         if backend not in ('serial', 'sim'):
             raise ValueError(f"backend must be 'serial' or 'sim', not {backend!r}")
-        # Validates every parameter before any port or pty is opened.
-        self.driver = StellaB2Driver(self.config, self._log)
 
+    def _start(self, backend, rate_hz):
+        """Start the simulated controller if asked, the topics, the link and the timers."""
         # SIGINT/SIGTERM: spin_node leaves spin on the first and ignores (logs) the later
         # ones, so shutdown() below always sends the stop.
         self.sim = None

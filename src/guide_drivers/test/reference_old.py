@@ -83,6 +83,13 @@ def old_render_depth(person_x_m: float, person_y_m: float, person_theta_rad: flo
     lat_cam = np.array([lat[1], -lat[0]])
     fwd_cam = np.array([fwd[1], -fwd[0]])
 
+    depth = _old_torso(depth, ax, ay, c_cam, lat_cam, fwd_cam, cam, body)
+    spheres = _old_spheres(centre, lat, body, hand_side, handle_xy_m, handle_z_m)
+    _old_draw_spheres(depth, spheres, ax, ay, ray_dirs, cam)
+    return _old_sense(depth, cam, noise, rng, max(1, noise.shadow_px // step) if noise else 0)
+
+
+def _old_torso(depth, ax, ay, c_cam, lat_cam, fwd_cam, cam, body):
     # Torso: elliptic cylinder, vertical. Ray (X, Z) = t * (ax, 1) in the horizontal plane.
     d = np.stack([ax, np.ones_like(ax)], axis=1)
     rel = -c_cam
@@ -98,7 +105,10 @@ def old_render_depth(person_x_m: float, person_y_m: float, person_theta_rad: flo
     y_world = cam.z_m - t_hit[None, :] * ay[:, None]
     torso = (y_world >= body.hip_z_m) & (y_world <= body.shoulder_z_m)
     depth = np.where(torso, np.minimum(depth, t_hit[None, :]), depth)
+    return depth
 
+
+def _old_spheres(centre, lat, body, hand_side, handle_xy_m, handle_z_m):
     # Spheres: head and arm segments.
     spheres = []
     head_c = np.array([*centre, body.shoulder_z_m + 0.05 + body.head_radius_m])
@@ -112,6 +122,10 @@ def old_render_depth(person_x_m: float, person_y_m: float, person_theta_rad: flo
             hand = np.array([*(centre - side * lat * (body.half_width_m + 0.02)), 0.85])
         for s in np.linspace(0.0, 1.0, 9):
             spheres.append((shoulder + s * (hand - shoulder), body.arm_radius_m))
+    return spheres
+
+
+def _old_draw_spheres(depth, spheres, ax, ay, ray_dirs, cam):
     for centre3, radius in spheres:
         sc = np.array([centre3[1], cam.z_m - centre3[2], cam.x_m - centre3[0]])
         if sc[2] <= 0.05:
@@ -132,8 +146,6 @@ def old_render_depth(person_x_m: float, person_y_m: float, person_theta_rad: flo
             tq = np.where(dq >= 0, (bq - np.sqrt(np.maximum(dq, 0))) / aq, np.inf)
         block = depth[rows_in[0]:rows_in[-1] + 1, cols_in[0]:cols_in[-1] + 1]
         np.minimum(block, tq, out=block)
-
-    return _old_sense(depth, cam, noise, rng, max(1, noise.shadow_px // step) if noise else 0)
 
 
 def _old_sense(depth_m, cam: CameraModel, noise, rng, shadow_px):

@@ -115,13 +115,7 @@ def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Po
         raise ValueError('give exactly one action source: actions or policy')
     b = len(start)
     lengths = np.full(b, steps) if lengths is None else np.minimum(np.asarray(lengths), steps)
-    # Time-major while running (each step writes one contiguous block), batch-major views
-    # out: the arrays below are (T + 1, B, ...) and the Rollout's are their transposes.
-    robot = np.empty((steps + 1, b, 3))
-    human = np.empty((steps + 1, b, 3))
-    response = np.empty((steps + 1, b, start.response.shape[1]))
-    action_out = np.zeros((steps, b, 2))
-    hidden = np.empty((steps + 1, b, 144), np.float32) if keep_hidden else None
+    out = _Record(steps, b, start.response.shape[1], keep_hidden)
     stopped = np.zeros(b, bool)
     length = lengths.copy()
 
@@ -130,23 +124,12 @@ def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Po
     r = np.asarray(start.response, dtype=np.float64)
     pose_r = np.asarray(start.robot_pose, dtype=np.float64)
     pose_h = np.asarray(start.human_pose, dtype=np.float64)
-    robot[0], human[0], response[0] = pose_r, pose_h, r
-    final_state = [np.empty_like(a) for part in state for a in part]
-
-    def finish(rows, k):
-        """Episodes at rows (positions in the compact batch) end at boundary k."""
-        ids = idx[rows]
-        robot[k:, ids] = pose_r[rows]
-        human[k:, ids] = pose_h[rows]
-        response[k:, ids] = r[rows]
-        if hidden is not None:
-            hidden[k + 1:, ids] = hidden[k, ids]
-        for dst, src in zip(final_state, (a for part in state for a in part)):
-            dst[:, ids] = src[:, rows]
+    out.robot[0], out.human[0], out.response[0] = pose_r, pose_h, r
+    out.final_state = [np.empty_like(a) for part in state for a in part]
 
     for k in range(steps + 1):
-        if hidden is not None:
-            hidden[k, idx] = model.hidden_values(state)
+        if out.hidden is not None:
+            out.hidden[k, idx] = model.hidden_values(state)
         ended = length[idx] <= k
         if policy is not None and k < steps:
             a, stop = policy(k, idx, model.hidden_values(state), pose_r, pose_h, r)
@@ -157,7 +140,9 @@ def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Po
         elif actions is not None and k < steps:
             a = actions[idx, k]
         if ended.any():
-            finish(np.flatnonzero(ended), k)
+            rows = np.flatnonzero(ended)
+            out.finish(idx[rows], k, pose_r[rows], pose_h[rows], r[rows],
+                       [src[:, rows] for part in state for src in part])
             keep = np.flatnonzero(~ended)
             idx, r, pose_r, pose_h = idx[keep], r[keep], pose_r[keep], pose_h[keep]
             state = NumpyHppn.select(state, keep)
@@ -165,7 +150,7 @@ def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Po
                 a = a[keep]
         if k == steps or len(idx) == 0:
             break
-        action_out[k, idx] = a
+        out.action[k, idx] = a
         motion, rel, nxt, state = model.step(a, r, state)
         pose_r = compose_poses(pose_r, motion.astype(np.float64))
         pose_h = compose_poses(pose_r, rel.astype(np.float64))
@@ -173,16 +158,45 @@ def rollout(model: NumpyHppn, start: Start, steps: int, actions=None, policy: Po
             r = np.asarray(responses[idx, k + 1], dtype=np.float64)
         else:
             r = nxt.astype(np.float64)
-        robot[k + 1, idx], human[k + 1, idx], response[k + 1, idx] = pose_r, pose_h, r
-    rows = np.arange(b)
-    final = Start(((final_state[0], final_state[1]), (final_state[2], final_state[3])),
-                  response[length, rows], robot[length, rows], human[length, rows])
-    robot, human, response, action_out = (np.swapaxes(a, 0, 1) for a in
-                                          (robot, human, response, action_out))
-    if hidden is not None:
-        hidden = np.swapaxes(hidden, 0, 1)
-    return Rollout(robot, human, relative_poses(robot, human), response, action_out, hidden,
-                   length, stopped, final)
+        out.robot[k + 1, idx], out.human[k + 1, idx], out.response[k + 1, idx] = pose_r, pose_h, r
+    return out.rollout(length, stopped)
+
+
+class _Record:
+    """A rollout's outputs while it runs.
+
+    Time-major (each step writes one contiguous block): the arrays are (T + 1, B, ...)
+    and the Rollout's are their transposes.
+    """
+
+    def __init__(self, steps, b, response_size, keep_hidden):
+        self.robot = np.empty((steps + 1, b, 3))
+        self.human = np.empty((steps + 1, b, 3))
+        self.response = np.empty((steps + 1, b, response_size))
+        self.action = np.zeros((steps, b, 2))
+        self.hidden = np.empty((steps + 1, b, 144), np.float32) if keep_hidden else None
+        self.final_state = None
+
+    def finish(self, ids, k, pose_r, pose_h, r, state_parts):
+        """Episodes ids (rows of the batch) end at boundary k, in these poses and state."""
+        self.robot[k:, ids] = pose_r
+        self.human[k:, ids] = pose_h
+        self.response[k:, ids] = r
+        if self.hidden is not None:
+            self.hidden[k + 1:, ids] = self.hidden[k, ids]
+        for dst, src in zip(self.final_state, state_parts):
+            dst[:, ids] = src
+
+    def rollout(self, length, stopped) -> Rollout:
+        rows = np.arange(len(length))
+        fs = self.final_state
+        final = Start(((fs[0], fs[1]), (fs[2], fs[3])), self.response[length, rows],
+                      self.robot[length, rows], self.human[length, rows])
+        robot, human, response, action = (np.swapaxes(a, 0, 1) for a in
+                                          (self.robot, self.human, self.response, self.action))
+        hidden = None if self.hidden is None else np.swapaxes(self.hidden, 0, 1)
+        return Rollout(robot, human, relative_poses(robot, human), response, action, hidden,
+                       length, stopped, final)
 
 
 def warm_start(model: NumpyHppn, action, response, robot_pose, human_pose, lengths) -> Start:

@@ -146,6 +146,51 @@ def _pose_row(msg):
             p.position.y, yaw_of_quaternion(p.orientation))
 
 
+def _stamp_s(msg):
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def _path_msg(args):
+    """Return the goal as a nav_msgs/Path in args.frame (stamped when sent)."""
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Path
+
+    msg = Path()
+    msg.header.frame_id = args.frame
+    for x, y in args.xy:
+        pose = PoseStamped()
+        pose.header.frame_id = args.frame
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        pose.pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
+
+
+def _report(args, start, end, human, robot):
+    """Print the episode's outcome and figures (and them as JSON); return the exit status."""
+    from guide_msgs.msg import EpisodeEvent
+
+    kind = 'STOP' if end.event == EpisodeEvent.STOP else 'ABORT'
+    print(f'send_goal: episode {start.episode_id} {kind}: {end.reason}')
+    report = {'goal': args.name, 'episode_id': int(start.episode_id), 'event': kind,
+              'reason': end.reason}
+    try:
+        time_s, frechet, sparc = measure(args.xy, args.frame, _stamp_s(start), _stamp_s(end),
+                                         human, robot)
+    except ValueError as err:
+        # An episode that ended too soon to measure is still reported, with no figures.
+        print(f'send_goal: {err}', file=sys.stderr)
+        print(json.dumps({**report, 'completion_time_s': None, 'frechet_m': None,
+                          'sparc': None, 'error': str(err)}), flush=True)
+        return 1
+    print(f'completion time: {time_s:.2f} s')
+    print(f'Fréchet distance: {frechet:.3f} m')
+    print(f'SPARC: {sparc:.3f}')
+    print(json.dumps({**report, 'completion_time_s': time_s, 'frechet_m': frechet,
+                      'sparc': sparc}), flush=True)
+    return 0 if kind == 'STOP' else 1
+
+
 def run(args):
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import Path
@@ -178,21 +223,13 @@ def run(args):
             print('send_goal: no subscriber on goal_path (is policy_controller running?)',
                   file=sys.stderr)
             return 1
-        msg = Path()
-        msg.header.frame_id = args.frame
-        for x, y in args.xy:
-            pose = PoseStamped()
-            pose.header.frame_id = args.frame
-            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
-            pose.pose.orientation.w = 1.0
-            msg.poses.append(pose)
+        msg = _path_msg(args)
         sent_s = node.get_clock().now().nanoseconds * 1e-9
         start = None
 
         def started():
             return next((e for e in events if e.event == EpisodeEvent.START and not e.reason
-                         and e.header.stamp.sec + 1e-9 * e.header.stamp.nanosec >=
-                         sent_s - 0.05), None)
+                         and _stamp_s(e) >= sent_s - 0.05), None)
         while start is None and time.monotonic() < deadline:
             msg.header.stamp = node.get_clock().now().to_msg()
             pub.publish(msg)
@@ -213,26 +250,7 @@ def run(args):
             return 1
         # The mocap poses up to the STOP may still be on their way.
         spin_until(lambda: False, time.monotonic() + 0.3)
-        start_s = start.header.stamp.sec + 1e-9 * start.header.stamp.nanosec
-        stop_s = end.header.stamp.sec + 1e-9 * end.header.stamp.nanosec
-        kind = 'STOP' if end.event == EpisodeEvent.STOP else 'ABORT'
-        print(f'send_goal: episode {start.episode_id} {kind}: {end.reason}')
-        report = {'goal': args.name, 'episode_id': int(start.episode_id), 'event': kind,
-                  'reason': end.reason}
-        try:
-            time_s, frechet, sparc = measure(args.xy, args.frame, start_s, stop_s, human, robot)
-        except ValueError as err:
-            # An episode that ended too soon to measure is still reported, with no figures.
-            print(f'send_goal: {err}', file=sys.stderr)
-            print(json.dumps({**report, 'completion_time_s': None, 'frechet_m': None,
-                              'sparc': None, 'error': str(err)}), flush=True)
-            return 1
-        print(f'completion time: {time_s:.2f} s')
-        print(f'Fréchet distance: {frechet:.3f} m')
-        print(f'SPARC: {sparc:.3f}')
-        print(json.dumps({**report, 'completion_time_s': time_s, 'frechet_m': frechet,
-                          'sparc': sparc}), flush=True)
-        return 0 if kind == 'STOP' else 1
+        return _report(args, start, end, human, robot)
     except KeyboardInterrupt:
         return 130
     finally:
