@@ -28,8 +28,10 @@ ARGUMENTS = [
     ('hppn', 'runs/hppn.pt', 'HPPN checkpoint of the virtual human (sim:=hppn)', None),
     ('vae', 'runs/vae.pt', "the HPPN's VAE, decodes its depth (sim:=hppn)", None),
 ]
-WORLD_ARGUMENTS = ('sim', 'participant_index', 'seed', 'hppn', 'vae')
-"""The arguments of this file that world.launch.py takes too, handed on to it."""
+
+
+WORLD_ARGUMENTS = ('sim', 'seed', 'participant_index', 'hppn', 'vae')
+"""What world.launch.py (the devices or the simulated world) is given of this file's arguments."""
 
 
 def _config(package, name):
@@ -37,8 +39,8 @@ def _config(package, name):
 
 
 def _world(args):
-    """Include world.launch.py (the devices or the simulated world) with this file's arguments."""
-    path = os.path.join(get_package_share_directory('guide_bringup'), 'launch', 'world.launch.py')
+    path = os.path.join(get_package_share_directory('guide_bringup'), 'launch',
+                        'world.launch.py')
     return IncludeLaunchDescription(PythonLaunchDescriptionSource(path), launch_arguments=[
         (name, args[name]) for name in WORLD_ARGUMENTS])
 
@@ -46,12 +48,12 @@ def _world(args):
 def _nodes(context):
     args = context.launch_configurations
     return [_world(args)] + [
-        Node(package='guide_sim', executable='bag_recorder', name='bag_recorder',
-             output='screen', parameters=[_config('guide_sim', 'bag_recorder'),
+        Node(package='guide_collect', executable='bag_recorder', name='bag_recorder',
+             output='screen', parameters=[_config('guide_collect', 'bag_recorder'),
                                           {'path': args['bag'], 'storage': args['storage']}]),
-        Node(package='guide_sim', executable='random_guidance', name='random_guidance',
+        Node(package='guide_collect', executable='random_guidance', name='random_guidance',
              output='screen', parameters=[
-                 _config('guide_sim', 'random_guidance'),
+                 _config('guide_collect', 'random_guidance'),
                  {'seed': int(args['seed']), 'participant_index': int(args['participant_index']),
                   'participant_id': args['participant_id'],
                   'episodes': int(args['episodes'])}]),

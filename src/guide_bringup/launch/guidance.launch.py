@@ -31,8 +31,10 @@ ARGUMENTS = [
     ('virtual_depth', 'image', "sim:=hppn depth: 'image' (decoded depth images, as the "
      "camera) or 'latent' (the predicted latent, exact)", ['image', 'latent']),
 ]
-WORLD_ARGUMENTS = ('sim', 'participant_index', 'seed', 'hppn', 'vae', 'virtual_depth')
-"""The arguments of this file that world.launch.py takes too, handed on to it."""
+
+
+WORLD_ARGUMENTS = ('sim', 'seed', 'participant_index', 'hppn', 'vae', 'virtual_depth')
+"""What world.launch.py (the devices or the simulated world) is given of this file's arguments."""
 
 
 def _config(package, name):
@@ -40,8 +42,8 @@ def _config(package, name):
 
 
 def _world(args):
-    """Include world.launch.py (the devices or the simulated world) with this file's arguments."""
-    path = os.path.join(get_package_share_directory('guide_bringup'), 'launch', 'world.launch.py')
+    path = os.path.join(get_package_share_directory('guide_bringup'), 'launch',
+                        'world.launch.py')
     return IncludeLaunchDescription(PythonLaunchDescriptionSource(path), launch_arguments=[
         (name, args[name]) for name in WORLD_ARGUMENTS])
 

@@ -1,16 +1,19 @@
 """The world both launch files start: the robot's devices, or the simulated world of sim.
 
-data_collection.launch.py and guidance.launch.py include it with their own arguments; alone,
-`ros2 launch guide_bringup world.launch.py sim:=participant seed:=3` starts the simulated
-devices and person, `sim:=hppn` the HPPN virtual human (robot and person), and `sim:=none`
-the drivers of the robot's devices.
+data_collection.launch.py and guidance.launch.py include it with the world arguments they
+declare; alone, `ros2 launch guide_bringup world.launch.py sim:=participant seed:=3` starts
+the drivers on their simulated devices and a simulated person, `sim:=hppn` the HPPN virtual
+human (robot and person), `sim:=none` the drivers of the robot's devices. A simulated world
+comes from guide_sim's sim_world.launch.py, looked up only when sim:= asks for one, so the
+robot launches without guide_sim installed.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
+from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch_ros.actions import Node
 
 ARGUMENTS = [
@@ -22,28 +25,28 @@ ARGUMENTS = [
     ('hppn', 'runs/hppn.pt', 'HPPN checkpoint of the virtual human (sim:=hppn)', None),
     ('vae', 'runs/vae.pt', "the HPPN's VAE, decodes its depth (sim:=hppn)", None),
     ('virtual_depth', '', "sim:=hppn depth: 'image' (decoded depth images, as the camera), "
-     "'latent' (the predicted latent, exact) or '' (virtual_human.yaml's depth_output)",
+     "'latent' (the predicted latent, exact) or '' (sim_world.launch.py's default)",
      ['', 'image', 'latent']),
 ]
+SIM_WORLD_ARGUMENTS = ('sim', 'seed', 'participant_index', 'hppn', 'vae', 'virtual_depth')
+"""What guide_sim's sim_world.launch.py is given of this file's arguments (unless empty)."""
 
 
 def _config(package, name):
     return os.path.join(get_package_share_directory(package), 'config', f'{name}.yaml')
 
 
-def world_nodes(args):
-    """Return the nodes of the robot's devices, or of the simulated world chosen by sim."""
-    sim = args['sim']
-    if sim == 'hppn':
-        overrides = {'hppn_checkpoint': args['hppn'], 'vae_checkpoint': args['vae']}
-        if args['virtual_depth']:
-            overrides['depth_output'] = args['virtual_depth']
-        return [Node(package='guide_sim', executable='virtual_human', name='virtual_human',
-                     output='screen', parameters=[
-                         _config('guide_bringup', 'virtual_human'), overrides])]
+def _sim_world(args):
+    path = os.path.join(get_package_share_directory('guide_sim'), 'launch',
+                        'sim_world.launch.py')
+    return IncludeLaunchDescription(PythonLaunchDescriptionSource(path), launch_arguments=[
+        (name, args[name]) for name in SIM_WORLD_ARGUMENTS if args[name]])
+
+
+def _drivers(sim, seed):
     backend = {} if sim == 'none' else {'backend': 'sim'}
-    xtion = dict(backend, seed=int(args['seed'])) if backend else {}
-    nodes = [
+    xtion = dict(backend, seed=int(seed)) if backend else {}
+    return [
         Node(package='guide_drivers', executable='stella_b2_driver', name='stella_b2_driver',
              output='screen',
              parameters=[_config('guide_drivers', 'stella_b2_driver'), backend]),
@@ -52,17 +55,14 @@ def world_nodes(args):
         Node(package='guide_drivers', executable='xtion_depth', name='xtion_depth',
              output='screen', parameters=[_config('guide_drivers', 'xtion_depth'), xtion]),
     ]
-    if sim == 'participant':
-        nodes.append(Node(package='guide_sim', executable='participant', name='participant',
-                          output='screen', parameters=[
-                              _config('guide_sim', 'participant'),
-                              {'seed': int(args['seed']),
-                               'participant_index': int(args['participant_index'])}]))
-    return nodes
 
 
 def _nodes(context):
-    return world_nodes(context.launch_configurations)
+    args = context.launch_configurations
+    sim = args['sim']
+    if sim == 'hppn':
+        return [_sim_world(args)]
+    return _drivers(sim, args['seed']) + ([_sim_world(args)] if sim == 'participant' else [])
 
 
 def generate_launch_description():

@@ -14,9 +14,11 @@ DatasetError naming the bag; an episode is skipped, and recorded in the
 Report with a reason naming the bag, topic and time, when it has:
 - a missing stream, a stream that drops out, or messages out of order;
 - non-finite values;
-- a wheel command the B2 driver would refuse (a non-finite value, a stop
-  degree outside [0, 1], a wheel speed above ReadLimits.max_wheel_radps) or a
-  stop command followed by motion inside the episode (a step would be lost);
+- a wheel command the B2 driver would refuse (guide_common.command: a
+  non-finite value, a stop degree outside [0, 1], a wheel speed beyond the
+  contract's reject_wheel_radps) or a stop command followed by motion inside
+  the episode (a step would be lost); a command the driver clamps is read as
+  the clamped speed it executed;
 - depth that is not what the camera records: a format string other than
   COMPRESSED_DEPTH_FORMAT, a corrupt compressedDepth header, a PNG that is
   not single-channel 16-bit, or an image size outside ReadLimits.depth_shapes
@@ -37,6 +39,7 @@ from rosbags.rosbag2 import Reader
 
 from guide_common import bag_layout as layout
 from guide_common import paper
+from guide_common.command import CommandRefused, judge_command
 from guide_common.depth_codec import COMPRESSED_DEPTH_FORMAT, DepthCodecError, decode_png
 from guide_common.geometry import Pose2D, yaw_of_quaternion
 
@@ -44,9 +47,6 @@ SAMPLE_TOLERANCE_NS = 60_000_000
 """A stream's sample at a boundary may arrive this late (DDS delivery, timer jitter)."""
 MAX_STALENESS_NS = 600_000_000
 """A sample older than this at a boundary means the stream dropped out."""
-MAX_WHEEL_RADPS = 5.0
-"""The B2 driver's wheel-speed limit, rad/s at the wheel (guide_drivers.limits.MAX_WHEEL_RADPS;
-guide_common cannot import the drivers, a test checks the two agree)."""
 MAX_EPISODE_S = 2.0 * paper.COLLECT_EPISODE_MAX_S
 """An episode without STOP for longer than this is dropped and its buffers released, s."""
 DEPTH_SHAPES = ((paper.DEPTH_HEIGHT_PX, paper.DEPTH_WIDTH_PX),
@@ -98,17 +98,12 @@ class Episode:
 class ReadLimits:
     """What the reader accepts; an episode outside these is skipped with a reason."""
 
-    max_wheel_radps: float = MAX_WHEEL_RADPS
-    """Largest |wheel speed| of a command, rad/s (default: the B2 driver's limit)."""
     depth_shapes: tuple = DEPTH_SHAPES
     """Accepted (height, width) of the depth images."""
     max_episode_s: float = MAX_EPISODE_S
     """Longest episode, START to STOP, s."""
 
     def __post_init__(self):
-        if not (math.isfinite(self.max_wheel_radps) and self.max_wheel_radps > 0):
-            raise ValueError(f'max_wheel_radps must be finite and > 0, not '
-                             f'{self.max_wheel_radps}')
         if not (math.isfinite(self.max_episode_s) and self.max_episode_s > 0):
             raise ValueError(f'max_episode_s must be finite and > 0, not {self.max_episode_s}')
         shapes = tuple(tuple(int(v) for v in shape) for shape in self.depth_shapes)
@@ -185,24 +180,28 @@ def _sample(stream, times_ns, topic):
     return [stream[i][1] for i in _sample_indices(stream, times_ns, topic)]
 
 
-def _check_commands(stream, limits: ReadLimits):
-    """Refuse what the B2 driver would refuse, and a stop inside the episode."""
-    stopped_at = None
-    for t_ns, (left, right, stop_degree, _) in stream:
+def _executed_commands(stream):
+    """Each moving step's (receive time ns, (left, right) executed rad/s, header stamp ns).
+
+    The commands are judged by the command contract, as the base judged them: a
+    refused one skips the episode, a clamped one is what the base executed; a stop
+    followed by motion inside the episode skips it too (a step would span the stop).
+    """
+    moving, stopped_at = [], None
+    for t_ns, (left, right, stop_degree, stamp_ns) in stream:
         where = f'{layout.WHEEL_CMD} at {_stamp_text(t_ns)}'
-        if not all(math.isfinite(v) for v in (left, right, stop_degree)):
-            raise ValueError(f'{where}: non-finite command (left={left}, right={right}, '
-                             f'stop_degree={stop_degree})')
-        if not 0.0 <= stop_degree <= 1.0:
-            raise ValueError(f'{where}: stop_degree {stop_degree} outside [0, 1]')
-        if max(abs(left), abs(right)) > limits.max_wheel_radps:
-            raise ValueError(f'{where}: wheel speed ({left:.3f}, {right:.3f}) rad/s beyond the '
-                             f"driver's {limits.max_wheel_radps} rad/s")
-        if stop_degree > paper.STOP_THRESHOLD:
+        try:
+            verdict = judge_command(left, right, stop_degree)
+        except CommandRefused as refusal:
+            raise ValueError(f'{where}: {refusal}') from None
+        if verdict.stop:
             stopped_at = stopped_at if stopped_at is not None else t_ns
         elif stopped_at is not None:
             raise ValueError(f'{where}: motion after a stop command at {_stamp_text(stopped_at)} '
                              'inside the episode (a step would span the stop)')
+        else:
+            moving.append((t_ns, (verdict.left_radps, verdict.right_radps), stamp_ns))
+    return moving
 
 
 def _check_depth(t_ns, value, limits: ReadLimits):
@@ -249,18 +248,17 @@ def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform, limits: ReadLimits)
             continue
         if not buf.streams[topic]:
             raise ValueError(f'no {topic} messages in the episode')
-    _check_commands(buf.streams[layout.WHEEL_CMD], limits)
-    cmds = [(t, v) for t, v in buf.streams[layout.WHEEL_CMD] if v[2] <= paper.STOP_THRESHOLD]
+    cmds = _executed_commands(buf.streams[layout.WHEEL_CMD])
     if len(cmds) < 2:
         raise ValueError(f'{layout.WHEEL_CMD}: fewer than two moving commands')
-    stamps = np.array([v[3] for _, v in cmds], dtype=np.int64)
+    stamps = np.array([stamp for _, _, stamp in cmds], dtype=np.int64)
     if np.any(np.diff(stamps) <= 0):
         k = int(np.argmin(np.diff(stamps)))
         later, earlier = _stamp_text(int(stamps[k + 1])), _stamp_text(int(stamps[k]))
         raise ValueError(f'{layout.WHEEL_CMD} steps out of order: header stamp {later} '
                          f'follows {earlier}')
-    times = np.array([t for t, _ in cmds] + [stop_ns], dtype=np.int64)
-    action = np.array([v[:2] for _, v in cmds], dtype=np.float64)
+    times = np.array([t for t, _, _ in cmds] + [stop_ns], dtype=np.int64)
+    action = np.array([wheels for _, wheels, _ in cmds], dtype=np.float64)
     robot = np.array(_sample(buf.streams[layout.MOCAP_ROBOT], times, layout.MOCAP_ROBOT))
     human = np.array(_sample(buf.streams[layout.MOCAP_HUMAN], times, layout.MOCAP_HUMAN))
     force = np.array(_sample(buf.streams[layout.HANDLE_FORCE], times, layout.HANDLE_FORCE))
@@ -317,8 +315,6 @@ def read_bag(path, depth_transform=None, report: Report | None = None,
     """
     path = pathlib.Path(path)
     report = report if report is not None else Report()
-    max_episode_ns = int(limits.max_episode_s * 1e9)
-    store = layout.typestore()
     wanted = set(layout.TOPICS)
     if depth_transform is False:
         wanted.discard(layout.DEPTH)
@@ -332,74 +328,103 @@ def read_bag(path, depth_transform=None, report: Report | None = None,
         if missing:
             raise DatasetError(f'{path}: not a guide session bag: no {", ".join(missing)}')
         conns = [c for c in reader.connections if c.topic in wanted]
-        buf = None
-        passed_over = None  # START time of another participant's episode, passed over
-        latest = {}
-        t_ns = None
+        scan = _BagScan(path, report, limits, depth_transform, participants)
+        yield from scan.episodes(reader.messages(connections=conns))
+    finally:
+        reader.close()
+
+
+class _BagScan:
+    """One pass over a bag's messages: the episode being buffered and the state before it."""
+
+    def __init__(self, path, report, limits, depth_transform, participants):
+        self.path, self.report, self.limits = path, report, limits
+        self.depth_transform, self.participants = depth_transform, participants
+        self.store = layout.typestore()
+        self.max_episode_ns = int(limits.max_episode_s * 1e9)
+        self.buf = None
+        self.passed_over = None  # START time of another participant's episode, passed over
+        self.latest = {}
+
+    def episodes(self, messages):
+        """Yield the good episodes of (connection, time, raw) messages; report the rest."""
+        path, t_ns = self.path, None
         try:
-            for conn, t_ns, raw in reader.messages(connections=conns):
-                if passed_over is not None:
-                    if t_ns - passed_over > max_episode_ns:
-                        passed_over = None  # as a dropped episode: what follows is state
-                    elif conn.topic != layout.EPISODE:
-                        continue
-                try:
-                    value = _decode(store, conn.topic, raw, conn.msgtype)
-                except Exception as err:
-                    raise DatasetError(f'{path}: cannot decode {conn.topic} at '
-                                       f'{_stamp_text(t_ns)}: {err}') from err
-                if buf is not None and t_ns - buf.start_ns > max_episode_ns:
-                    report.skip(path, buf.episode_id,
-                                f'{path}: {conn.topic} at {_stamp_text(t_ns)}: no STOP '
-                                f'{limits.max_episode_s:.0f} s after START at '
-                                f'{_stamp_text(buf.start_ns)} (episode dropped)')
-                    buf.release()
-                    buf = None
-                if conn.topic == layout.EPISODE:
-                    if value.event == value.START:
-                        if buf is not None:
-                            report.skip(path, buf.episode_id,
-                                        f'{path}: {layout.EPISODE} at {_stamp_text(t_ns)}: no '
-                                        'STOP before the next START')
-                            buf.release()
-                        buf, passed_over = None, None
-                        if participants is None or value.participant_id in participants:
-                            buf = _EpisodeBuffer(path, value, t_ns, latest)
-                        else:
-                            passed_over = t_ns
-                    elif passed_over is not None:
-                        passed_over = None
-                    elif buf is not None:
-                        done, buf = buf, None
-                        if value.event == value.ABORT:
-                            report.skip(path, done.episode_id,
-                                        f'{path}: {layout.EPISODE} at {_stamp_text(t_ns)}: '
-                                        f'aborted: {value.reason}')
-                            continue
-                        try:
-                            episode = _assemble(done, t_ns, depth_transform, limits)
-                        except ValueError as err:
-                            report.skip(path, done.episode_id, f'{path}: {err}')
-                            continue
-                        report.episodes += 1
-                        report.steps += episode.steps
-                        yield episode
-                elif buf is not None:
-                    buf.add(conn.topic, t_ns, value)
-                else:
-                    latest[conn.topic] = (t_ns, value)
+            for conn, t_ns, raw in messages:
+                episode = self._message(conn, t_ns, raw)
+                if episode is not None:
+                    yield episode
         except DatasetError:
             raise
         except Exception as err:
             where = f' after {_stamp_text(t_ns)}' if t_ns is not None else ''
             raise DatasetError(f'{path}: the bag is truncated or corrupted{where} '
                                f'({type(err).__name__}: {err})') from err
-        if buf is not None:
-            report.skip(path, buf.episode_id, f'{path}: {layout.EPISODE} after START at '
-                        f'{_stamp_text(buf.start_ns)}: the episode never stopped (recording '
-                        'cut short?)')
-    finally:
-        reader.close()
+        if self.buf is not None:
+            self.report.skip(path, self.buf.episode_id, f'{path}: {layout.EPISODE} after '
+                             f'START at {_stamp_text(self.buf.start_ns)}: the episode never '
+                             'stopped (recording cut short?)')
+
+    def _message(self, conn, t_ns, raw):
+        """Take one message; return the episode it completes, if any."""
+        if self.passed_over is not None:
+            if t_ns - self.passed_over > self.max_episode_ns:
+                self.passed_over = None  # as a dropped episode: what follows is state
+            elif conn.topic != layout.EPISODE:
+                return None
+        try:
+            value = _decode(self.store, conn.topic, raw, conn.msgtype)
+        except Exception as err:
+            raise DatasetError(f'{self.path}: cannot decode {conn.topic} at '
+                               f'{_stamp_text(t_ns)}: {err}') from err
+        if self.buf is not None and t_ns - self.buf.start_ns > self.max_episode_ns:
+            self._drop(f'{self.path}: {conn.topic} at {_stamp_text(t_ns)}: no STOP '
+                       f'{self.limits.max_episode_s:.0f} s after START at '
+                       f'{_stamp_text(self.buf.start_ns)} (episode dropped)')
+        if conn.topic == layout.EPISODE:
+            return self._event(value, t_ns)
+        if self.buf is not None:
+            self.buf.add(conn.topic, t_ns, value)
+        else:
+            self.latest[conn.topic] = (t_ns, value)
+        return None
+
+    def _drop(self, reason):
+        self.report.skip(self.path, self.buf.episode_id, reason)
+        self.buf.release()
+        self.buf = None
+
+    def _event(self, value, t_ns):
+        """Take an episode event; return the episode a STOP completes, if it is good."""
+        path = self.path
+        if value.event == value.START:
+            if self.buf is not None:
+                self._drop(f'{path}: {layout.EPISODE} at {_stamp_text(t_ns)}: no STOP before '
+                           'the next START')
+            self.passed_over = None
+            if self.participants is None or value.participant_id in self.participants:
+                self.buf = _EpisodeBuffer(path, value, t_ns, self.latest)
+            else:
+                self.passed_over = t_ns
+            return None
+        if self.passed_over is not None:
+            self.passed_over = None
+            return None
+        if self.buf is None:
+            return None
+        done, self.buf = self.buf, None
+        if value.event == value.ABORT:
+            self.report.skip(path, done.episode_id, f'{path}: {layout.EPISODE} at '
+                             f'{_stamp_text(t_ns)}: aborted: {value.reason}')
+            return None
+        try:
+            episode = _assemble(done, t_ns, self.depth_transform, self.limits)
+        except ValueError as err:
+            self.report.skip(path, done.episode_id, f'{path}: {err}')
+            return None
+        self.report.episodes += 1
+        self.report.steps += episode.steps
+        return episode
 
 
 def find_bags(root):

@@ -1,4 +1,7 @@
-"""Small rclpy helpers shared by the guide nodes: parameters, QoS, diagnostics, main()."""
+"""Small rclpy helpers shared by the guide nodes.
+
+Parameters, QoS, diagnostics, message classes by type name, main().
+"""
 
 import contextlib
 import math
@@ -10,7 +13,6 @@ from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import (
-    DurabilityPolicy,
     HistoryPolicy,
     QoSProfile,
     ReliabilityPolicy,
@@ -23,9 +25,6 @@ COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 """Commands, forces, events: reliable, keep last 10."""
 SENSOR_QOS = qos_profile_sensor_data
 """Depth images: best effort, keep last 5."""
-LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-"""Status that a late subscriber must still see."""
 
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
 
@@ -34,6 +33,13 @@ def declare(node, name, default, description):
     """Declare a parameter with its description; return its value."""
     node.declare_parameter(name, default, ParameterDescriptor(description=description))
     return node.get_parameter(name).value
+
+
+def message_class(msgtype: str):
+    """Return the rclpy message class of a type name such as 'guide_msgs/msg/WheelCommand'."""
+    package, _, name = msgtype.split('/')
+    module = __import__(f'{package}.msg', fromlist=[name])
+    return getattr(module, name)
 
 
 def diagnostic(node, name, level, message, values):

@@ -592,9 +592,9 @@ COMMAND_FAULTS = {
     'nan_wheel': ((4.0, NAN, 0.0), 'non-finite command'),
     'negative_stop_degree': ((4.0, 3.5, -0.1), 'stop_degree -0.1 outside [0, 1]'),
     'stop_degree_above_one': ((4.0, 3.5, 1.5), 'stop_degree 1.5 outside [0, 1]'),
-    'wheel_40_radps': ((40.0, 3.5, 0.0), "beyond the driver's 5.0 rad/s"),
-    'right_wheel_over_limit': ((4.0, 5.01, 0.0), "beyond the driver's 5.0 rad/s"),
-    'left_wheel_reverse_over_limit': ((-5.5, 3.5, 0.0), "beyond the driver's 5.0 rad/s"),
+    'wheel_40_radps': ((40.0, 3.5, 0.0), 'out-of-range command (left=40.000'),
+    'right_wheel_over_limit': ((4.0, 10.01, 0.0), 'limit 10.0 rad/s'),
+    'left_wheel_reverse_over_limit': ((-10.5, 3.5, 0.0), 'limit 10.0 rad/s'),
     'stop_then_motion': ((0.0, 0.0, 1.0), 'motion after a stop command'),
 }
 
@@ -618,15 +618,14 @@ def test_commands_at_the_limits_are_kept(tmp_path):
     assert tuple(episodes[0].action[3]) == (5.0, -5.0)
 
 
-def test_the_wheel_limit_is_a_reader_parameter(tmp_path):
-    bag = write_bag(tmp_path / 'fast', command=lambda ep, k: (4.0, 3.5, 0.0))
-    ids, report, _ = read(bag, limits=ReadLimits(max_wheel_radps=3.9))
-    assert ids == [] and len(report.skipped) == 2
-    assert all("driver's 3.9 rad/s" in why for _, _, why in report.skipped)
+def test_a_command_the_driver_clamps_is_read_as_the_speed_it_executed(tmp_path):
+    bag = write_bag(tmp_path / 'fast', command=lambda ep, k: (7.0, -9.5, 0.0))
+    ids, report, episodes = read(bag)
+    assert ids == [0, 1] and not report.skipped
+    assert all(tuple(row) == (5.0, -5.0) for ep in episodes for row in ep.action)
 
 
-@pytest.mark.parametrize('bad', [{'max_wheel_radps': 0.0}, {'max_wheel_radps': NAN},
-                                 {'max_episode_s': -1.0}, {'max_episode_s': float('inf')},
+@pytest.mark.parametrize('bad', [{'max_episode_s': -1.0}, {'max_episode_s': float('inf')},
                                  {'depth_shapes': ()}, {'depth_shapes': ((0, 80),)}])
 def test_nonsense_limits_are_refused(bad):
     with pytest.raises(ValueError):
@@ -634,13 +633,10 @@ def test_nonsense_limits_are_refused(bad):
 
 
 def test_read_limits_refuse_values_out_of_bounds_by_name():
-    assert ReadLimits(max_wheel_radps=0.5).max_wheel_radps == 0.5
     assert ReadLimits(max_episode_s=0.5).max_episode_s == 0.5
     assert ReadLimits(depth_shapes=[[1, 80], (60.0, 1)]).depth_shapes == ((1, 80), (60, 1))
     with pytest.raises(ValueError, match='^max_episode_s must be finite and > 0, not 0.0$'):
         ReadLimits(max_episode_s=0.0)
-    with pytest.raises(ValueError, match='^max_wheel_radps must be finite and > 0, not -1.0$'):
-        ReadLimits(max_wheel_radps=-1.0)
     with pytest.raises(ValueError, match=r'^depth_shapes must be \(height, width\) pairs, not '
                                          r'\(\(0, 80\),\)$'):
         ReadLimits(depth_shapes=((0, 80),))
@@ -673,7 +669,7 @@ def test_read_dataset_passes_its_limits_and_filters_participants(tmp_path):
     bag.episode(T0)
     bag.write(tmp_path / 'one' / 'b')
     report = Report()
-    assert list(read_dataset(tmp_path, report=report, limits=ReadLimits(max_wheel_radps=3.9))) \
+    assert list(read_dataset(tmp_path, report=report, limits=ReadLimits(depth_shapes=((1, 1),)))) \
         == [] and len(report.skipped) == 1
     assert [e.participant_id for e in read_dataset(tmp_path, participants={'P00'})] == ['P00']
     assert list(read_dataset(tmp_path, participants={'P01'})) == []

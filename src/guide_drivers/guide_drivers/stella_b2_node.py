@@ -11,6 +11,7 @@ same node runs on the robot, in tests and in the demo. A supervisor process
 holds the port and stops the base if this process freezes or dies.
 """
 
+import dataclasses
 import math
 import sys
 import time
@@ -22,16 +23,14 @@ from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import Bool
 
-from guide_common import paper, ros_util
+from guide_common import command, paper, ros_util
 from guide_common.diff_drive import DiffDriveGeometry
 from guide_common.geometry import Pose2D
-from guide_drivers import limits as driver_limits
-from guide_drivers.sim_b2_controller import SimB2Controller
 from guide_drivers.stella_b2.causes import Level
 from guide_drivers.stella_b2.driver import ConfigError, DriverConfig, StellaB2Driver
 from guide_drivers.stella_b2.health import HealthConfig
 from guide_drivers.stella_b2.protocol import STATE_TEXT, StopMode
-from guide_drivers.stella_b2.safety import SafetyLimits
+from guide_drivers.stella_b2.sim_controller import SimB2Controller
 from guide_msgs.msg import RobotMotion, WheelCommand
 
 DIAGNOSTIC_LEVEL = {Level.OK: ros_util.OK, Level.WARN: ros_util.WARN,
@@ -46,7 +45,26 @@ class StellaB2Node(Node):
                     'controller on a pseudo-terminal')
         port = d(self, 'port', '/dev/ttyUSB0', 'serial device of the B2 controller')
         baud = d(self, 'baud', 115200, 'serial baud rate (B2: 115200 8N1)')
-        geometry = DiffDriveGeometry(
+        geometry = self._declare_geometry()
+        limits = dataclasses.replace(
+            command.LIMITS,
+            command_timeout_s=d(self, 'command_timeout_s', command.COMMAND_TIMEOUT_S,
+                                'watchdog: stop when no command arrived for this long, s'),
+            stamp_tolerance_s=d(self, 'stamp_tolerance_s', command.STAMP_TOLERANCE_S,
+                                'clock offset allowed on command stamps, s'))
+        rate_hz = d(self, 'control_rate_hz', 20.0, 'control exchanges per second')
+        self.config = self._declare_config(port, baud, geometry, limits, rate_hz)
+        self.step_s = d(self, 'step_s', paper.STEP_S, 'robot_motion period, s')
+        self.odom_frame = d(self, 'odom_frame', 'odom', 'frame of the odometry pose')
+        self.base_frame = d(self, 'base_frame', 'base_link', 'frame of the robot')
+        self._check_parameters(backend)
+        # Validates every parameter before any port or pty is opened.
+        self.driver = StellaB2Driver(self.config, self._log)
+        self._start(backend, rate_hz)
+
+    def _declare_geometry(self):
+        d = ros_util.declare
+        return DiffDriveGeometry(
             wheel_radius_m=d(self, 'wheel_radius_m', paper.WHEEL_RADIUS_M, 'wheel radius, m'),
             wheelbase_m=d(self, 'wheelbase_m', paper.WHEELBASE_M, 'distance between wheels, m'),
             gear_ratio=d(self, 'gear_ratio', paper.GEAR_RATIO,
@@ -54,19 +72,11 @@ class StellaB2Node(Node):
             encoder_counts_per_motor_rev=d(self, 'encoder_counts_per_motor_rev',
                                            paper.ENCODER_COUNTS_PER_MOTOR_REV,
                                            'encoder counts per motor revolution'))
-        limits = SafetyLimits(
-            max_wheel_radps=d(self, 'max_wheel_radps', driver_limits.MAX_WHEEL_RADPS,
-                              'wheel speeds are clamped to this, rad/s at the wheel'),
-            reject_wheel_radps=d(self, 'reject_wheel_radps', 2.0 * driver_limits.MAX_WHEEL_RADPS,
-                                 'commands above this are refused and stop the base, rad/s'),
-            command_timeout_s=d(self, 'command_timeout_s', 2.0 * paper.STEP_S,
-                                'watchdog: stop when no command arrived for this long, s'),
-            stop_threshold=d(self, 'stop_threshold', paper.STOP_THRESHOLD,
-                             'stop_degree above this stops the base'),
-            stamp_tolerance_s=d(self, 'stamp_tolerance_s', 0.1,
-                                'clock offset allowed on command stamps, s'))
-        rate_hz = d(self, 'control_rate_hz', 20.0, 'control exchanges per second')
-        self.config = DriverConfig(
+
+    def _declare_config(self, port, baud, geometry, limits, rate_hz):
+        """Declare the link, recovery, stop and grip parameters; return the driver's config."""
+        d = ros_util.declare
+        return DriverConfig(
             port=port, baud=baud, geometry=geometry, limits=limits,
             left_sign=d(self, 'left_sign', 1, '+1 if positive CV on the left motor is forward'),
             right_sign=d(self, 'right_sign', 1, '+1 if positive CV on the right motor is '
@@ -98,9 +108,9 @@ class StellaB2Node(Node):
                          'heartbeats say the user holds the handle'),
             grip_timeout_s=d(self, 'grip_timeout_s', 0.5, 'grip heartbeat silence after which '
                              'the grip counts as lost, s'))
-        self.step_s = d(self, 'step_s', paper.STEP_S, 'robot_motion period, s')
-        self.odom_frame = d(self, 'odom_frame', 'odom', 'frame of the odometry pose')
-        self.base_frame = d(self, 'base_frame', 'base_link', 'frame of the robot')
+
+    def _check_parameters(self, backend):
+        """Refuse the node's own parameters the driver does not check."""
         if self.config.stop_mode not in tuple(StopMode):
             raise ConfigError(f'invalid stella_b2_driver parameters: stop_mode must be 1, 2 '
                               f'or 3 (got {self.config.stop_mode!r})')
@@ -110,9 +120,9 @@ class StellaB2Node(Node):
                               f'finite number > 0 (got {self.step_s!r})')
         if backend not in ('serial', 'sim'):
             raise ValueError(f"backend must be 'serial' or 'sim', not {backend!r}")
-        # Validates every parameter before any port or pty is opened.
-        self.driver = StellaB2Driver(self.config, self._log)
 
+    def _start(self, backend, rate_hz):
+        """Start the simulated controller if asked, the topics, the link and the timers."""
         # SIGINT/SIGTERM: spin_node leaves spin on the first and ignores (logs) the later
         # ones, so shutdown() below always sends the stop.
         self.sim = None

@@ -6,7 +6,7 @@ Also the damping's sign, the saturation boundary, shapes, and float64 arithmetic
 import numpy as np
 import pytest
 
-from guide_drivers.spring import Spring2D
+from guide_drivers.omega7.spring import Spring2D
 
 
 def test_spring_pulls_toward_the_origin_at_500_npm():

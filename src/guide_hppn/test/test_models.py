@@ -15,11 +15,16 @@ import torch
 
 from guide_hppn import checkpoint
 from guide_hppn.checkpoint import CheckpointError
+from guide_hppn.checks import PairError, check_pair
 from guide_hppn.depth_preprocess import HEIGHT, WIDTH, downsample
-from guide_hppn.hppn import HPPN, HppnConfig, load_hppn
+from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.hppn_numpy import NumpyHppn
-from guide_hppn.live import check_pair
 from guide_hppn.vae import VAE, VaeConfig, encode_frames, load_vae
+
+
+def load_torch_hppn(path):
+    """Load the torch HPPN of a checkpoint by the loader every torch model goes through."""
+    return checkpoint.load_model(path, 'hppn', HPPN, HppnConfig)
 
 
 def random_hppn(seed=0):
@@ -130,13 +135,18 @@ def test_save_creates_missing_folders(tmp_path):
     assert checkpoint.load_raw(path, 'tiny')['kind'] == 'tiny'
 
 
-def test_tampered_weights_are_refused(tmp_path):
+def saved_random_hppn(tmp_path):
+    """Save a random HPPN to tmp_path/hppn.pt; return the path and the dict read back."""
     path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
-    ckpt = torch.load(path, weights_only=True)
+    return path, torch.load(path, weights_only=True)
+
+
+def test_tampered_weights_are_refused(tmp_path):
+    path, ckpt = saved_random_hppn(tmp_path)
     ckpt['state_dict']['robot.head.bias'] += 0.1
     torch.save(ckpt, path)
     with pytest.raises(CheckpointError, match='SHA-256'):
-        load_hppn(path)
+        load_torch_hppn(path)
 
 
 def test_the_digest_covers_the_shapes():
@@ -150,7 +160,7 @@ def test_a_checkpoint_whose_shapes_do_not_match_its_config_is_refused(tmp_path):
     path = tmp_path / 'hppn.pt'
     checkpoint.save(path, 'hppn', model, {'model': HppnConfig().as_dict()})
     with pytest.raises(CheckpointError, match='has shape .* the config needs'):
-        load_hppn(path)
+        load_torch_hppn(path)
 
 
 def test_a_model_config_takes_an_int_field_of_one():
@@ -216,11 +226,11 @@ def test_wrong_kind_and_missing_file_are_refused(tmp_path):
     path = tmp_path / 'vae.pt'
     checkpoint.save(path, 'vae', vae, {'model': vae.config.as_dict()})
     with pytest.raises(CheckpointError, match="expected 'hppn'"):
-        load_hppn(path)
+        load_torch_hppn(path)
     with pytest.raises(CheckpointError, match="expected 'hppn'"):
         NumpyHppn.load(path)
     with pytest.raises(CheckpointError, match='no such checkpoint'):
-        load_hppn(tmp_path / 'missing.pt')
+        load_torch_hppn(tmp_path / 'missing.pt')
 
 
 @pytest.mark.parametrize('error, shown', [
@@ -282,7 +292,7 @@ def test_a_malicious_pickle_is_refused_without_running_its_payload(tmp_path, con
     else:
         torch.save(payload, evil)
     assert not marker.exists()
-    load = {'torch': load_hppn, 'numpy': NumpyHppn.load, 'vae': load_vae}[loader]
+    load = {'torch': load_torch_hppn, 'numpy': NumpyHppn.load, 'vae': load_vae}[loader]
     with pytest.raises(CheckpointError, match='not a readable checkpoint'):
         load(evil)
     assert not marker.exists(), 'loading the checkpoint ran its pickled code'
@@ -339,18 +349,22 @@ WEIGHT_FAULTS = {
 }
 
 
+def assert_refused(loader, bad, message):
+    """Check that the torch or numpy loader refuses bad with a CheckpointError naming it, why."""
+    load = {'torch': load_torch_hppn, 'numpy': NumpyHppn.load}[loader]
+    with pytest.raises(CheckpointError) as err:
+        load(bad)
+    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+
+
 @pytest.mark.parametrize('loader', ['torch', 'numpy'])
 @pytest.mark.parametrize('fault', sorted(WEIGHT_FAULTS))
 def test_the_strict_loader_names_what_is_wrong_with_the_weights(tmp_path, loader, fault):
     edit, message = WEIGHT_FAULTS[fault]
-    path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
-    ckpt = torch.load(path, weights_only=True)
+    path, ckpt = saved_random_hppn(tmp_path)
     edit(ckpt['state_dict'])
     bad = resave(ckpt, tmp_path / f'{fault}.pt')
-    load = {'torch': load_hppn, 'numpy': NumpyHppn.load}[loader]
-    with pytest.raises(CheckpointError) as err:
-        load(bad)
-    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+    assert_refused(loader, bad, message)
 
 
 def test_a_failing_strict_load_is_refused_with_its_first_three_lines():
@@ -407,8 +421,7 @@ CKPT_FAULTS = {
 @pytest.mark.parametrize('fault', sorted(CKPT_FAULTS))
 def test_the_strict_loader_names_what_is_wrong_with_the_checkpoint(tmp_path, loader, fault):
     edit, message = CKPT_FAULTS[fault]
-    path = save_hppn(random_hppn(), tmp_path / 'hppn.pt')
-    ckpt = torch.load(path, weights_only=True)
+    path, ckpt = saved_random_hppn(tmp_path)
     edit(ckpt)
     bad = tmp_path / f'{fault}.pt'
     if isinstance(ckpt.get('state_dict'), dict) and all(
@@ -416,10 +429,7 @@ def test_the_strict_loader_names_what_is_wrong_with_the_checkpoint(tmp_path, loa
         resave(ckpt, bad)
     else:
         torch.save(ckpt, bad)
-    load = {'torch': load_hppn, 'numpy': NumpyHppn.load}[loader]
-    with pytest.raises(CheckpointError) as err:
-        load(bad)
-    assert str(bad) in str(err.value) and message in str(err.value), str(err.value)
+    assert_refused(loader, bad, message)
 
 
 def test_a_checkpoint_dict_given_to_numpy_hppn_is_checked_too(tmp_path):
@@ -459,16 +469,30 @@ def _pair(tmp_path, vae_sha256):
 
 
 def test_check_pair_accepts_the_vae_the_hppn_was_trained_on(tmp_path):
-    model, vae = check_pair(*_pair(tmp_path, 'own'))
-    assert model.config.latent == vae.config.latent == 16
+    hppn_path, vae_path = _pair(tmp_path, 'own')
+    pair = check_pair(hppn_path, vae_path)
+    assert pair.hppn.model.config.latent == pair.vae.model.config.latent == 16
+    assert pair.hppn.ckpt['sha256'] == checkpoint.load_raw(hppn_path, 'hppn')['sha256']
+    assert pair.vae.sha256 == pair.hppn.ckpt['data']['vae_sha256']
 
 
 @pytest.mark.parametrize('recorded, message', [(None, 'records no VAE SHA-256'),
                                                ('', 'records no VAE SHA-256'),
                                                ('0' * 64, 'latents of another VAE')])
 def test_check_pair_refuses_an_hppn_not_tied_to_the_vae(tmp_path, recorded, message):
-    with pytest.raises(CheckpointError, match=message):
+    with pytest.raises(PairError, match=message) as err:
         check_pair(*_pair(tmp_path, recorded))
+    assert err.value.part is None
+
+
+def test_check_pair_names_the_checkpoint_that_is_unusable(tmp_path):
+    hppn_path, vae_path = _pair(tmp_path, 'own')
+    with pytest.raises(PairError, match="a 'vae' checkpoint, expected 'hppn'") as err:
+        check_pair(vae_path, vae_path)
+    assert err.value.part == 'hppn'
+    with pytest.raises(PairError, match="a 'hppn' checkpoint, expected 'vae'") as err:
+        check_pair(hppn_path, hppn_path)
+    assert err.value.part == 'vae'
 
 
 def test_linear_probe_scores_a_linear_relation_and_pools_the_position():

@@ -22,8 +22,9 @@ import math
 
 import numpy as np
 
+from guide_collect.random_guidance import participant_id
 from guide_common.geometry import Pose2D, points_in_frame, wrap_angle
-from guide_drivers.depth_render import Body, Scene, figure_scene
+from guide_drivers.xtion.depth_render import Body, Scene, figure_scene
 
 HANDLE_MOUNT_X_M = -0.25
 """Where the handle's rest point sits on the robot (robot frame x), m."""
@@ -111,7 +112,7 @@ def draw_traits(rng: np.random.Generator, participant_id: str) -> Traits:
 
 def participant_traits(seed: int, index: int) -> Traits:
     """Return the index-th participant of a seeded population (P00, P01, ...)."""
-    return draw_traits(np.random.default_rng([seed, index]), f'P{index:02d}')
+    return draw_traits(np.random.default_rng([seed, index]), participant_id(index))
 
 
 def episode_rng(seed: int, participant_index: int, episode_id: int) -> np.random.Generator:

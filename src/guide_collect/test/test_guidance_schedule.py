@@ -10,15 +10,16 @@ obeyed.
 import numpy as np
 import pytest
 
-from guide_common import paper
-from guide_sim.random_guidance import (
+from guide_collect.random_guidance import (
     STOP_COMMAND,
     GuidanceConfig,
     Tick,
     episode_actions,
+    participant_id,
     session_rng,
     session_ticks,
 )
+from guide_common import paper
 
 
 def holds_of(actions):
@@ -169,3 +170,5 @@ def test_random_guidance_follows_the_paper(seed):
         changes = np.flatnonzero(np.any(np.diff(actions, axis=0) != 0, axis=1)) + 1
         holds = np.diff(np.concatenate([[0], changes]))
         assert holds.min() >= 4 and holds.max() <= 20
+def test_participants_are_named_p_and_two_digits_in_the_episode_events():
+    assert [participant_id(i) for i in (0, 3, 12)] == ['P00', 'P03', 'P12']
