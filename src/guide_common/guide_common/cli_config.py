@@ -80,6 +80,12 @@ class ConfigArguments:
         self.options = dict(options or {})
         self.skip = set(skip)
 
+    def parser(self, prog: str, doc: str, example: str) -> argparse.ArgumentParser:
+        """Return a command's parser: doc's first line, every field, defaults shown, an example."""
+        return self.add_to(argparse.ArgumentParser(
+            prog=prog, description=doc.splitlines()[0],
+            formatter_class=argparse.ArgumentDefaultsHelpFormatter, epilog=f'example: {example}'))
+
     def add_to(self, parser: argparse.ArgumentParser, prefix=''):
         """Add an option for every field of the config class (and of nested dataclasses)."""
         self._add(parser, self.config_class, prefix)

@@ -109,3 +109,13 @@ def test_skipped_fields_are_not_options_and_take_what_config_is_given():
 def test_a_field_without_help_is_refused():
     with pytest.raises(ValueError, match='undocumented'):
         ConfigArguments(Config).add_to(argparse.ArgumentParser())
+
+
+def test_a_commands_parser_has_its_name_the_docs_first_line_and_an_example():
+    parser = ConfigArguments(Config, OPTIONS).parser(
+        'train_x', 'Train x on bags.\n\nMore prose that stays out of --help.', 'train_x --data b')
+    text = ' '.join(parser.format_help().split())
+    assert text.startswith('usage: train_x ') and 'Train x on bags.' in text
+    assert 'More prose' not in text and text.endswith('example: train_x --data b')
+    assert '(default: 5)' in text, 'defaults are shown'
+    assert parser.parse_args(['--data', 'a', '--out', 'o']).epochs == 5

@@ -20,7 +20,6 @@ Two ways to train the human part (`--training`):
   stage had learnt on 4x as many.
 """
 
-import argparse
 from dataclasses import asdict, dataclass, field
 import math
 import time
@@ -317,11 +316,9 @@ CLI = ConfigArguments(TrainHppnConfig, {
 
 def main(argv=None):
     """Check the arguments, data and VAE, then train; user errors exit 2."""
-    p = CLI.add_to(argparse.ArgumentParser(
-        prog='train_hppn', description=__doc__.splitlines()[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        epilog='example: train_hppn --data bags/sim --vae runs/vae.pt --out runs/hppn.pt '
-        '--held-out P10 P11'))
+    p = CLI.parser('train_hppn', __doc__,
+                   'train_hppn --data bags/sim --vae runs/vae.pt --out runs/hppn.pt --held-out '
+                   'P10 P11')
     a = p.parse_args(argv)
     checks.check_counts(p, a, at_least_one=('robot_epochs', 'human_epochs', 'batch', 'stride',
                                             'horizon', 'closed_loop_stride'),

@@ -7,7 +7,6 @@ epochs on 4x the frames (4x the steps) made a VAE whose latent carries the
 person's position worse for new people (probe R^2 0.63 against 0.85).
 """
 
-import argparse
 from dataclasses import asdict, dataclass, field
 import time
 
@@ -97,11 +96,8 @@ def train_vae(cfg: TrainVaeConfig, episodes=None) -> dict:
 
 def main(argv=None):
     """Check the arguments and the data, then train; user errors exit 2."""
-    p = CLI.add_to(argparse.ArgumentParser(
-        prog='train_vae', description=__doc__.splitlines()[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        epilog='example: train_vae --data bags/sim --out runs/vae.pt --epochs 12 '
-        '--held-out P10 P11'))
+    p = CLI.parser('train_vae', __doc__,
+                   'train_vae --data bags/sim --out runs/vae.pt --epochs 12 --held-out P10 P11')
     a = p.parse_args(argv)
     checks.check_counts(p, a, at_least_one=('epochs', 'batch'), non_negative=('seed', 'steps'),
                         positive_floats=('lr',))

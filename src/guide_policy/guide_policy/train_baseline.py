@@ -24,7 +24,6 @@ baseline does not read the HPPN, but the controller runs one beside it and
 policy.load_policy refuses a mismatched pair.
 """
 
-import argparse
 from dataclasses import asdict, dataclass, field
 import pathlib
 import time
@@ -263,11 +262,9 @@ def _held_out_rmse(model, vae, held_eps, window, lead, device):
 
 def main(argv=None):
     """Check the arguments, data and checkpoints, then train; user errors exit 2."""
-    p = CLI.add_to(argparse.ArgumentParser(
-        prog='train_baseline', description=__doc__.splitlines()[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        epilog='example: ros2 run guide_policy train_baseline --data bags/sim '
-        '--vae runs/vae.pt --hppn runs/hppn.pt --out runs/baseline.pt --held-out P10 P11'))
+    p = CLI.parser('train_baseline', __doc__,
+                   'ros2 run guide_policy train_baseline --data bags/sim --vae runs/vae.pt '
+                   '--hppn runs/hppn.pt --out runs/baseline.pt --held-out P10 P11')
     a = p.parse_args(argv)
     checks.check_counts(p, a, at_least_one=('epochs', 'batch', 'window', 'stride'),
                         non_negative=('lead', 'seed'), positive_floats=('lr',))

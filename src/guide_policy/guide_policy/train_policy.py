@@ -13,7 +13,6 @@ candidate so far, and the search distribution is rebuilt by replaying ask/tell w
 same seeded sampler, which gives the same state exactly (a test checks it).
 """
 
-import argparse
 import csv
 from dataclasses import asdict, dataclass, field
 import math
@@ -270,11 +269,9 @@ def _progress(iterable, cfg):
 
 def main(argv=None):
     """Check the arguments, data and checkpoints, then train; user errors exit 2."""
-    p = CLI.add_to(argparse.ArgumentParser(
-        prog='train_policy', description=__doc__.splitlines()[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        epilog='example: train_policy --reward g_plus_h --data bags/sim --hppn runs/hppn.pt '
-               '--vae runs/vae.pt --held-out P10 P11 --out runs/policy_g_plus_h'))
+    p = CLI.parser('train_policy', __doc__,
+                   'train_policy --reward g_plus_h --data bags/sim --hppn runs/hppn.pt --vae '
+                   'runs/vae.pt --held-out P10 P11 --out runs/policy_g_plus_h')
     a = p.parse_args(argv)
     _check_counts(p, a)
     checks.check_data(p, a.data, a.held_out)
