@@ -66,7 +66,7 @@ STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
               'vae': LEARN, 'hppn': LEARN, 'evaluate': LEARN,
               'g_only': LEARN + ('guide_policy',), 'g_plus_h': LEARN + ('guide_policy',),
               'baseline': LEARN + ('guide_policy',),
-              'user_test': WORLD + ('guide_hppn', 'guide_policy'), 'report': ()}
+              'user_test': WORLD + ('guide_hppn', 'guide_policy', 'guide_eval'), 'report': ()}
 """The packages whose code each stage runs: a change to their sources reruns the stage."""
 
 
@@ -243,7 +243,7 @@ def _user_test_stage(st, s, vae, hppn, policies, env_progress):
            f'policies x {s["trials"]} trials', {'participants': s['test_participants'],
                                                  'trials': s['trials']},
            ['vae', 'hppn', 'g_only', 'g_plus_h', 'baseline'],
-           [fresh(ut), [exe('guide_sim', 'user_test'), '--hppn', hppn, '--vae', vae,
+           [fresh(ut), [exe('guide_eval', 'user_test'), '--hppn', hppn, '--vae', vae,
                         '--policy', *[f'{k}={policies[k]}' for k in
                                       ('baseline', 'g_only', 'g_plus_h')],
                         '--participants', s['test_participants'], '--trials', s['trials'],

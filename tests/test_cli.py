@@ -298,7 +298,7 @@ def test_user_test_refuses_bad_arguments_in_one_line(tiny_models, tiny_policies,
     for k, v in change.items():
         args[k] = v if isinstance(v, list) else [v]
     argv = [x for k, v in args.items() for x in (k, *(s.format(**names) for s in v))]
-    assert_refused('guide_sim', 'user_test', argv, *words)
+    assert_refused('guide_eval', 'user_test', argv, *words)
     assert not out.exists()
 
 

@@ -34,5 +34,5 @@ def test_every_stage_names_the_packages_it_runs():
     packages = {p.name for p in (ROOT / 'src').iterdir() if (p / 'package.xml').exists()}
     for stage, code in demo.STAGE_CODE.items():
         assert set(code) <= packages, stage
-    assert 'guide_policy' in demo.STAGE_CODE['user_test']
+    assert {'guide_policy', 'guide_eval'} <= set(demo.STAGE_CODE['user_test'])
     assert 'guide_policy' not in demo.STAGE_CODE['hppn']

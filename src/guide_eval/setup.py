@@ -18,5 +18,5 @@ setup(
     maintainer_email='guide-dev@guide-robotics.org',
     description="The paper's experiment on simulated participants and its statistics.",
     license='Apache-2.0',
-    entry_points={'console_scripts': []},
+    entry_points={'console_scripts': ['user_test = guide_eval.user_test:main']},
 )

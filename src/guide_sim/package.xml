@@ -12,7 +12,6 @@
   <exec_depend>guide_common</exec_depend>
   <exec_depend>guide_collect</exec_depend>
   <exec_depend>guide_hppn</exec_depend>
-  <exec_depend>guide_policy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>guide_drivers</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -26,8 +25,6 @@
   <exec_depend>python3-torch</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

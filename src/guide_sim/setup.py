@@ -21,7 +21,7 @@ setup(
     maintainer='guide developers',
     maintainer_email='guide-dev@guide-robotics.org',
     description='The simulated world: participants, offline collection, the live session, '
-                'the virtual human, the user test.',
+                'the virtual human (no policy: guide_eval tests the policies on it).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
@@ -29,7 +29,6 @@ setup(
             'participant = guide_sim.participant_node:main',
             'live_session = guide_sim.live_session:main',
             'virtual_human = guide_sim.virtual_human_node:main',
-            'user_test = guide_sim.user_test:main',
 
         ],
     },

@@ -1,6 +1,6 @@
 """user_test: the paper's user test, run on simulated people that no model ever saw.
 
-`ros2 run guide_sim user_test --hppn runs/hppn.pt --vae runs/vae.pt --policy
+`ros2 run guide_eval user_test --hppn runs/hppn.pt --vae runs/vae.pt --policy
 baseline=runs/baseline.pt g_only=runs/g_only/policy.pt g_plus_h=runs/g_plus_h/policy.pt
 --out runs/user_test`. Eight participants are drawn from a seed stream of their own
 (ids T00..T07; the training population is P00..), so none of them is in any bag the
@@ -329,7 +329,7 @@ def main(argv=None):
         p.error(f'cannot create --out {out} ({err.strerror}); give a folder you can write to')
     result = run_user_test(a.hppn, a.vae, policies, a.out, a.participants, a.trials, a.paths,
                            a.seed, a.jobs, not a.no_progress)
-    from guide_sim.user_test_report import write_report
+    from guide_eval.report import write_report
 
     report = write_report(result, a.out, hppn=a.hppn, vae=a.vae, policy_paths=policies)
     print(f'user_test: {len(result["episodes"])} episodes in {result["facts"]["seconds"]:.0f} '

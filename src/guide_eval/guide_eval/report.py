@@ -161,7 +161,7 @@ def write_report(result, out_dir, hppn=None, vae=None, policy_paths=None):
     if hppn is not None and policy_paths:
         report['sim_to_real'] = sim_to_real(episodes, policies, hppn, policy_paths)
     if vae is not None:
-        from guide_sim.user_test import latent_agreement
+        from guide_eval.user_test import latent_agreement
 
         report['depth_resolution'] = latent_agreement(vae)
     figures = _figures(out, episodes, policies, policy_paths or {})
