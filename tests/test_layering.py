@@ -3,7 +3,8 @@
 guide_common and guide_msgs are the bottom; guide_drivers, guide_collect (the robot's
 data-collection protocol) and guide_hppn stand on them; guide_policy on guide_hppn;
 guide_sim (the simulated world: people, collection, the virtual human) on the drivers,
-the collection protocol and the HPPN, never on the policies it is meant to test; guide_bringup (launch files) on anything the robot runs;
+the collection protocol and the HPPN, never on the policies it is meant to test; guide_bringup (launch files) on anything
+the robot runs;
 guide_eval (the paper's experiment: the user test, its statistics, the reproduction) on
 top, imported by nothing. The
 robot-side packages (ROBOT) never need guide_sim: the robot builds, imports and launches

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from scipy.stats import ttest_rel
 
-from guide_sim.participant import participant_traits
-from guide_eval.user_test import held_out_traits, run_user_test, schedule
 from guide_eval.report import write_report
+from guide_eval.user_test import held_out_traits, run_user_test, schedule
+from guide_sim.participant import participant_traits
 
 
 @pytest.fixture(scope='module')
