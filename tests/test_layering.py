@@ -3,12 +3,12 @@
 guide_common and guide_msgs are the bottom; guide_drivers, guide_collect (the robot's
 data-collection protocol) and guide_hppn stand on them; guide_policy on guide_hppn;
 guide_sim (the simulated world: people, collection, the virtual human) on the drivers,
-the collection protocol and the HPPN, never on the policies it is meant to test; guide_bringup (launch files) on anything
-the robot runs;
-guide_eval (the paper's experiment: the user test, its statistics, the reproduction) on
-top, imported by nothing. The
-robot-side packages (ROBOT) never need guide_sim: the robot builds, imports and launches
-guidance and data collection without it (tests/test_robot_without_sim.py builds it so).
+the collection protocol and the HPPN, never on the policies it is meant to test;
+guide_bringup (launch files) on anything the robot runs; guide_eval (the paper's
+experiment: the user test, its statistics, the reproduction) on top, imported by
+nothing. The robot-side packages (ROBOT) never need guide_sim: the robot builds, imports
+and launches guidance and data collection without it (tests/test_robot_without_sim.py
+builds it so).
 Read from the source with ast, so a new upward import fails here before it can grow a cycle.
 """
 
