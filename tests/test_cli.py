@@ -285,6 +285,8 @@ def test_train_baseline_refuses_bad_arguments_in_one_line(tiny_models, others, t
     ({'--trials': '-1'}, ['--trials must be at least 1']),
     ({'--jobs': '0'}, ['--jobs must be at least 1']),
     ({'--paths': ['nowhere']}, ["unknown path 'nowhere'", 'straight']),
+    ({'--run': '-1'}, ['--run must be 0 or more']),
+    ({'--population': 'training'}, ["--population: invalid choice: 'training'"]),
 ])
 def test_user_test_refuses_bad_arguments_in_one_line(tiny_models, tiny_policies, others,
                                                      tmp_path, change, words):

@@ -11,7 +11,7 @@ import pytest
 from scipy.stats import ttest_rel
 
 from guide_eval.report import write_report
-from guide_eval.user_test import held_out_traits, run_user_test, schedule
+from guide_eval.user_test import run_user_test, schedule, test_traits
 from guide_sim.participant import participant_traits
 
 
@@ -30,18 +30,21 @@ def tiny_run(tiny_models, tiny_policies, tmp_path_factory):
 def test_the_test_participants_are_nobody_the_models_saw():
     trained = {tuple(sorted(participant_traits(0, i).as_dict().items())) for i in range(20)}
     for i in range(8):
-        t = held_out_traits(0, i)
-        assert t.participant_id == f'T{i:02d}'
-        assert tuple(sorted(t.as_dict().items())) not in trained
-    assert held_out_traits(0, 3).as_dict() == held_out_traits(0, 3).as_dict()
+        for population, prefix in (('development', 'T'), ('confirmation', 'C')):
+            t = test_traits(population, 0, i)
+            assert t.participant_id == f'{prefix}{i:02d}'
+            assert tuple(sorted(t.as_dict().items())) not in trained
+    assert test_traits('development', 0, 3).as_dict() == \
+        test_traits('development', 0, 3).as_dict()
 
 
 def test_the_order_is_seeded_random_and_complete():
-    a = schedule(0, 1, ['baseline', 'g_only', 'g_plus_h'], ['p1', 'p2'], 3)
-    assert sorted(a) == sorted((p, g, t) for p in ('baseline', 'g_only', 'g_plus_h')
-                               for g in ('p1', 'p2') for t in range(3))
-    assert a == schedule(0, 1, ['baseline', 'g_only', 'g_plus_h'], ['p1', 'p2'], 3)
-    assert a != schedule(0, 2, ['baseline', 'g_only', 'g_plus_h'], ['p1', 'p2'], 3)
+    names = ['baseline', 'g_only', 'g_plus_h']
+    a = schedule('development', 0, 1, names, ['p1', 'p2'], 3)
+    assert sorted(a) == sorted((p, g, t) for p in names for g in ('p1', 'p2') for t in range(3))
+    assert a == schedule('development', 0, 1, names, ['p1', 'p2'], 3)
+    assert a != schedule('development', 0, 2, names, ['p1', 'p2'], 3)
+    assert a != schedule('confirmation', 0, 1, names, ['p1', 'p2'], 3)
 
 
 def test_a_tiny_user_test_runs_closed_loop_and_writes_its_report(tiny_run):

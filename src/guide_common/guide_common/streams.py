@@ -39,6 +39,8 @@ class Purpose(enum.IntEnum):
     START = 5
     SCHEDULE = 6
     GUIDANCE = 7
+    MEASUREMENT = 8
+    """A side measurement of a run (the depth-resolution check), apart from its episodes."""
 
 
 SHARED = 0

@@ -2,17 +2,27 @@
 
 `ros2 run guide_eval user_test --hppn runs/hppn.pt --vae runs/vae.pt --policy
 baseline=runs/baseline.pt g_only=runs/g_only/policy.pt g_plus_h=runs/g_plus_h/policy.pt
---out runs/user_test`. Eight participants are drawn from a seed stream of their own
-(ids T00..T07; the training population is P00..), so none of them is in any bag the
+--out runs/user_test`. Eight participants are drawn from a population of their own
+(POPULATIONS: development T00.. for trying things, confirmation C00.. for the
+reproduction only; the training population is P00..), so none of them is in any bag the
 HPPN, the VAE or the baseline learnt from. Each walks the seven 4 m goal paths under
 each policy three times, in a seeded random order (63 episodes a person, as in the
-paper). Each episode runs in closed loop on the participant model of guide_sim (the
-simulated person, handle and robot that made the training bags), and the policy sees
-only what it would on the robot: the live HPPN core fed with the simulated handle
-force and the rendered depth image. The metrics come from the true (motion-capture)
-paths: completion time (robot start to stop), Fréchet distance of the person's path
-to the goal, SPARC of the person's speed, and whether the policy stopped or the
-100-step cap ended it.
+paper).
+
+An episode is what the robot does: the live HPPN core (hppn_node's) watches the person
+stand for PRE_ROLL_STEPS, then the policy controller's own core (ControllerCore) takes
+the goal, places it on the HPPN's estimate of the person, and decides every command
+from the HPPN's states alone: its goal-end stop, its step cap, its refusals. The robot
+senses the simulated handle force and the rendered depth image; the world executes each
+command as the base would (the command contract). The true (motion-capture) paths feed
+only the metrics: completion time (robot start to stop), Fréchet distance of the
+person's path to the goal placed at their true start, SPARC of the person's speed, and
+why the episode ended.
+
+Common random numbers: every episode has its own world, person noise and depth noise,
+drawn from streams keyed by (population, run, participant, path, trial) and shared by
+the policies (guide_common.streams), so one policy's episodes do not depend on which
+other policies run, nor on the order.
 
 Depth is rendered at the camera's full 640 x 480 (DEPTH_STEP), as in the training bags,
 and reduced to the VAE's 80 x 60 by the live HPPN core; the report shows how far the
@@ -30,12 +40,17 @@ import time
 import numpy as np
 
 from guide_common import paper
-from guide_common.geometry import compose_poses
+from guide_common.command import executed_action
+from guide_common.geometry import relative_poses
+from guide_common.streams import SHARED, Population, Purpose, StreamKey, generator
 from guide_drivers.xtion.depth_render import CameraModel, render_scene
-from guide_sim.participant import draw_traits, episode_rng
+from guide_sim.participant import draw_traits
 
-TEST_SEED_STREAM = 7919
-"""Seed stream of the test population, apart from every training population's."""
+POPULATIONS = {'development': (Population.DEVELOPMENT, 'T'),
+               'confirmation': (Population.CONFIRMATION, 'C')}
+"""Test populations by name: their stream and their participants' id prefix. The
+development population is for trying things; the confirmation population is drawn
+only by the reproduction (guide_eval.reproduce), a fresh one for every run."""
 DEPTH_STEP = 1
 """Render every pixel, as the camera does and as the training bags hold: the VAE then
 reads the 8x block mean of the same image it was trained on. Rendering only its 80 x 60
@@ -45,20 +60,52 @@ AGREEMENT_STEPS = (2, 4, 8)
 """Render steps latent_agreement compares with full resolution."""
 SUBSTEPS = 5
 """World steps of 50 ms per 250 ms control step."""
-REST_S = 2.0
-"""Pause between episodes, s."""
+PRE_ROLL_STEPS = 4
+"""HPPN steps (1 s) on the person standing behind the stopped robot before the goal
+arrives: what hppn_node has seen when the operator sends a goal."""
 POLICIES = ('baseline', 'g_only', 'g_plus_h')
 
 
-def held_out_traits(seed: int, index: int):
-    """Return the index-th test participant (T00, T01, ...), from a seed stream of their own."""
-    return draw_traits(np.random.default_rng([TEST_SEED_STREAM, seed, index]), f'T{index:02d}')
+def stream(population: str, run: int, participant: int, purpose: Purpose, path: int = 0,
+           trial: int = 0) -> np.random.Generator:
+    """Return the generator of one purpose of a test participant (path, trial from 1; 0: none).
+
+    Every policy shares it (SHARED): common random numbers.
+    """
+    return generator(stream_key(population, run, participant, purpose, path, trial))
 
 
-def schedule(seed: int, participant: int, policies, paths, trials: int):
+def stream_key(population, run, participant, purpose, path=0, trial=0) -> StreamKey:
+    return StreamKey(POPULATIONS[population][0], run, participant, purpose, SHARED, path,
+                     trial)
+
+
+def run_streams(population: str, run: int, participants: int, paths: int, trials: int):
+    """Every stream key one user-test run draws from (for the test that none collide)."""
+    keys = []
+    for i in range(participants):
+        keys += [stream_key(population, run, i, Purpose.TRAITS),
+                 stream_key(population, run, i, Purpose.SCHEDULE)]
+        keys += [stream_key(population, run, i, purpose, g + 1, k + 1)
+                 for g in range(paths) for k in range(trials)
+                 for purpose in (Purpose.WORLD, Purpose.GAIT, Purpose.DEPTH_NOISE)]
+    keys.append(stream_key(population, run, 0, Purpose.MEASUREMENT))
+    return keys
+
+
+def test_traits(population: str, run: int, index: int):
+    """Return the index-th participant of a test population (T00.. or C00..)."""
+    prefix = POPULATIONS[population][1]
+    return draw_traits(stream(population, run, index, Purpose.TRAITS), f'{prefix}{index:02d}')
+
+
+test_traits.__test__ = False
+
+
+def schedule(population: str, run: int, participant: int, policies, paths, trials: int):
     """Return the seeded random order of (policy, path, trial) for one participant."""
     order = [(p, g, t) for p in policies for g in paths for t in range(trials)]
-    rng = np.random.default_rng([TEST_SEED_STREAM, seed, participant, 3])
+    rng = stream(population, run, participant, Purpose.SCHEDULE)
     return [order[i] for i in rng.permutation(len(order))]
 
 
@@ -70,6 +117,7 @@ class Episode:
     trial: int
     steps: int
     stopped: bool
+    stop_reason: str
     time_s: float
     frechet_m: float
     sparc: float
@@ -80,51 +128,120 @@ class Episode:
     human_speed_mps: list
     start_response: list
     start_relative_pose: list
+    start_estimate: list
 
 
-def run_episode(world, live, guide, goal_local, depth_rng, camera, steps=paper.EPISODE_CAP_STEPS):
-    """One guided episode on the participant model; the true paths and what the policy did."""
-    from guide_policy import goal_paths
-    from guide_policy.linear_policy import should_stop
-    from guide_policy.policy import Observation
+class WorldSensors:
+    """The robot's sensors and base on the simulated world; the true paths on the side.
+
+    read() is what the robot measures (handle force, N; depth image, mm);
+    execute() runs one control step of a wheel command as the base would. The true
+    robot and torso poses of every step are kept for the metrics only.
+    """
+
+    def __init__(self, world, camera, depth_rng):
+        self.world, self.camera, self.depth_rng = world, camera, depth_rng
+        self.robot_poses = [world.robot.pose.as_array()]
+        self.human_poses = [world.person.torso_pose().as_array()]
+
+    def read(self):
+        w = self.world
+        depth = render_scene(w.person.depth_scene(w.robot.pose), self.camera,
+                             rng=self.depth_rng, step=DEPTH_STEP)
+        return w.handle.user_force_n(), depth
+
+    def execute(self, command):
+        self.world.robot.command(*executed_action(*command))
+        for _ in range(SUBSTEPS):
+            self.world.step()
+        self.robot_poses.append(self.world.robot.pose.as_array())
+        self.human_poses.append(self.world.person.torso_pose().as_array())
+
+
+@dataclass
+class Guided:
+    """What the robot did in one episode: its commands, why it ended, its start."""
+
+    commands: list
+    stop_reason: str
+    start_estimate: np.ndarray
+    start_response: np.ndarray
+
+    @property
+    def steps(self):
+        return len(self.commands)
+
+
+STOP_REASONS = (('policy stop', 'policy'), ("goal's end", 'goal_end'), ('step cap', 'step_cap'))
+
+
+def guide_episode(sensors, live, core, goal_local, pre_roll_steps=PRE_ROLL_STEPS) -> Guided:
+    """Run one episode as the robot does, from what sensors.read() gives only.
+
+    The live HPPN steps on the standing person for pre_roll_steps, the goal goes to the
+    controller core, which starts (the HPPN resets on START) and then gets one HPPN state
+    a step until its decision carries a STOP or ABORT event.
+    """
+    from guide_policy.controller import ABORT, GOAL_START_FRAME, START, STOP_COMMAND
 
     live.reset()
-    start_rel = np.array(world.person_in_robot_frame().as_array())
-    goal_hppn = goal_paths.place(goal_local[None], start_rel[None])
-    guide.reset(goal_hppn)
-    human_path = [world.person.torso_pose().as_array()]
-    robot_path = [world.robot.pose.as_array()]
-    action = np.full(2, 0.5 * (paper.COLLECT_WHEEL_MIN_RADPS + paper.COLLECT_WHEEL_MAX_RADPS))
-    k, stopped = 0, False
-    start_response = None
-    while k < steps:
-        force = world.handle.user_force_n()
-        depth = render_scene(world.person.depth_scene(world.robot.pose), camera, rng=depth_rng,
-                             step=DEPTH_STEP)
-        human_est = start_rel if k == 0 else compose_poses(live.robot, live.pose)
-        response = np.concatenate([force, live.encode(depth)])
-        if start_response is None:
-            start_response = response
-        wheels, stop, _ = guide.act(Observation(live.hidden()[None], human_est[None],
-                                                response[None], action[None]))
-        if should_stop(stop[0]):
-            stopped = True
-            break
-        action = np.asarray(wheels[0], dtype=np.float64)
-        world.robot.command(*action)
-        live.step(action, force, depth, 0.0, 0.0)
-        for _ in range(SUBSTEPS):
-            world.step()
-        human_path.append(world.person.torso_pose().as_array())
-        robot_path.append(world.robot.pose.as_array())
-        k += 1
-    world.robot.command(0.0, 0.0, 1.0)
-    for _ in range(int(REST_S / world.dt_s)):
-        world.step()
-    human = np.array(human_path)
-    robot = np.array(robot_path)
-    goal_world = goal_paths.place(goal_local, human[0])
-    return k, stopped, human, robot, goal_world, (start_response, start_rel)
+    for j in range(pre_roll_steps):
+        force, depth = sensors.read()
+        result = live.step(np.zeros(2), force, depth, 0.0, 0.0)
+        core.on_state(_state(live, result, j * paper.STEP_S), j * paper.STEP_S)
+        sensors.execute(STOP_COMMAND)
+    now = (pre_roll_steps - 1) * paper.STEP_S
+    estimate = np.array(core.latest.human_pose) if core.latest is not None else np.zeros(3)
+    start_response = np.array(live.response)
+    decision = core.set_goal(goal_local, GOAL_START_FRAME, now)
+    commands = []
+    while True:
+        kinds = [e.kind for e in decision.events]
+        if START in kinds:
+            live.reset()
+        ended = [e for e in decision.events if e.kind != START]
+        if ended:
+            reason = ended[0].reason
+            if ended[0].kind == ABORT:
+                return Guided(commands, f'abort: {reason}', estimate, start_response)
+            code = next((c for text, c in STOP_REASONS if reason.startswith(text)), reason)
+            return Guided(commands, code, estimate, start_response)
+        if decision.command is None:
+            raise RuntimeError(f'controller gave no command on a fresh state: {decision}')
+        commands.append(decision.command)
+        now += paper.STEP_S
+        force, depth = sensors.read()
+        result = live.step(np.asarray(decision.command[:2]), force, depth, 0.0, 0.0)
+        sensors.execute(decision.command)
+        decision = core.on_state(_state(live, result, now), now)
+
+
+def _state(live, result, stamp_s):
+    from guide_policy.controller import State
+
+    return State(stamp_s, live.step_index, live.hidden(), np.array(live.pose),
+                 np.array(live.robot), result.depth_stale, result.force_stale,
+                 np.array(live.response))
+
+
+def run_episode(traits, guide, goal_local, live, camera, streams):
+    """One guided episode on a fresh world; the true paths, what the robot did.
+
+    streams: purpose -> generator for this (participant, path, trial), shared by every
+    policy. Returns (Guided, human poses, robot poses, goal in the world), the paths
+    from the episode's start (after the pre-roll).
+    """
+    from guide_policy import goal_paths
+    from guide_policy.controller import ControllerCore
+    from guide_sim.world import World
+
+    world = World(traits, streams[Purpose.WORLD])
+    world.start_episode(streams[Purpose.GAIT])
+    sensors = WorldSensors(world, camera, streams[Purpose.DEPTH_NOISE])
+    guided = guide_episode(sensors, live, ControllerCore(guide), goal_local)
+    human = np.array(sensors.human_poses[PRE_ROLL_STEPS:])
+    robot = np.array(sensors.robot_poses[PRE_ROLL_STEPS:])
+    return guided, human, robot, goal_paths.place(goal_local, human[0])
 
 
 def _score(human_xy, goal_xy, steps):
@@ -145,36 +262,40 @@ def run_participant(args) -> list:
     from guide_hppn.live import LiveHppn
     from guide_policy import goal_paths
     from guide_policy.policy import load_policy
-    from guide_sim.world import World
 
     torch.set_num_threads(1)
-    seed, index, hppn, vae, policy_paths, path_names, trials = args
+    population, run, index, hppn, vae, policy_paths, path_names, trials = args
     pair = check_pair(hppn, vae)
     guides = {name: load_policy(path, pair.hppn.ckpt) for name, path in policy_paths.items()}
     live = LiveHppn(pair.hppn.model, pair.vae.model,
                     depth_shape=(paper.DEPTH_HEIGHT_PX // DEPTH_STEP,
                                  paper.DEPTH_WIDTH_PX // DEPTH_STEP))
-    traits = held_out_traits(seed, index)
-    world = World(traits, np.random.default_rng([TEST_SEED_STREAM, seed, index, 1]))
-    depth_rng = np.random.default_rng([TEST_SEED_STREAM, seed, index, 2])
+    traits = test_traits(population, run, index)
     camera = CameraModel()
     goals = goal_paths.user_test_paths()
+    path_index = {name: i + 1 for i, name in enumerate(goals)}
     out = []
-    for n, (policy, path, trial) in enumerate(schedule(seed, index, list(guides), path_names,
-                                                       trials)):
-        world.start_episode(episode_rng(TEST_SEED_STREAM + seed, index, n))
-        k, stopped, human, robot, goal_world, (r0, rel0) = run_episode(
-            world, live, guides[policy], goals[path], depth_rng, camera)
+    for policy, path, trial in schedule(population, run, index, list(guides), path_names,
+                                        trials):
+        streams = {p: stream(population, run, index, p, path_index[path], trial + 1)
+                   for p in (Purpose.WORLD, Purpose.GAIT, Purpose.DEPTH_NOISE)}
+        guided, human, robot, goal_world = run_episode(traits, guides[policy], goals[path],
+                                                       live, camera, streams)
+        k = guided.steps
         frechet, sparc, h_speed = _score(human[:, :2], goal_world, k)
         r_speed = np.hypot(*np.diff(robot[:, :2], axis=0).T) / paper.STEP_S
+        true_rel = relative_poses(robot[0], human[0])
+        stopped = guided.stop_reason in ('policy', 'goal_end')
         out.append(Episode(traits.participant_id, policy, path, trial, k, stopped,
-                           k * paper.STEP_S, frechet, sparc, human[:, :2].tolist(),
-                           robot[:, :2].tolist(), goal_world.tolist(), r_speed.tolist(),
-                           h_speed.tolist(), r0.tolist(), rel0.tolist()).__dict__)
+                           guided.stop_reason, k * paper.STEP_S, frechet, sparc,
+                           human[:, :2].tolist(), robot[:, :2].tolist(), goal_world.tolist(),
+                           r_speed.tolist(), h_speed.tolist(), guided.start_response.tolist(),
+                           true_rel.tolist(), guided.start_estimate.tolist()).__dict__)
     return out
 
 
-def latent_agreement(vae_path, seed=0, frames=24, steps=AGREEMENT_STEPS):
+def latent_agreement(vae_path, population='development', run=0, frames=24,
+                     steps=AGREEMENT_STEPS):
     """Measure how far latents of coarser renderings are from those of 640 x 480 ones.
 
     Same scenes (test participants at random poses behind the robot), same sensor
@@ -188,12 +309,12 @@ def latent_agreement(vae_path, seed=0, frames=24, steps=AGREEMENT_STEPS):
     from guide_sim.participant import Participant
 
     vae = load_vae(vae_path)
-    rng = np.random.default_rng([TEST_SEED_STREAM, seed, 99])
+    rng = stream(population, run, 0, Purpose.MEASUREMENT)
     camera = CameraModel()
     variants = (1, *steps)
     images = {v: [] for v in ('full', *variants)}
     for i in range(frames):
-        person = Participant(held_out_traits(seed, i % 8), rng)
+        person = Participant(test_traits(population, run, i % 8), rng)
         robot = Pose2D()
         person.reset(robot)
         person.pose = Pose2D(-rng.uniform(0.55, 0.95), rng.uniform(-0.25, 0.25),
@@ -215,16 +336,17 @@ def latent_agreement(vae_path, seed=0, frames=24, steps=AGREEMENT_STEPS):
 
 
 def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
-                  trials: int = 3, paths=None, seed: int = 0, jobs: int = 2,
-                  show_progress: bool = True) -> dict:
+                  trials: int = 3, paths=None, population: str = 'development', run: int = 0,
+                  jobs: int = 2, show_progress: bool = True) -> dict:
     """Run the user test; write episodes.json and return the episodes and the run's facts."""
     from guide_policy import goal_paths
 
     path_names = list(paths or goal_paths.user_test_paths())
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    jobs_args = [(seed, i, str(hppn), str(vae), {k: str(v) for k, v in policy_paths.items()},
-                  path_names, trials) for i in range(participants)]
+    paths_by_name = {k: str(v) for k, v in policy_paths.items()}
+    jobs_args = [(population, run, i, str(hppn), str(vae), paths_by_name, path_names, trials)
+                 for i in range(participants)]
     began = time.perf_counter()
     bar = None
     if show_progress and sys.stderr.isatty():
@@ -248,11 +370,12 @@ def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
     if bar:
         bar.close()
     episodes = [e for r in results for e in r]
-    people = [held_out_traits(seed, i) for i in range(participants)]
+    people = [test_traits(population, run, i) for i in range(participants)]
     facts = {'participants': [t.participant_id for t in people],
              'traits': [t.as_dict() for t in people],
              'paths': path_names, 'trials': trials, 'policies': list(policy_paths),
-             'seed': seed, 'seconds': time.perf_counter() - began, 'depth_step': DEPTH_STEP}
+             'population': population, 'run': run, 'pre_roll_steps': PRE_ROLL_STEPS,
+             'seconds': time.perf_counter() - began, 'depth_step': DEPTH_STEP}
     (out / 'episodes.json').write_text(json.dumps({'facts': facts, 'episodes': episodes}))
     return {'facts': facts, 'episodes': episodes}
 
@@ -292,8 +415,11 @@ def main(argv=None):
     p.add_argument('--trials', type=int, default=3, help='trials per policy and path')
     p.add_argument('--paths', nargs='+', default=known, metavar='PATH',
                    help='goal paths by name (4 m each)')
-    p.add_argument('--seed', type=int, default=0,
-                   help='seed of the test population and order (>= 0)')
+    p.add_argument('--population', choices=list(POPULATIONS), default='development',
+                   help='which test population: development for trying things, '
+                   'confirmation for the reproduction only')
+    p.add_argument('--run', type=int, default=0,
+                   help='which draw of the population (>= 0): its people, order and noise')
     p.add_argument('--jobs', type=int, default=2,
                    help='participants run in parallel (worker processes)')
     p.add_argument('--no-progress', action='store_true',
@@ -303,7 +429,7 @@ def main(argv=None):
     from guide_policy.policy import load_policy
 
     checks.check_counts(p, a, at_least_one=('participants', 'trials', 'jobs'),
-                        non_negative=('seed',))
+                        non_negative=('run',))
     for name in a.paths:
         if name not in known:
             p.error(f'unknown path {name!r}; the seven are {", ".join(known)}')
@@ -328,7 +454,7 @@ def main(argv=None):
     except OSError as err:
         p.error(f'cannot create --out {out} ({err.strerror}); give a folder you can write to')
     result = run_user_test(a.hppn, a.vae, policies, a.out, a.participants, a.trials, a.paths,
-                           a.seed, a.jobs, not a.no_progress)
+                           a.population, a.run, a.jobs, not a.no_progress)
     from guide_eval.report import write_report
 
     report = write_report(result, a.out, hppn=a.hppn, vae=a.vae, policy_paths=policies)

@@ -1,0 +1,147 @@
+"""The user test's episodes: the robot's view only, and common random numbers across policies.
+
+- No world truth reaches a guide: an episode's sensor readings replayed into a fresh
+  live HPPN and controller core, with no world at all, give the same commands and the
+  same end; and the world's relative-pose truth can be removed without changing anything.
+- Common random numbers: a policy's episodes are bit-identical whichever other
+  policies run beside it, and in whatever order.
+- Every stream a run draws from has a seed of its own (no two generate the same state).
+"""
+
+import numpy as np
+
+from guide_common.streams import SEED_LENGTH, Purpose
+from guide_eval import user_test
+from guide_eval.user_test import guide_episode, run_participant, run_streams, stream
+
+
+def _live(tiny_models):
+    from guide_hppn.checks import check_pair
+    from guide_hppn.live import LiveHppn
+
+    pair = check_pair(str(tiny_models['hppn']), str(tiny_models['vae']))
+    return pair, LiveHppn(pair.hppn.model, pair.vae.model)
+
+
+class Recording:
+    """Wraps the robot's sensors: keeps every reading and every command."""
+
+    def __init__(self, sensors):
+        self.sensors, self.readings, self.commands = sensors, [], []
+
+    def read(self):
+        force, depth = self.sensors.read()
+        self.readings.append((np.array(force), depth.copy()))
+        return force, depth
+
+    def execute(self, command):
+        self.commands.append(command)
+        self.sensors.execute(command)
+
+
+class Replay:
+    """Sensors without a world: the recorded readings, in order."""
+
+    def __init__(self, readings):
+        self.readings, self.commands = list(readings), []
+
+    def read(self):
+        return self.readings.pop(0)
+
+    def execute(self, command):
+        self.commands.append(command)
+
+
+def _episode(tiny_models, tiny_policies, monkeypatch=None, sensors_wrap=Recording):
+    from guide_drivers.xtion.depth_render import CameraModel
+    from guide_policy import goal_paths
+    from guide_policy.controller import ControllerCore
+    from guide_policy.policy import load_policy
+    from guide_sim.world import World
+
+    pair, live = _live(tiny_models)
+    guide = load_policy(tiny_policies['g_only']['path'], pair.hppn.ckpt)
+    traits = user_test.test_traits('development', 0, 1)
+    streams = {p: stream('development', 0, 1, p, 2, 1)
+               for p in (Purpose.WORLD, Purpose.GAIT, Purpose.DEPTH_NOISE)}
+    world = World(traits, streams[Purpose.WORLD])
+    world.start_episode(streams[Purpose.GAIT])
+    sensors = sensors_wrap(user_test.WorldSensors(world, CameraModel(),
+                                                  streams[Purpose.DEPTH_NOISE]))
+    goal = goal_paths.user_test_paths()['curve1']
+    guided = guide_episode(sensors, live, ControllerCore(guide), goal)
+    return pair, guide, goal, sensors, guided
+
+
+def test_a_guide_acts_on_the_robots_sensors_alone(tiny_models, tiny_policies, monkeypatch):
+    from guide_policy.controller import ControllerCore
+    from guide_sim.world import World
+
+    def no_truth(self):
+        raise AssertionError('the guide asked for the true relative pose')
+
+    monkeypatch.setattr(World, 'person_in_robot_frame', no_truth)
+    pair, guide, goal, recorded, guided = _episode(tiny_models, tiny_policies)
+    assert guided.steps > 3
+    assert recorded.commands[user_test.PRE_ROLL_STEPS:] == guided.commands
+    _, live = _live(tiny_models)
+    replay = Replay(recorded.readings)
+    again = guide_episode(replay, live, ControllerCore(guide), goal)
+    assert again.commands == guided.commands
+    assert again.stop_reason == guided.stop_reason
+    np.testing.assert_array_equal(again.start_estimate, guided.start_estimate)
+    assert not replay.readings, 'the replay read fewer steps than the episode'
+
+
+def test_the_start_is_the_hppns_estimate_not_the_truth(tiny_models, tiny_policies):
+    _, _, _, sensors, guided = _episode(tiny_models, tiny_policies)
+    world = sensors.sensors.world
+    assert guided.start_estimate.shape == (3,)
+    truth = np.array(world.person_in_robot_frame().as_array())
+    assert not np.allclose(guided.start_estimate, truth)
+    # An estimate of a person behind the robot, within a metre of the truth.
+    assert guided.start_estimate[0] < 0
+    assert np.hypot(*(guided.start_estimate[:2] - truth[:2])) < 1.0
+
+
+def _run(tiny_models, tiny_policies, names, paths=('curve1', 'straight')):
+    policies = {n: str(tiny_policies[n]['path']) for n in names}
+    return run_participant(('development', 0, 0, str(tiny_models['hppn']),
+                            str(tiny_models['vae']), policies, list(paths), 1))
+
+
+def test_a_policys_episodes_do_not_depend_on_the_other_policies(tiny_models, tiny_policies):
+    both = _run(tiny_models, tiny_policies, ['g_only', 'g_plus_h'])
+    alone = _run(tiny_models, tiny_policies, ['g_only'])
+    mine = sorted((e for e in both if e['policy'] == 'g_only'), key=lambda e: e['path'])
+    assert [e['path'] for e in mine] == ['curve1', 'straight']
+    assert mine == sorted(alone, key=lambda e: e['path'])
+    other = sorted((e for e in both if e['policy'] == 'g_plus_h'), key=lambda e: e['path'])
+    # The same person on the same path and trial starts the same under both policies.
+    for a, b in zip(mine, other):
+        assert a['start_relative_pose'] == b['start_relative_pose']
+        assert a['human_xy'][0] == b['human_xy'][0]
+
+
+def test_every_stream_of_a_run_has_its_own_seed():
+    keys = []
+    for population in user_test.POPULATIONS:
+        for run in range(3):
+            keys += run_streams(population, run, participants=8, paths=7, trials=3)
+    vectors = [k.vector() for k in keys]
+    assert all(len(v) == SEED_LENGTH and v[-1] != 0 for v in vectors)
+    assert len(set(vectors)) == len(vectors)
+    states = {np.random.SeedSequence(v).generate_state(4).tobytes() for v in vectors}
+    assert len(states) == len(vectors)
+
+
+def test_the_populations_are_apart():
+    dev = [user_test.test_traits('development', 0, i) for i in range(8)]
+    conf = [user_test.test_traits('confirmation', 0, i) for i in range(8)]
+    later = [user_test.test_traits('confirmation', 1, i) for i in range(8)]
+    assert [t.participant_id for t in dev] == [f'T{i:02d}' for i in range(8)]
+    assert [t.participant_id for t in conf] == [f'C{i:02d}' for i in range(8)]
+    as_values = [lambda ts: {tuple(sorted((k, v) for k, v in t.as_dict().items()
+                                          if k != 'participant_id')) for t in ts}]
+    d, c, c1 = (as_values[0](x) for x in (dev, conf, later))
+    assert not d & c and not c & c1 and len(d) == len(c) == 8
