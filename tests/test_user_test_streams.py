@@ -10,7 +10,7 @@
 
 import numpy as np
 
-from guide_common.streams import SEED_LENGTH, Purpose
+from guide_common.streams import SEED_LENGTH, Population, Purpose, StreamKey, training
 from guide_eval import user_test
 from guide_eval.user_test import guide_episode, run_participant, run_streams, stream
 
@@ -123,16 +123,40 @@ def test_a_policys_episodes_do_not_depend_on_the_other_policies(tiny_models, tin
         assert a['human_xy'][0] == b['human_xy'][0]
 
 
+def _training_keys(seed, participants=13, episodes=140):
+    from guide_sim.participant_node import BEFORE_FIRST_EPISODE
+
+    keys = []
+    for i in range(participants):
+        keys += [StreamKey(Population.TRAINING, seed, i, p) for p in
+                 (Purpose.TRAITS, Purpose.WORLD, Purpose.DEPTH_NOISE, Purpose.GUIDANCE)]
+        keys += [StreamKey(Population.TRAINING, seed, i, Purpose.GAIT, trial=e + 1)
+                 for e in (*range(episodes), BEFORE_FIRST_EPISODE)]
+    return keys
+
+
 def test_every_stream_of_a_run_has_its_own_seed():
     keys = []
-    for population in user_test.POPULATIONS:
-        for run in range(3):
+    for run in range(3):
+        keys += _training_keys(run)
+        for population in user_test.POPULATIONS:
             keys += run_streams(population, run, participants=8, paths=7, trials=3)
     vectors = [k.vector() for k in keys]
     assert all(len(v) == SEED_LENGTH and v[-1] != 0 for v in vectors)
     assert len(set(vectors)) == len(vectors)
     states = {np.random.SeedSequence(v).generate_state(4).tobytes() for v in vectors}
     assert len(states) == len(vectors)
+
+
+def test_the_training_streams_are_the_ones_collection_draws():
+    from guide_collect.random_guidance import session_rng
+    from guide_sim.participant import episode_rng, participant_traits
+
+    assert session_rng(2, 5).random() == training(2, 5, Purpose.GUIDANCE).random()
+    assert episode_rng(2, 5, 0).random() == training(2, 5, Purpose.GAIT, 0).random()
+    # The collisions are gone: world != episode 0, episode 0 of P00 != traits of P01.
+    assert training(0, 0, Purpose.WORLD).random() != episode_rng(0, 0, 0).random()
+    assert participant_traits(0, 1) != participant_traits(0, 0)
 
 
 def test_the_populations_are_apart():

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from guide_common import paper
+from guide_common import paper, streams
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ def participant_id(index: int) -> str:
 
 def session_rng(seed: int, participant_index: int) -> np.random.Generator:
     """Return the generator of one participant's session of random guidance."""
-    return np.random.default_rng([seed, participant_index, 7])
+    return streams.training(seed, participant_index, streams.Purpose.GUIDANCE)
 
 
 STOP_COMMAND = (0.0, 0.0, 1.0)

@@ -20,6 +20,7 @@ from guide_collect.random_guidance import (
     session_ticks,
 )
 from guide_common import paper
+from guide_common.streams import Purpose, training
 
 
 def holds_of(actions):
@@ -94,7 +95,8 @@ def test_episode_lengths_spread_over_15_to_30_s():
 
 
 def test_left_and_right_are_drawn_apart_over_the_whole_range():
-    actions = np.concatenate([episode_actions(session_rng(3, 0)) for _ in range(3)])
+    rng = session_rng(3, 0)
+    actions = np.concatenate([episode_actions(rng) for _ in range(5)])
     assert np.all(actions[:, 0] != actions[:, 1])
     assert actions.min() >= 2.5 and actions.max() <= 5.0
     assert actions.min() < 2.7 and actions.max() > 4.8
@@ -128,7 +130,8 @@ def test_a_session_is_reproducible_from_its_seed():
     a = [episode_actions(session_rng(7, 2)) for _ in range(2)]
     b = [episode_actions(session_rng(7, 2)) for _ in range(2)]
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
-    assert session_rng(7, 2).random() == np.random.default_rng([7, 2, 7]).random()
+    assert session_rng(7, 2).random() == training(7, 2, Purpose.GUIDANCE).random()
+    assert session_rng(7, 2).random() != session_rng(7, 3).random()
 
 
 def test_episodes_follow_the_documented_draws():

@@ -82,3 +82,13 @@ def seed_sequence(key: StreamKey) -> np.random.SeedSequence:
 def generator(key: StreamKey) -> np.random.Generator:
     """Return the stream's generator (PCG64): the same draws on every machine."""
     return np.random.default_rng(seed_sequence(key))
+
+
+def training(seed: int, participant: int, purpose: Purpose, episode: int | None = None):
+    """Return a generator of the training population (the bags' people, P00..).
+
+    seed is the data seed (collect --seed); episode, when the stream is one episode's,
+    from 0 (stored as trial episode + 1, so it never reads as "no trial").
+    """
+    trial = NONE if episode is None else episode + 1
+    return generator(StreamKey(Population.TRAINING, seed, participant, purpose, trial=trial))

@@ -16,11 +16,9 @@ import pathlib
 import sys
 import time
 
-import numpy as np
-
 from guide_collect.random_guidance import GuidanceConfig, session_rng, session_ticks
 from guide_common import bag_layout as layout
-from guide_common import paper
+from guide_common import paper, streams
 from guide_common.bag_writer import SessionWriter
 from guide_common.depth_codec import encode_png
 from guide_common.messages import MessageFactory
@@ -166,10 +164,10 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
     and encoder it records through (SessionModels).
     """
     traits = participant_traits(seed, participant_index)
-    world = World(traits, np.random.default_rng([seed, participant_index, 1]),
+    world = World(traits, streams.training(seed, participant_index, streams.Purpose.WORLD),
                   handle=models.handle)
     actions_rng = session_rng(seed, participant_index)
-    depth_rng = np.random.default_rng([seed, participant_index, 2])
+    depth_rng = streams.training(seed, participant_index, streams.Purpose.DEPTH_NOISE)
     camera = CameraModel()
     factory = MessageFactory()
     event = factory.store.types[layout.TOPICS[layout.EPISODE]]

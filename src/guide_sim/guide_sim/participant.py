@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from guide_collect.random_guidance import participant_id
+from guide_common import streams
 from guide_common.geometry import Pose2D, points_in_frame, wrap_angle
 from guide_drivers.xtion.depth_render import Body, Scene, figure_scene
 
@@ -112,12 +113,13 @@ def draw_traits(rng: np.random.Generator, participant_id: str) -> Traits:
 
 def participant_traits(seed: int, index: int) -> Traits:
     """Return the index-th participant of a seeded population (P00, P01, ...)."""
-    return draw_traits(np.random.default_rng([seed, index]), participant_id(index))
+    return draw_traits(streams.training(seed, index, streams.Purpose.TRAITS),
+                       participant_id(index))
 
 
 def episode_rng(seed: int, participant_index: int, episode_id: int) -> np.random.Generator:
     """Return the noise source of one participant's episode (the same live and offline)."""
-    return np.random.default_rng([seed, participant_index, 1, episode_id])
+    return streams.training(seed, participant_index, streams.Purpose.GAIT, episode_id)
 
 
 def depth_body(traits: Traits) -> Body:
