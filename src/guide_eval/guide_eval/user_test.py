@@ -338,7 +338,7 @@ def latent_agreement(vae_path, population='development', run=0, frames=24,
 def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
                   trials: int = 3, paths=None, population: str = 'development', run: int = 0,
                   jobs: int = 2, show_progress: bool = True) -> dict:
-    """Run the user test; write episodes.json and return the episodes and the run's facts."""
+    """Run the user test; write episodes.json (and its wall time to timing.json); return them."""
     from guide_policy import goal_paths
 
     path_names = list(paths or goal_paths.user_test_paths())
@@ -375,9 +375,11 @@ def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
              'traits': [t.as_dict() for t in people],
              'paths': path_names, 'trials': trials, 'policies': list(policy_paths),
              'population': population, 'run': run, 'pre_roll_steps': PRE_ROLL_STEPS,
-             'seconds': time.perf_counter() - began, 'depth_step': DEPTH_STEP}
+             'depth_step': DEPTH_STEP}
+    seconds = time.perf_counter() - began
     (out / 'episodes.json').write_text(json.dumps({'facts': facts, 'episodes': episodes}))
-    return {'facts': facts, 'episodes': episodes}
+    (out / 'timing.json').write_text(json.dumps({'seconds': seconds, 'episodes': len(episodes)}))
+    return {'facts': facts, 'episodes': episodes, 'seconds': seconds}
 
 
 def _policy_arg(text):
@@ -458,7 +460,7 @@ def main(argv=None):
     from guide_eval.report import write_report
 
     report = write_report(result, a.out, hppn=a.hppn, vae=a.vae, policy_paths=policies)
-    print(f'user_test: {len(result["episodes"])} episodes in {result["facts"]["seconds"]:.0f} '
+    print(f'user_test: {len(result["episodes"])} episodes in {result["seconds"]:.0f} '
           f's; report {report}')
 
 

@@ -35,13 +35,20 @@ def tensors_digest(state_dict) -> str:
     return digest.hexdigest()
 
 
+WALL_CLOCK_KEYS = ('seconds',)
+"""Metrics a trainer returns but a checkpoint does not keep: a wall-clock time would make two
+runs of one command on one machine write different files (their logs print it)."""
+
+
 def save(path, kind: str, model: torch.nn.Module, config: dict, metrics=None, data=None):
+    """Write a checkpoint: the same inputs give the same bytes (no wall-clock metrics)."""
     state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
+    metrics = {k: v for k, v in (metrics or {}).items() if k not in WALL_CLOCK_KEYS}
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     torch.save({'format_version': FORMAT_VERSION, 'kind': kind, 'config': dict(config),
                 'state_dict': state, 'sha256': tensors_digest(state),
-                'metrics': metrics or {}, 'data': data or {}}, path)
+                'metrics': metrics, 'data': data or {}}, path)
 
 
 def read(path) -> dict:
