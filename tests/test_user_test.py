@@ -67,18 +67,30 @@ def test_the_t_test_table_is_recomputed_from_the_episodes(tiny_run):
     out, _, _ = tiny_run
     episodes = json.loads((out / 'episodes.json').read_text())['episodes']
     report = json.loads((out / 'report.json').read_text())
-    assert report['t_tests']
-    for row in report['t_tests']:
-        means = {}
-        for pol in (row['a'], row['b']):
-            by = {}
-            for e in episodes:
-                if e['policy'] == pol:
-                    by.setdefault(e['participant'], []).append(e[row['metric']])
-            means[pol] = [np.mean(by[p]) for p in sorted(by)]
-        assert row['mean_a'] == pytest.approx(np.mean(means[row['a']]))
-        assert row['mean_b'] == pytest.approx(np.mean(means[row['b']]))
-        expected = ttest_rel(means[row['a']], means[row['b']])
+    assert report['pairwise_uncorrected'] and report['findings']
+
+    def means(pol, metric):
+        by = {}
+        for e in episodes:
+            if e['policy'] == pol:
+                by.setdefault(e['participant'], []).append(e[metric])
+        return [np.mean(by[p]) for p in sorted(by)]
+
+    rows = [r for r in report['pairwise_uncorrected'] if r['metric'] != 'slowdown_steps']
+    rows += [r for r in report['findings'] if r['kind'] == 'difference'
+             and r['metric'] != 'slowdown_steps']
+    assert rows
+    for row in rows:
+        a, b = means(row['a'], row['metric']), means(row['b'], row['metric'])
+        assert row['mean_a'] == pytest.approx(np.mean(a))
+        assert row['mean_b'] == pytest.approx(np.mean(b))
+        assert row['mean_diff'] == pytest.approx(np.mean(np.subtract(a, b)))
+        expected = ttest_rel(a, b, alternative=row.get('alternative', 'two-sided'))
         if np.isfinite(row['t']):
             assert row['t'] == pytest.approx(float(expected.statistic))
-            assert row['p'] == pytest.approx(float(expected.pvalue))
+            assert row['p_t'] == pytest.approx(float(expected.pvalue))
+    ids = [f['id'] for f in report['findings']]
+    assert 'frechet_g_only_same_as_g_plus_h' in ids and 'frechet_g_only_below_baseline' \
+        not in ids, 'the tiny run has no baseline'
+    for f in report['findings']:
+        assert {'id', 'holds', 'mean_diff', 'ci', 'metric', 'a', 'b', 'kind'} <= set(f)

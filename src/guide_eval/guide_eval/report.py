@@ -1,83 +1,350 @@
-"""The user test's report: the paper's tables and figures, from the per-episode records.
+"""The user test's report: the paper's findings, tables and figures, from the episode records.
 
-Everything here is computed from episodes.json, so a test can recompute any number of
-the report from it. Paired t-tests (scipy.stats.ttest_rel) run over participants: each
-participant's mean of a metric under one policy against the same participant's mean
-under another, as the paper's. The sim-to-real table runs each policy on the HPPN
-simulator from the same starts (the first response and the person's start pose of each
-user-test episode) along the same paths, beside what the participant model did.
+Everything here is computed from episodes.json, so a test can recompute any number of the
+report from it. The statistics are fixed before the results (guide_eval.statistics and
+/work/shared/design/experiment.md): the unit is the participant (their mean of a metric
+under one policy, paired with their mean under another, df = n - 1); the paper's findings
+are one family, FAMILY, defined below as data with stable ids, each tested one-sided in
+the paper's direction (paired t-test, Wilcoxon signed-rank beside it) or, where the paper
+says "the same", by two one-sided tests against a margin stated here (FRECHET_MARGIN_M,
+SPARC_MARGIN, TIME_MARGIN_SHARE); Holm's correction runs over the family and a finding
+holds when its Holm-adjusted t-test p is below ALPHA (and the difference has the paper's
+sign). Every pair of policies on every metric is tabulated too, uncorrected, as a
+secondary table. The sim-to-real table runs each policy on the HPPN simulator from the
+same starts (the first response and the person's start pose of each user-test episode)
+along the same paths, beside what the participant model did.
+
+report.md carries no wall-clock time or anything else of the machine: the same episodes
+give the same text anywhere (the run's seconds stay in report.json's facts).
 """
 
+from dataclasses import dataclass
 from itertools import combinations
 import json
+import math
 import pathlib
 
 import numpy as np
 
 from guide_common import paper
+from guide_eval import statistics
 
 METRICS = (('time_s', 'completion time (s)'), ('frechet_m', 'Fréchet distance (m)'),
            ('sparc', 'SPARC'))
-ALPHA = 0.05
+SLOWDOWN = ('slowdown_steps', 'steps slowing before the stop')
+ALPHA = statistics.ALPHA
+FRECHET_MARGIN_M = 0.05
+"""Equivalence margin of a Fréchet distance difference, m (stated before any run)."""
+SPARC_MARGIN = 0.1
+"""Equivalence margin of a SPARC difference (SPARC of these 4 m walks lies near -2.4)."""
+TIME_MARGIN_SHARE = 0.10
+"""Equivalence margin of a completion-time difference: this share of the baseline's mean."""
 SLOWDOWN_SHARE = 0.9
-"""The robot has started to slow once its speed stays below this share of its cruise."""
+"""The robot is slowing while its smoothed speed stays below this share of its cruise."""
+SMOOTH_STEPS = 3
+"""Width of the centred moving mean the robot's speed is smoothed with, steps."""
 LAST_STEPS = 20
+"""Steps before the stop that Fig. 11c shows."""
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One of the paper's findings as a test: metric of policy a against policy b.
+
+    kind 'difference': one-sided paired tests of mean(a - b) in `alternative`'s direction
+    ('less' or 'greater'). kind 'equivalence': TOST of a - b against +-margin, the margin
+    absolute (`margin`) or a share of b's mean (`margin_share`).
+    """
+
+    id: str
+    finding: str
+    kind: str
+    metric: str
+    a: str
+    b: str
+    paper: str
+    alternative: str = 'two-sided'
+    margin: float | None = None
+    margin_share: float | None = None
+
+
+FAMILY = (
+    Finding('frechet_g_only_below_baseline', "G Only's path error below the baseline's",
+            'difference', 'frechet_m', 'g_only', 'baseline', 't = 9.931, p < 0.001', 'less'),
+    Finding('frechet_g_plus_h_below_baseline', "G + H's path error below the baseline's",
+            'difference', 'frechet_m', 'g_plus_h', 'baseline', 't = 8.478, p < 0.001', 'less'),
+    Finding('frechet_g_only_same_as_g_plus_h',
+            f'G Only and G + H path errors the same (within ±{FRECHET_MARGIN_M} m)',
+            'equivalence', 'frechet_m', 'g_only', 'g_plus_h', 'not different, p = 0.216',
+            margin=FRECHET_MARGIN_M),
+    Finding('sparc_g_plus_h_above_g_only', 'G + H smoother than G Only (SPARC closer to 0)',
+            'difference', 'sparc', 'g_plus_h', 'g_only', 't = 8.236, p < 0.001', 'greater'),
+    Finding('sparc_g_plus_h_above_baseline', 'G + H smoother than the baseline (SPARC closer '
+            'to 0)', 'difference', 'sparc', 'g_plus_h', 'baseline', 't = 12.975', 'greater'),
+    Finding('sparc_g_only_same_as_baseline',
+            f'G Only and the baseline equally smooth (SPARC within ±{SPARC_MARGIN})',
+            'equivalence', 'sparc', 'g_only', 'baseline', 'not different, p = 0.066',
+            margin=SPARC_MARGIN),
+    Finding('time_g_only_same_as_baseline', f"G Only's completion time the baseline's (within "
+            f'±{TIME_MARGIN_SHARE:.0%} of its mean)', 'equivalence', 'time_s', 'g_only',
+            'baseline', 'similar completion times', margin_share=TIME_MARGIN_SHARE),
+    Finding('time_g_plus_h_same_as_baseline', f"G + H's completion time the baseline's (within "
+            f'±{TIME_MARGIN_SHARE:.0%} of its mean)', 'equivalence', 'time_s', 'g_plus_h',
+            'baseline', 'similar completion times', margin_share=TIME_MARGIN_SHARE),
+    Finding('slowdown_g_plus_h_earlier', 'G + H starts slowing earlier before the stop than '
+            'G Only', 'difference', 'slowdown_steps', 'g_plus_h', 'g_only',
+            '12-14 steps against 8-10', 'greater'),
+    Finding('slowdown_g_plus_h_earlier_than_baseline', 'G + H starts slowing earlier before '
+            'the stop than the baseline', 'difference', 'slowdown_steps', 'g_plus_h',
+            'baseline', '12-14 steps against 8-10', 'greater'),
+)
+"""The paper's findings, one family under Holm's correction; ids are stable."""
+
+
+def slowdown_steps(robot_speed, share=SLOWDOWN_SHARE, smooth=SMOOTH_STEPS):
+    """How many steps before the stop the robot has been slowing: the paper's slow-down.
+
+    robot_speed: the robot's speed per 250 ms step up to the stop (its last value is the
+    last step the robot moved). Cruise: the median speed of the episode's middle half.
+    The speed is smoothed by a centred moving mean over `smooth` steps (the window shrinks
+    at the ends), so one noisy step neither starts nor ends a slow-down. The measure is
+    the length of the final run of steps whose smoothed speed stays below share x cruise:
+    0 for a robot that stops from cruise, 6 for one that slows over its last 6 steps.
+    NaN for fewer than 4 steps.
+    """
+    v = np.asarray(robot_speed, dtype=np.float64)
+    if len(v) < 4:
+        return math.nan
+    cruise = np.median(v[len(v) // 4:3 * len(v) // 4])
+    half = smooth // 2
+    kernel = np.ones(smooth)
+    counts = np.convolve(np.ones(len(v)), kernel)[half:half + len(v)]
+    smoothed = np.convolve(v, kernel)[half:half + len(v)] / counts
+    above = np.flatnonzero(smoothed >= share * cruise)
+    return float(len(v) - 1 - above[-1]) if len(above) else float(len(v))
+
+
+def metric_value(episode, metric):
+    """Return the episode's value of a metric (slowdown_steps: only if the policy stopped)."""
+    if metric == SLOWDOWN[0]:
+        return slowdown_steps(episode['robot_speed_mps']) if episode['stopped'] else math.nan
+    return float(episode[metric])
 
 
 def participant_means(episodes, policy, metric):
-    """Return {participant: mean of metric over their episodes under policy}."""
+    """Return {participant: mean of metric over their episodes under policy} (NaNs left out)."""
     by = {}
     for e in episodes:
         if e['policy'] == policy:
-            by.setdefault(e['participant'], []).append(e[metric])
+            value = metric_value(e, metric)
+            if math.isfinite(value):
+                by.setdefault(e['participant'], []).append(value)
     return {p: float(np.mean(v)) for p, v in sorted(by.items())}
 
 
-def t_tests(episodes, policies):
-    """Paired t-tests over participants for every pair of policies on each metric."""
-    from scipy.stats import ttest_rel
+def paired_means(episodes, a, b, metric):
+    """Return (participants, a's means, b's means) over the participants both policies have."""
+    ma, mb = participant_means(episodes, a, metric), participant_means(episodes, b, metric)
+    common = sorted(set(ma) & set(mb))
+    return common, np.array([ma[p] for p in common]), np.array([mb[p] for p in common])
 
+
+def _difference(x, y, alternative):
+    r = statistics.paired(x, y, alternative)
+    return {'n': r.n, 'mean_a': r.mean_x, 'mean_b': r.mean_y, 'mean_diff': r.mean_diff,
+            'ci': [r.ci_low, r.ci_high], 'd_z': r.d_z, 't': r.t, 'p_t': r.p_t, 'w': r.w,
+            'p_w': r.p_w, 'alternative': alternative}
+
+
+def _equivalence(x, y, margin):
+    row = _difference(x, y, 'two-sided')
+    row['p_difference'] = row['p_t']
+    if not (margin is not None and math.isfinite(margin) and margin > 0):
+        return row | {'margin': margin, 'ci90': [math.nan, math.nan], 't': math.nan,
+                      'p_t': math.nan, 'w': math.nan, 'p_w': math.nan}
+    e = statistics.tost(x, y, margin)
+    w, p_w = statistics.wilcoxon_tost(x, y, margin)
+    t = e.t_lower if e.p_lower >= e.p_upper else e.t_upper
+    return row | {'margin': margin, 'ci90': [e.ci90_low, e.ci90_high], 't': t, 'p_t': e.p,
+                  'w': w, 'p_w': p_w, 'alternative': 'equivalence'}
+
+
+def evaluate(spec, episodes):
+    """One finding's numbers before the correction (holds and p_holm come with the family)."""
+    common, x, y = paired_means(episodes, spec.a, spec.b, spec.metric)
+    row = {'id': spec.id, 'finding': spec.finding, 'kind': spec.kind, 'metric': spec.metric,
+           'a': spec.a, 'b': spec.b, 'paper': spec.paper, 'participants': common}
+    if spec.kind == 'difference':
+        return row | _difference(x, y, spec.alternative)
+    margin = spec.margin
+    if spec.margin_share is not None:
+        margin = spec.margin_share * float(np.mean(y)) if len(y) else math.nan
+    return row | _equivalence(x, y, margin) | ({'margin_share': spec.margin_share}
+                                               if spec.margin_share is not None else {})
+
+
+def _holds(row):
+    if not row['p_holm'] < ALPHA:
+        return False
+    if row['kind'] == 'equivalence':
+        return True
+    return bool(row['mean_diff'] < 0 if row['alternative'] == 'less' else row['mean_diff'] > 0)
+
+
+def evaluate_family(episodes, policies, family=FAMILY):
+    """Every finding whose two policies the run has, Holm-corrected together."""
+    rows = [evaluate(spec, episodes) for spec in family
+            if spec.a in policies and spec.b in policies]
+    for row, p_holm in zip(rows, statistics.holm([r['p_t'] for r in rows])):
+        row['p_holm'] = p_holm
+        row['holds'] = _holds(row)
+    return rows
+
+
+def pairwise(episodes, policies):
+    """Every pair of policies on every metric, two-sided, NOT corrected (secondary)."""
     rows = []
-    for metric, _ in METRICS:
+    for metric in [m for m, _ in METRICS] + [SLOWDOWN[0]]:
         for a, b in combinations(policies, 2):
-            ma, mb = participant_means(episodes, a, metric), participant_means(episodes, b,
-                                                                               metric)
-            common = sorted(set(ma) & set(mb))
-            x, y = np.array([ma[p] for p in common]), np.array([mb[p] for p in common])
-            if len(common) >= 2 and np.any(x != y):
-                res = ttest_rel(x, y)
-                t, pval = float(res.statistic), float(res.pvalue)
-            else:
-                t, pval = float('nan'), float('nan')
-            rows.append({'metric': metric, 'a': a, 'b': b, 'n': len(common),
-                         'mean_a': float(x.mean()) if len(x) else float('nan'),
-                         'mean_b': float(y.mean()) if len(y) else float('nan'),
-                         't': t, 'p': pval})
+            _, x, y = paired_means(episodes, a, b, metric)
+            rows.append({'metric': metric, 'a': a, 'b': b} | _difference(x, y, 'two-sided'))
     return rows
 
 
 def summary(episodes, policies):
+    """Per policy: episodes, stopped share, mean and sd over episodes of each metric."""
     out = {}
     for pol in policies:
         eps = [e for e in episodes if e['policy'] == pol]
+        slow = [v for v in (metric_value(e, SLOWDOWN[0]) for e in eps) if math.isfinite(v)]
         out[pol] = {'episodes': len(eps),
                     'stopped_share': float(np.mean([e['stopped'] for e in eps])),
                     **{m: {'mean': float(np.mean([e[m] for e in eps])),
-                           'std': float(np.std([e[m] for e in eps]))} for m, _ in METRICS}}
+                           'std': float(np.std([e[m] for e in eps]))} for m, _ in METRICS},
+                    SLOWDOWN[0]: {'mean': float(np.mean(slow)) if slow else math.nan,
+                                  'std': float(np.std(slow)) if slow else math.nan}}
     return out
 
 
-def slowdown_steps(robot_speed):
-    """Count the steps before the stop since the robot's speed last fell below 90 % of cruise.
+def path_order(paths):
+    """Order path names so that each one stands beside its mirror (NAME, NAME_mirror)."""
+    paths = list(paths)
+    out = []
+    for p in paths:
+        if p.endswith('_mirror') and p[:-len('_mirror')] in paths:
+            continue
+        out.append(p)
+        if p + '_mirror' in paths:
+            out.append(p + '_mirror')
+    return out
 
-    Cruise: the median speed of the episode's middle half.
+
+def per_path(episodes, policies, paths):
+    """{policy: {path: episodes, mean Fréchet, SPARC, time, stopped share}}, mirrors adjacent."""
+    table = {}
+    for pol in policies:
+        table[pol] = {}
+        for path in path_order(paths):
+            eps = [e for e in episodes if e['policy'] == pol and e['path'] == path]
+            if not eps:
+                continue
+            table[pol][path] = {'episodes': len(eps),
+                                **{m: float(np.mean([e[m] for e in eps])) for m, _ in METRICS},
+                                'stopped_share': float(np.mean([e['stopped'] for e in eps]))}
+    return table
+
+
+def signed_lateral(points_xy, line_xy):
+    """Signed distance of each point from a polyline, m (+ left of its direction of travel).
+
+    The nearest point of the polyline, its first and last segments extended as lines, so a
+    point past either end is measured across the path, not to the end point.
     """
-    v = np.asarray(robot_speed)
-    if len(v) < 4:
-        return float('nan')
-    cruise = np.median(v[len(v) // 4:3 * len(v) // 4])
-    above = np.flatnonzero(v >= SLOWDOWN_SHARE * cruise)
-    return float(len(v) - 1 - above[-1]) if len(above) else float(len(v))
+    p = np.asarray(points_xy, dtype=np.float64)[:, None, :]
+    line = np.asarray(line_xy, dtype=np.float64)
+    q0, seg = line[:-1][None], np.diff(line, axis=0)[None]
+    length2 = np.sum(seg ** 2, axis=-1)
+    t = np.sum((p - q0) * seg, axis=-1) / np.where(length2 > 0, length2, 1.0)
+    lo, hi = np.zeros(seg.shape[1]), np.ones(seg.shape[1])
+    lo[0], hi[-1] = -np.inf, np.inf
+    rel = p - (q0 + np.clip(t, lo, hi)[..., None] * seg)
+    dist = np.hypot(rel[..., 0], rel[..., 1])
+    k = np.argmin(dist, axis=1)
+    rows = np.arange(len(k))
+    cross = seg[0, k, 0] * rel[rows, k, 1] - seg[0, k, 1] * rel[rows, k, 0]
+    return np.sign(cross) * dist[rows, k]
+
+
+def person_offset_from_robot(human_xy, robot_xy, min_step_m=0.01):
+    """Return the person's mean lateral position in the robot's frame, m (+ left of it).
+
+    The robot's heading over each step is the direction it moved (steps under min_step_m
+    are left out); the person's position at the step's start is measured across it.
+    """
+    h, r = np.asarray(human_xy, dtype=np.float64), np.asarray(robot_xy, dtype=np.float64)
+    step = np.diff(r, axis=0)
+    norm = np.hypot(step[:, 0], step[:, 1])
+    moved = norm > min_step_m
+    if not np.any(moved):
+        return math.nan
+    u = step[moved] / norm[moved, None]
+    rel = h[:-1][moved] - r[:-1][moved]
+    return float(np.mean(u[:, 0] * rel[:, 1] - u[:, 1] * rel[:, 0]))
+
+
+LATERAL_BIAS = ("the person's measured mean lateral offset from the robot (+ left of the "
+                "robot, in the robot's heading frame), over all their episodes")
+LATERAL_DEVIATION = ("the robot's mean signed lateral deviation from the goal path (+ left "
+                     "of the goal), over the participant's episodes under the policy")
+
+
+def lateral_bias(episodes):
+    """{participant: mean over all their episodes of person_offset_from_robot}."""
+    by = {}
+    for e in episodes:
+        value = person_offset_from_robot(e['human_xy'], e['robot_xy'])
+        if math.isfinite(value):
+            by.setdefault(e['participant'], []).append(value)
+    return {p: float(np.mean(v)) for p, v in sorted(by.items())}
+
+
+def lateral_strategy(episodes, policies):
+    """Per policy: the robot's lateral deviation against each participant's lateral bias.
+
+    Per participant x = lateral_bias, y = the robot's mean signed_lateral from the goal
+    (Fig. 11a/b); the least-squares line y = slope x + intercept, Pearson's r and p. A guide
+    that cancels the bias leads on the person's other side: a negative slope.
+    """
+    bias = lateral_bias(episodes)
+    out = {}
+    for pol in policies:
+        by = {}
+        for e in episodes:
+            if e['policy'] == pol and e['participant'] in bias:
+                dev = signed_lateral(e['robot_xy'], e['goal_xy'])
+                by.setdefault(e['participant'], []).append(float(np.mean(dev)))
+        people = sorted(by)
+        x = np.array([bias[p] for p in people])
+        y = np.array([np.mean(by[p]) for p in people])
+        r, p_value = statistics.pearson(x, y)
+        slope = intercept = math.nan
+        if len(x) >= 2 and x.std() > 0:
+            slope, intercept = (float(c) for c in np.polyfit(x, y, 1))
+        out[pol] = {'n': len(people), 'r': r, 'p': p_value, 'slope': slope,
+                    'intercept': intercept, 'participants': people, 'bias_m': x.tolist(),
+                    'deviation_m': y.tolist()}
+    return out
+
+
+def _bias_against_traits(episodes, traits):
+    bias = lateral_bias(episodes)
+    trait = {t['participant_id']: t['lateral_offset_m'] for t in traits or []
+             if 'participant_id' in t and 'lateral_offset_m' in t}
+    people = sorted(set(bias) & set(trait))
+    r, p = statistics.pearson([bias[q] for q in people], [trait[q] for q in people])
+    return {'measure': LATERAL_BIAS, 'deviation': LATERAL_DEVIATION, 'bias_m': bias,
+            'trait_lateral_offset_m': {q: trait[q] for q in people},
+            'r_with_trait': r, 'p_with_trait': p}
 
 
 def sim_to_real(episodes, policies, hppn, policy_paths):
@@ -92,7 +359,7 @@ def sim_to_real(episodes, policies, hppn, policy_paths):
     model = NumpyHppn(hppn_ckpt)
     goals = goal_paths.user_test_paths()
     table = {}
-    for pol in policies:
+    for pol in [p for p in policies if p in policy_paths]:
         eps = [e for e in episodes if e['policy'] == pol]
         bank = StartBank(np.array([e['start_response'] for e in eps]),
                          np.array([e['start_relative_pose'] for e in eps]),
@@ -111,114 +378,195 @@ def sim_to_real(episodes, policies, hppn, policy_paths):
     return table
 
 
-def findings(tests, summ, slow, policies):
-    """Check the paper's findings as measured here: holds or not, with the numbers."""
-    def row(metric, a, b):
-        for r in tests:
-            if r['metric'] == metric and {r['a'], r['b']} == {a, b}:
-                return r if r['a'] == a else {**r, 'a': a, 'b': b, 'mean_a': r['mean_b'],
-                                              'mean_b': r['mean_a'], 't': -r['t']}
-        return None
-
-    out = []
-    if not {'baseline', 'g_only', 'g_plus_h'} <= set(policies):
-        return out
-    for trained in ('g_only', 'g_plus_h'):
-        r = row('frechet_m', trained, 'baseline')
-        out.append({'finding': f"{trained} path error below the baseline's",
-                    'holds': bool(r['mean_a'] < r['mean_b'] and r['p'] < ALPHA), **r})
-    r = row('frechet_m', 'g_only', 'g_plus_h')
-    out.append({'finding': 'G Only and G + H path errors not different',
-                'holds': bool(not r['p'] < ALPHA), **r})
-    for other in ('g_only', 'baseline'):
-        r = row('sparc', 'g_plus_h', other)
-        out.append({'finding': f'G + H smoother (SPARC closer to 0) than {other}',
-                    'holds': bool(r['mean_a'] > r['mean_b'] and r['p'] < ALPHA), **r})
-    times = [summ[p]['time_s']['mean'] for p in ('baseline', 'g_only', 'g_plus_h')]
-    spread = (max(times) - min(times)) / np.mean(times)
-    out.append({'finding': 'completion times similar (within 20 % of their mean)',
-                'holds': bool(spread <= 0.2), 'relative_spread': float(spread),
-                'means_s': dict(zip(('baseline', 'g_only', 'g_plus_h'), times))})
-    out.append({'finding': 'G + H starts slowing earlier before stopping than the others',
-                'holds': bool(slow['g_plus_h'] > max(slow['g_only'], slow['baseline'])),
-                'slowdown_steps': slow})
-    return out
+def run_policies(result):
+    """Return the run's policies in facts['policies'] order (colours key on this index)."""
+    facts, episodes = result['facts'], result['episodes']
+    named = list(facts.get('policies') or [])
+    return named + sorted({e['policy'] for e in episodes} - set(named))
 
 
-def write_report(result, out_dir, hppn=None, vae=None, policy_paths=None):
-    """Write report.md, report.json and the figures into out_dir; return the report's path."""
-    out = pathlib.Path(out_dir)
+def build_report(result, hppn=None, vae=None, policy_paths=None):
+    """Return the report's dict (no figures) from the user test's result."""
     episodes, facts = result['episodes'], result['facts']
-    policies = [p for p in ('baseline', 'g_only', 'g_plus_h') if p in facts['policies']] + \
-        [p for p in facts['policies'] if p not in ('baseline', 'g_only', 'g_plus_h')]
+    policies = run_policies(result)
+    paths = facts.get('paths') or sorted({e['path'] for e in episodes})
     summ = summary(episodes, policies)
-    tests = t_tests(episodes, policies)
-    slow = {p: float(np.nanmean([slowdown_steps(e['robot_speed_mps']) for e in episodes
-                                 if e['policy'] == p and e['stopped']] or [np.nan]))
-            for p in policies}
-    report = {'facts': facts, 'summary': summ, 't_tests': tests, 'slowdown_steps': slow,
-              'findings': findings(tests, summ, slow, policies)}
+    report = {'facts': facts, 'policies': policies, 'summary': summ,
+              'findings': evaluate_family(episodes, policies),
+              'pairwise_uncorrected': pairwise(episodes, policies),
+              'per_path': per_path(episodes, policies, paths),
+              'slowdown_steps': {p: summ[p][SLOWDOWN[0]]['mean'] for p in policies},
+              'lateral_bias': _bias_against_traits(episodes, facts.get('traits')),
+              'lateral_strategy': lateral_strategy(episodes, policies)}
     if hppn is not None and policy_paths:
         report['sim_to_real'] = sim_to_real(episodes, policies, hppn, policy_paths)
     if vae is not None:
         from guide_eval.user_test import latent_agreement
 
         report['depth_resolution'] = latent_agreement(vae)
-    figures = _figures(out, episodes, policies, policy_paths or {})
-    report['figures'] = figures
+    return report
+
+
+def write_report(result, out_dir, hppn=None, vae=None, policy_paths=None):
+    """Write report.md, report.json and the figures into out_dir; return the report's path."""
+    from guide_eval.figures import write_figures
+
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    report = build_report(result, hppn, vae, policy_paths)
+    report['figures'] = write_figures(out, result['episodes'], report['policies'], report,
+                                      policy_paths or {})
     (out / 'report.json').write_text(json.dumps(report, indent=1))
     (out / 'report.md').write_text(markdown(report))
     return out / 'report.md'
 
 
-def markdown(report):
+def _num(value, digits=3):
+    return 'n/a' if value is None or not math.isfinite(value) else f'{value:.{digits}f}'
+
+
+def _p(value):
+    if value is None or not math.isfinite(value):
+        return 'n/a'
+    return '< 0.001' if value < 0.001 else f'{value:.3f}'
+
+
+def _p_is(value):
+    """'p < 0.001' or 'p = 0.123' (or 'p n/a') for a sentence."""
+    text = _p(value)
+    return f'p {text}' if text.startswith('<') else f'p = {text}'
+
+
+def _header(report):
     f = report['facts']
+    n = sum(s['episodes'] for s in report['summary'].values())
     lines = ['# User test on simulated participants', '',
              f'{len(f["participants"])} held-out participants ({", ".join(f["participants"])}; '
              f'drawn from their own seed stream, in no training data), {len(f["paths"])} goal '
-             f'paths, {f["trials"]} trials per policy and path, seeded random order; '
-             f'{sum(s["episodes"] for s in report["summary"].values())} episodes in '
-             f'{f["seconds"]:.0f} s. Depth rendered at {_pixels(f["depth_step"])}.', '',
+             f'paths, {f["trials"]} trials per policy and path, seeded random order; {n} '
+             f'episodes. Depth rendered at {_pixels(f["depth_step"])}.', '',
              '## Per policy (mean ± sd over episodes)', '',
              '| policy | episodes | stopped by the policy | ' +
-             ' | '.join(name for _, name in METRICS) + ' |', '| --- |' + ' --- |' * 5]
+             ' | '.join(name for _, name in (*METRICS, SLOWDOWN)) + ' |', '| --- |' + ' --- |' * 6]
     for pol, s in report['summary'].items():
         lines.append(f'| {pol} | {s["episodes"]} | {s["stopped_share"]:.0%} | ' + ' | '.join(
-            f'{s[m]["mean"]:.3f} ± {s[m]["std"]:.3f}' for m, _ in METRICS) + ' |')
-    lines += ['', '## Paired t-tests over participants', '',
-              '| metric | a | b | mean a | mean b | t | p |', '| --- |' + ' --- |' * 6]
-    for r in report['t_tests']:
-        lines.append(f'| {r["metric"]} | {r["a"]} | {r["b"]} | {r["mean_a"]:.3f} | '
-                     f'{r["mean_b"]:.3f} | {r["t"]:.3f} | {r["p"]:.4f} |')
+            f'{_num(s[m]["mean"])} ± {_num(s[m]["std"])}' for m, _ in (*METRICS, SLOWDOWN))
+            + ' |')
+    return lines
+
+
+def _findings_section(report):
+    lines = ['', "## The paper's findings (one family, Holm-corrected)", '',
+             'Effect first: the mean over participants of the paired difference a − b and its '
+             "95 % t-interval, d_z; then the tests in the paper's direction (equivalence: two "
+             'one-sided tests against the margin), the Wilcoxon signed-rank test beside the '
+             "t-test, and the t-test's p after Holm's correction over the family. "
+             f'Slow-down: {SLOWDOWN[1]} (report.slowdown_steps).', '',
+             '| id | a − b | 95 % CI | d_z | n | margin | t | p (t) | W | p (W) | p Holm | '
+             'holds | paper |', '| --- |' + ' --- |' * 12]
+    for r in report['findings']:
+        margin = f'±{_num(r["margin"])}' if r['kind'] == 'equivalence' else ''
+        lines.append(f'| {r["id"]} | {_num(r["mean_diff"])} | [{_num(r["ci"][0])}, '
+                     f'{_num(r["ci"][1])}] | {_num(r["d_z"], 2)} | {r["n"]} | {margin} | '
+                     f'{_num(r["t"], 2)} | {_p(r["p_t"])} | {_num(r["w"], 1)} | '
+                     f'{_p(r["p_w"])} | {_p(r["p_holm"])} | {"yes" if r["holds"] else "no"} | '
+                     f'{r["paper"]} |')
+    lines.append('')
+    for r in report['findings']:
+        line = (f'- {r["id"]}: {"holds" if r["holds"] else "does not hold"}: {r["finding"]} '
+                f'({r["metric"]}: {r["a"]} {_num(r["mean_a"])} vs {r["b"]} {_num(r["mean_b"])}')
+        if r['kind'] == 'equivalence':
+            line += (f'; 90 % CI [{_num(r["ci90"][0])}, {_num(r["ci90"][1])}] against '
+                     f'±{_num(r["margin"])}; the paired t-test for a difference: '
+                     f'{_p_is(r["p_difference"])}, uncorrected')
+        lines.append(line + ')')
+    return lines
+
+
+def _pairwise_section(report):
+    lines = ['', '## Paired t-tests over participants, all pairs (two-sided, uncorrected; '
+             'secondary)', '', '| metric | a | b | n | a − b | 95 % CI | d_z | t | p (t) | '
+             'p (W) |', '| --- |' + ' --- |' * 9]
+    for r in report['pairwise_uncorrected']:
+        lines.append(f'| {r["metric"]} | {r["a"]} | {r["b"]} | {r["n"]} | '
+                     f'{_num(r["mean_diff"])} | [{_num(r["ci"][0])}, {_num(r["ci"][1])}] | '
+                     f'{_num(r["d_z"], 2)} | {_num(r["t"], 2)} | {_p(r["p_t"])} | '
+                     f'{_p(r["p_w"])} |')
+    return lines
+
+
+def _per_path_section(report):
+    table, policies = report['per_path'], report['policies']
+    paths = path_order(report['facts'].get('paths') or [])
+    paths = [p for p in paths if any(p in table[pol] for pol in policies)]
+    lines = ['', '## Per path (mean over episodes; each path beside its mirror)']
+    for key, name, fmt in (('frechet_m', 'Fréchet distance (m)', _num),
+                           ('sparc', 'SPARC', _num), ('time_s', 'completion time (s)',
+                                                      lambda v: _num(v, 2)),
+                           ('stopped_share', 'stopped by the policy',
+                            lambda v: f'{v:.0%}')):
+        lines += ['', f'{name}:', '', '| path | ' + ' | '.join(policies) + ' |',
+                  '| --- |' + ' --- |' * len(policies)]
+        for path in paths:
+            cells = [fmt(table[pol][path][key]) if path in table[pol] else '' for pol in policies]
+            lines.append(f'| {path} | ' + ' | '.join(cells) + ' |')
+    return lines
+
+
+def _lateral_section(report):
+    bias = report['lateral_bias']
+    lines = ['', '## Lateral strategy (Fig. 11a/b)', '',
+             f'x: {bias["measure"]}; y: {bias["deviation"]}. Least-squares line and Pearson r '
+             'over participants. Slope 0: the robot ignores the bias; slope -1: it runs on the '
+             "person's other side by as much as they are off, so they walk on the goal. The "
+             "measured bias against the participants' lateral_offset_m trait: r = "
+             f'{_num(bias["r_with_trait"], 2)}, {_p_is(bias["p_with_trait"])}.', '',
+             '| policy | n | slope | intercept (m) | r | p |', '| --- |' + ' --- |' * 5]
+    for pol, s in report['lateral_strategy'].items():
+        lines.append(f'| {pol} | {s["n"]} | {_num(s["slope"])} | {_num(s["intercept"])} | '
+                     f'{_num(s["r"], 2)} | {_p(s["p"])} |')
+    return lines
+
+
+def _sim_to_real_section(report):
+    lines = ['', '## Sim-to-real: the same starts and paths on the HPPN simulator and on '
+             'the participant model', '',
+             '| policy | Fréchet HPPN (m) | Fréchet participants (m) | time HPPN (s) | '
+             'time participants (s) | SPARC HPPN | SPARC participants | stopped HPPN | '
+             'stopped participants |', '| --- |' + ' --- |' * 8]
+    for pol, r in report['sim_to_real'].items():
+        h, q = r['hppn'], r['participants']
+        lines.append(f'| {pol} | {h["frechet_m"]:.3f} | {q["frechet_m"]:.3f} | '
+                     f'{h["time_s"]:.2f} | {q["time_s"]:.2f} | {h["sparc"]:.3f} | '
+                     f'{q["sparc"]:.3f} | {h["stopped_share"]:.0%} | '
+                     f'{q["stopped_share"]:.0%} |')
+    return lines
+
+
+def _depth_section(report):
+    d = report['depth_resolution']
+    steps = d['steps']
+    coarser = '; '.join(f'{_pixels(int(k))}: {v["relative_difference"]:.1%}'
+                        for k, v in steps.items() if k != '1')
+    return ['', f'Depth resolution, on {d["frames"]} scenes: how far the latents of a '
+            "coarser rendering are from those of a full one, as a share of the latents' "
+            f'spread across scenes: {coarser}; a second full rendering with fresh sensor '
+            f'noise: {steps["1"]["relative_difference"]:.1%}. The user test renders '
+            f'{_pixels(d["step_used"])}.']
+
+
+def markdown(report):
+    """report.md's text: nothing in it depends on the machine or the wall clock."""
+    lines = _header(report)
     if report.get('findings'):
-        lines += ['', "## The paper's findings, as measured here", '']
-        for fnd in report['findings']:
-            lines.append(f'- {"holds" if fnd["holds"] else "does not hold"}: {fnd["finding"]}'
-                         + _finding_numbers(fnd))
+        lines += _findings_section(report)
+    lines += _per_path_section(report) + _lateral_section(report) + _pairwise_section(report)
     if 'sim_to_real' in report:
-        lines += ['', '## Sim-to-real: the same starts and paths on the HPPN simulator and on '
-                  'the participant model', '',
-                  '| policy | Fréchet HPPN (m) | Fréchet participants (m) | time HPPN (s) | '
-                  'time participants (s) | SPARC HPPN | SPARC participants | stopped HPPN | '
-                  'stopped participants |', '| --- |' + ' --- |' * 8]
-        for pol, r in report['sim_to_real'].items():
-            h, q = r['hppn'], r['participants']
-            lines.append(f'| {pol} | {h["frechet_m"]:.3f} | {q["frechet_m"]:.3f} | '
-                         f'{h["time_s"]:.2f} | {q["time_s"]:.2f} | {h["sparc"]:.3f} | '
-                         f'{q["sparc"]:.3f} | {h["stopped_share"]:.0%} | '
-                         f'{q["stopped_share"]:.0%} |')
+        lines += _sim_to_real_section(report)
     if 'depth_resolution' in report:
-        d = report['depth_resolution']
-        steps = d['steps']
-        coarser = '; '.join(f'{_pixels(int(k))}: {v["relative_difference"]:.1%}'
-                            for k, v in steps.items() if k != '1')
-        lines += ['', f'Depth resolution, on {d["frames"]} scenes: how far the latents of a '
-                  "coarser rendering are from those of a full one, as a share of the latents' "
-                  f'spread across scenes: {coarser}; a second full rendering with fresh sensor '
-                  f'noise: {steps["1"]["relative_difference"]:.1%}. The user test renders '
-                  f'{_pixels(d["step_used"])}.']
+        lines += _depth_section(report)
     lines += ['', '## Figures', ''] + [f'![{name}]({path})'
-                                       for name, path in report['figures'].items()]
+                                       for name, path in report.get('figures', {}).items()]
     return '\n'.join(lines) + '\n'
 
 
@@ -228,100 +576,3 @@ def _pixels(step):
     if step == 1:
         return f'every pixel ({size})'
     return f'every {step}{"nd" if step == 2 else "th"} pixel ({size})'
-
-
-def _finding_numbers(fnd):
-    if 't' in fnd:
-        return (f' ({fnd["metric"]}: {fnd["a"]} {fnd["mean_a"]:.3f} vs {fnd["b"]} '
-                f'{fnd["mean_b"]:.3f}, t = {fnd["t"]:.3f}, p = {fnd["p"]:.4f})')
-    if 'relative_spread' in fnd:
-        return ' (' + ', '.join(f'{k} {v:.1f} s' for k, v in fnd['means_s'].items()) + \
-            f'; spread {fnd["relative_spread"]:.0%})'
-    return ' (steps before the stop: ' + ', '.join(
-        f'{k} {v:.1f}' for k, v in fnd['slowdown_steps'].items()) + ')'
-
-
-def _in_goal_frame(goal_xy, path_xy):
-    """Return the goal and a path in the goal's own frame (start at 0, heading +x)."""
-    d = goal_xy[1] - goal_xy[0]
-    theta = np.arctan2(d[1], d[0])
-    c, s = np.cos(theta), np.sin(theta)
-    rot = np.array([[c, s], [-s, c]])
-    return (goal_xy - goal_xy[0]) @ rot.T, (path_xy - goal_xy[0]) @ rot.T
-
-
-def _figures(out, episodes, policies, policy_paths):
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    figs = {}
-    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
-    for ax, (metric, name) in zip(axes, METRICS):
-        ax.boxplot([[e[metric] for e in episodes if e['policy'] == p] for p in policies],
-                   tick_labels=policies)
-        ax.set_title(name)
-    fig.tight_layout()
-    fig.savefig(out / 'metrics_boxplot.png', dpi=80)
-    plt.close(fig)
-    figs['metrics per policy (Fig. 9)'] = 'metrics_boxplot.png'
-
-    paths = sorted({e['path'] for e in episodes})[:4]
-    first = episodes[0]['participant'] if episodes else None
-    fig, axes = plt.subplots(1, max(1, len(paths)), figsize=(3.6 * max(1, len(paths)), 3.6),
-                             squeeze=False)
-    for ax, path in zip(axes[0], paths):
-        shown = False
-        for pol, colour in zip(policies, ('tab:gray', 'tab:blue', 'tab:red')):
-            for e in episodes:
-                if e['participant'] == first and e['path'] == path and e['policy'] == pol:
-                    g, h = _in_goal_frame(np.array(e['goal_xy']), np.array(e['human_xy']))
-                    if not shown:
-                        ax.plot(*g.T, 'k:', label='goal')
-                        shown = True
-                    ax.plot(*h.T, color=colour, label=pol)
-                    break
-        ax.set_title(f'{first}, {path}')
-        ax.axis('equal')
-    axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / 'human_paths.png', dpi=80)
-    plt.close(fig)
-    figs['person paths under each policy (Fig. 10)'] = 'human_paths.png'
-
-    fig, axes = plt.subplots(2, 1, figsize=(5, 5), sharex=True)
-    for pol in policies:
-        for ax, key in zip(axes, ('robot_speed_mps', 'human_speed_mps')):
-            rows = [np.asarray(e[key])[-LAST_STEPS:] for e in episodes
-                    if e['policy'] == pol and e['stopped'] and len(e[key]) >= LAST_STEPS]
-            if rows:
-                ax.plot(np.arange(-LAST_STEPS, 0), np.mean(rows, axis=0), label=pol)
-    axes[0].set_ylabel('robot speed (m/s)')
-    axes[1].set_ylabel('person speed (m/s)')
-    axes[1].set_xlabel('steps before the stop')
-    axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / 'speed_before_stop.png', dpi=80)
-    plt.close(fig)
-    figs['speed over the last 20 steps (Fig. 11c)'] = 'speed_before_stop.png'
-
-    logs = {p: pathlib.Path(policy_paths[p]).parent / 'cma_log.csv' for p in policy_paths
-            if p != 'baseline' and (pathlib.Path(policy_paths[p]).parent / 'cma_log.csv').exists()}
-    if logs:
-        import csv
-
-        fig, ax = plt.subplots(figsize=(5, 3.2))
-        for p, log in logs.items():
-            rows = list(csv.DictReader(open(log)))
-            gen = [int(r['generation']) for r in rows]
-            ax.plot(gen, [float(r['best']) for r in rows], label=f'{p} best')
-            ax.plot(gen, [float(r['mean']) for r in rows], '--', label=f'{p} mean')
-        ax.set_xlabel('generation')
-        ax.set_ylabel('reward')
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / 'cma_convergence.png', dpi=80)
-        plt.close(fig)
-        figs['CMA-ES convergence (Fig. 6)'] = 'cma_convergence.png'
-    return figs

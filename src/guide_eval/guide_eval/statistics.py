@@ -115,6 +115,10 @@ class Equivalence:
     """p of H0 mean difference >= +margin."""
     p: float
     """max(p_lower, p_upper): the TOST's p."""
+    t_lower: float = math.nan
+    """t of the test against -margin: (mean + margin) / se."""
+    t_upper: float = math.nan
+    """t of the test against +margin: (mean - margin) / se."""
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -135,7 +139,34 @@ def tost(x, y, margin) -> Equivalence:
     p_upper = float(stats.t.cdf((d.mean() - margin) / se, n - 1))
     low, high = t_interval(d, 1 - 2 * ALPHA)
     return Equivalence(n, float(d.mean()), float(margin), low, high, p_lower, p_upper,
-                       max(p_lower, p_upper))
+                       max(p_lower, p_upper), float((d.mean() + margin) / se),
+                       float((d.mean() - margin) / se))
+
+
+def wilcoxon_tost(x, y, margin) -> tuple[float, float]:
+    """TOST by two one-sided Wilcoxon signed-rank tests of x - y against -margin and +margin.
+
+    Return (W, p) of the binding side (the larger p); NaN where a side has no non-zero
+    shifted difference or fewer than two pairs. A check on tost() without its normality.
+    """
+    if not (math.isfinite(margin) and margin > 0):
+        raise ValueError(f'margin must be finite and > 0, not {margin}')
+    x, y = _pairs(x, y)
+    d = x - y
+    lower = _wilcoxon(d + margin, 'greater')
+    upper = _wilcoxon(d - margin, 'less')
+    if math.isnan(lower[1]) or math.isnan(upper[1]):
+        return math.nan, math.nan
+    return lower if lower[1] >= upper[1] else upper
+
+
+def pearson(x, y) -> tuple[float, float]:
+    """Return Pearson's r and two-sided p (scipy.stats.pearsonr); NaN: < 3 pairs, no spread."""
+    x, y = _pairs(x, y)
+    if len(x) < 3 or not (x.std() > 0 and y.std() > 0):
+        return math.nan, math.nan
+    res = stats.pearsonr(x, y)
+    return float(res.statistic), float(res.pvalue)
 
 
 def holm(p_values) -> list[float]:

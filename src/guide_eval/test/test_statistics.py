@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from guide_eval.statistics import holm, paired, t_interval, tost
+from guide_eval.statistics import holm, paired, pearson, t_interval, tost, wilcoxon_tost
 
 X = [1.0, 2.0, 3.0, 4.0, 5.0]
 Y = [0.0] * 5
@@ -110,3 +110,43 @@ def test_the_t_interval_widens_with_confidence():
     low90, high90 = t_interval([1.0, 2.0, 4.0], 0.90)
     low95, high95 = t_interval([1.0, 2.0, 4.0])
     assert low95 < low90 < high90 < high95
+
+
+def test_tost_reports_the_t_of_each_side():
+    d = np.array([0.01, 0.02, -0.01, 0.0, 0.015])
+    r = tost(d, np.zeros(5), 0.05)
+    se = d.std(ddof=1) / math.sqrt(5)
+    assert (r.t_lower, r.t_upper) == pytest.approx(((d.mean() + 0.05) / se,
+                                                    (d.mean() - 0.05) / se))
+
+
+def test_the_wilcoxon_tost_is_two_one_sided_signed_rank_tests():
+    rng = np.random.default_rng(4)
+    d = rng.normal(0.01, 0.02, 8)
+    w, p = wilcoxon_tost(d, np.zeros(8), 0.05)
+    low = stats.wilcoxon(d + 0.05, alternative='greater')
+    high = stats.wilcoxon(d - 0.05, alternative='less')
+    binding = low if low.pvalue >= high.pvalue else high
+    assert (w, p) == pytest.approx((binding.statistic, binding.pvalue))
+    # All eight shifted differences on the right side: exact p = 1 / 2^8 on each side.
+    assert p == pytest.approx(1 / 256)
+    _, shifted = wilcoxon_tost(d + 0.1, np.zeros(8), 0.05)
+    assert shifted > 0.5
+
+
+def test_pearson_is_scipys_and_nan_when_undefined():
+    x = [0.1, -0.2, 0.05, 0.3, -0.1]
+    y = [-0.04, 0.11, 0.0, -0.16, 0.04]
+    ref = stats.pearsonr(x, y)
+    assert pearson(x, y) == pytest.approx((ref.statistic, ref.pvalue))
+    assert pearson(x, y)[0] < -0.95
+    assert all(math.isnan(v) for v in pearson([1.0, 2.0], [2.0, 1.0]))
+    assert all(math.isnan(v) for v in pearson([1.0, 1.0, 1.0], [2.0, 1.0, 0.0]))
+
+
+def test_holm_against_a_textbook_example():
+    # Holm (1979) style: m = 5; sorted 0.001, 0.012, 0.014, 0.04, 0.6 times 5, 4, 3, 2, 1
+    # = 0.005, 0.048, 0.042 -> 0.048 (monotone), 0.08, 0.6: three rejections at 5 %.
+    adjusted = holm([0.04, 0.001, 0.6, 0.014, 0.012])
+    assert adjusted == pytest.approx([0.08, 0.005, 0.6, 0.048, 0.048])
+    assert sum(p < 0.05 for p in adjusted) == 3
