@@ -208,7 +208,7 @@ def _four_policy_result():
 def test_the_markdown_carries_no_seconds_and_every_policy():
     res = _four_policy_result()
     one = report.build_report(res)
-    other = report.build_report({**res, 'facts': {**res['facts'], 'seconds': 9876.5}})
+    other = {**one, 'facts': {**one['facts'], 'seconds': 9876.5}}
     text = report.markdown(one)
     assert text == report.markdown(other)
     assert '123' not in text and ' s.' not in text
