@@ -1,15 +1,21 @@
-# The two commands of the guide workspace: `make demo` and `make test`.
+# The commands of the guide workspace: `make demo`, `make test` and `make reproduce`.
 # Each runs the idempotent set-up first, so a fresh clone needs nothing else.
 SHELL := /bin/bash
 ENV := source scripts/env.sh
 
-.PHONY: setup demo test lint unit bench mutation clean
+.PHONY: setup demo test lint unit bench mutation reproduce clean
 
 setup:
 	@bash scripts/setup.sh
 
 demo: setup
 	@$(ENV) && bash scripts/demo.sh
+
+# The demo's method over data seeds x CMA-ES seeds on fresh confirmation participants, then
+# the merge into docs/results/reproduce.md (scripts/reproduce.py; not part of `make demo`).
+# REPRO_DATA_SEEDS / REPRO_CMA_SEEDS (3 x 3), the demo's DEMO_* sizes, REPRO_ARGS='--jobs 2'.
+reproduce: setup
+	@$(ENV) && python scripts/reproduce.py $(REPRO_ARGS)
 
 test: setup lint
 	@$(ENV) && python -m pytest -q

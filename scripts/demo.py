@@ -1,11 +1,12 @@
 """The guide demo: the whole method of the paper on simulated participants, stage by stage.
 
 collect -> VAE -> HPPN -> evaluate -> CMA-ES (G Only, G + H) -> baseline -> user test
--> report. Each stage runs the installed executable a user would (`ros2 run ...`), and
-is cached by its inputs, configuration and code: a stage whose key (its own settings,
-the keys of the stages it reads, and a digest of the sources of the packages it runs,
-STAGE_CODE) matches the stamp in its folder is skipped, so a rerun does only what
-changed and what follows it. Sizes come from DEMO_* environment
+-> results page (docs/results/demo.md, written on every run; its header holds the commit,
+machine, date and stage times). Each stage runs the installed executable a user would
+(`ros2 run ...`), and is cached by its inputs, configuration and code: a stage whose key
+(its own settings, the keys of the stages it reads, and a digest of the sources of the
+packages it runs, STAGE_CODE) matches the stamp in its folder is skipped, so a rerun does
+only what changed and what follows it. Sizes come from DEMO_* environment
 variables; DEMO_SCALE=paper uses the paper's (11 training participants x 140 episodes,
 VAE 200 epochs, HPPN 500 / 80 epochs, CMA-ES to convergence).
 """
@@ -66,7 +67,7 @@ STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
               'vae': LEARN, 'hppn': LEARN, 'evaluate': LEARN,
               'g_only': LEARN + ('guide_policy',), 'g_plus_h': LEARN + ('guide_policy',),
               'baseline': LEARN + ('guide_policy',),
-              'user_test': WORLD + ('guide_hppn', 'guide_policy', 'guide_eval'), 'report': ()}
+              'user_test': WORLD + ('guide_hppn', 'guide_policy', 'guide_eval')}
 """The packages whose code each stage runs: a change to their sources reruns the stage."""
 
 
@@ -87,32 +88,65 @@ def exe(package, name):
     return str(ROOT / 'install' / package / 'lib' / package / name)
 
 
+def seeded(settings, seed):
+    """Return a stage's settings with its seed (seed 0, the demo's, adds none: same key)."""
+    return dict(settings) if not seed else {**settings, 'seed': seed}
+
+
+def held_out_of(s):
+    """Return the two participants held out of all training: the last two."""
+    n = s['participants']
+    return [f'P{n - 2:02d}', f'P{n - 1:02d}']
+
+
+def _say(text):
+    print(text, flush=True)
+
+
 class Stages:
-    def __init__(self):
+    """Stages sharing one folder of stamps and logs (runs); times[name]: seconds, cached."""
+
+    def __init__(self, runs=RUNS, say=_say):
+        self.runs = pathlib.Path(runs)
+        self.say = say
         self.keys = {}
+        self.times = {}
         self.began = time.perf_counter()
         self.count = 0
+
+    def key(self, name, settings, inputs):
+        blob = json.dumps({'settings': settings, 'inputs': [self.keys[i] for i in inputs],
+                           'code': code_digest(STAGE_CODE[name])}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def _cached(self, name, key, outputs):
+        stamp = self.runs / 'stamps' / f'{name}.key'
+        if not (stamp.exists() and stamp.read_text() == key and all(p.exists() for p in outputs)):
+            return False
+        seconds = stamp.with_suffix('.seconds')
+        self.times[name] = {'seconds': float(seconds.read_text()) if seconds.exists() else None,
+                            'cached': True}
+        self.keys[name] = key
+        return True
 
     def run(self, name, title, settings, inputs, commands, outputs):
         """Run a stage unless its key matches its stamp; return its key."""
         self.count += 1
-        blob = json.dumps({'settings': settings, 'inputs': [self.keys[i] for i in inputs],
-                           'code': code_digest(STAGE_CODE[name])}, sort_keys=True)
-        key = hashlib.sha256(blob.encode()).hexdigest()[:16]
-        stamp = RUNS / 'stamps' / f'{name}.key'
+        key = self.key(name, settings, inputs)
         elapsed = time.perf_counter() - self.began
-        if stamp.exists() and stamp.read_text() == key and all(p.exists() for p in outputs):
-            print(f'== {self.count}. {title}: cached ({key}) [{elapsed:.0f} s]', flush=True)
-            self.keys[name] = key
+        if self._cached(name, key, outputs):
+            self.say(f'== {self.count}. {title}: cached ({key}) [{elapsed:.0f} s]')
             return key
-        print(f'== {self.count}. {title} [{elapsed:.0f} s]', flush=True)
+        self.say(f'== {self.count}. {title} [{elapsed:.0f} s]')
+        stamp = self.runs / 'stamps' / f'{name}.key'
         stamp.unlink(missing_ok=True)
+        (self.runs / 'logs').mkdir(parents=True, exist_ok=True)
         started = time.perf_counter()
         for cmd in commands:
             if callable(cmd):
                 cmd()
                 continue
-            log = RUNS / 'logs' / f'{name}.log'
+            log = self.runs / 'logs' / f'{name}.log'
             with open(log, 'a') as f:
                 f.write('$ ' + ' '.join(map(str, cmd)) + '\n')
                 f.flush()
@@ -120,14 +154,17 @@ class Stages:
                                        cwd=ROOT)
             tail = log.read_text().splitlines()
             if code != 0:
-                print('\n'.join(tail[-30:]))
+                self.say('\n'.join(tail[-30:]))
                 sys.exit(f'demo: stage {name} failed (exit {code}); log {log}')
             last = [line for line in tail if line.strip()][-1:]
             for line in last:
-                print('   ' + line[:300], flush=True)
+                self.say('   ' + line[:300])
+        seconds = time.perf_counter() - started
         stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.with_suffix('.seconds').write_text(f'{seconds:.1f}')
         stamp.write_text(key)
-        print(f'   done in {time.perf_counter() - started:.0f} s', flush=True)
+        self.say(f'   done in {seconds:.0f} s')
+        self.times[name] = {'seconds': round(seconds, 1), 'cached': False}
         self.keys[name] = key
         return key
 
@@ -135,20 +172,30 @@ class Stages:
 def main():
     scale, s = sizes()
     RUNS.mkdir(parents=True, exist_ok=True)
-    (RUNS / 'logs').mkdir(exist_ok=True)
-    n = s['participants']
-    held_out = [f'P{n - 2:02d}', f'P{n - 1:02d}']
+    held_out = held_out_of(s)
     _announce(scale, s, held_out)
-    env_progress = [] if sys.stderr.isatty() else ['--no-progress']
+    progress = [] if sys.stderr.isatty() else ['--no-progress']
     st = Stages()
-    data = _data_stages(st, s, env_progress)
-    vae, hppn = _model_stages(st, s, data, held_out, env_progress)
-    policies = _policy_stages(st, s, data, vae, hppn, held_out, env_progress)
-    ut = _user_test_stage(st, s, vae, hppn, policies, env_progress)
-    report = RUNS / 'report.md'
-    st.run('report', 'writing the report', {}, ['evaluate', 'user_test'],
-           [lambda: write_report(report, ut, RUNS / 'eval', s, held_out)], [report])
-    print(f'demo: done in {time.perf_counter() - st.began:.0f} s; report {report}')
+    data = _data_stages(st, s, progress)
+    vae, hppn = model_stages(st, s, data, held_out, progress)
+    policies = {reward: policy_stage(st, s, reward, data, vae, hppn, held_out, progress)
+                for reward in REWARDS}
+    policies['baseline'] = baseline_stage(st, s, data, vae, hppn, held_out, progress)
+    ut = _user_test_stage(st, s, vae, hppn, policies, progress)
+    page = write_results(st, s, held_out, ut)
+    print(f'demo: done in {time.perf_counter() - st.began:.0f} s; results page '
+          f'{page.relative_to(ROOT)}')
+
+
+REWARDS = ('g_only', 'g_plus_h')
+
+
+def write_results(st, s, held_out, ut, results=ROOT / 'docs' / 'results'):
+    """Write docs/results/demo.md (header: commit, machine, date, stage times; then body)."""
+    from guide_eval import results_page
+
+    return results_page.write_demo(results, eval_dir=RUNS / 'eval', user_test_dir=ut,
+                                   sizes=s, held_out=held_out, times=st.times, root=ROOT)
 
 
 def _announce(scale, s, held_out):
@@ -172,95 +219,98 @@ def fresh(path):
     return clear
 
 
-def _data_stages(st, s, env_progress):
+def _data_stages(st, s, progress):
     """Run the live session, collect the offline dataset, read both back; return the dataset."""
-    n = s['participants']
     live = BAGS / 'live'
-    data = BAGS / 'sim'
     st.run('live', 'live session over DDS (drivers, participant, recorder, random guidance; '
            'one episode)', {'episodes': 1}, [],
            [fresh(live), [exe('guide_sim', 'live_session'), live / 'P00', '--episodes', 1]],
            [live / 'P00'])
-    st.run('collect', f'offline dataset: {n} participants x {s["episodes"]} episodes',
-           {k: s[k] for k in ('participants', 'episodes', 'depth_step')}, [],
-           [fresh(data), [exe('guide_sim', 'collect'), data, '--participants', n, '--episodes',
-                          s['episodes'], '--depth-step', s['depth_step'], '--jobs', 2,
-                          *env_progress]], [data])
+    data = collect_stage(st, s, BAGS / 'sim', progress)
     st.run('read', 'reading the bags back', {}, ['live', 'collect'],
            [[sys.executable, ROOT / 'scripts' / 'demo_report.py', live, data]], [])
     return data
 
 
-def _model_stages(st, s, data, held_out, env_progress):
-    """Train the VAE and the HPPN, evaluate the HPPN; return their checkpoints."""
-    vae, hppn = RUNS / 'vae.pt', RUNS / 'hppn.pt'
-    st.run('vae', 'training the depth VAE', {'steps': s['vae_steps'], 'held': held_out,
-                                              'device': s['device']}, ['collect'],
+def collect_stage(st, s, data, progress, seed=0):
+    """Collect the offline dataset into data (population and guidance seeded by seed)."""
+    n = s['participants']
+    st.run('collect', f'offline dataset: {n} participants x {s["episodes"]} episodes',
+           seeded({k: s[k] for k in ('participants', 'episodes', 'depth_step')}, seed), [],
+           [fresh(data), [exe('guide_sim', 'collect'), data, '--participants', n, '--episodes',
+                          s['episodes'], '--depth-step', s['depth_step'], '--jobs', 2,
+                          '--seed', seed, *progress]], [data])
+    return data
+
+
+def model_stages(st, s, data, held_out, progress, seed=0):
+    """Train the VAE and the HPPN into st.runs, evaluate the HPPN; return their checkpoints."""
+    runs = st.runs
+    vae, hppn = runs / 'vae.pt', runs / 'hppn.pt'
+    st.run('vae', 'training the depth VAE', seeded({'steps': s['vae_steps'], 'held': held_out,
+                                                    'device': s['device']}, seed), ['collect'],
            [[exe('guide_hppn', 'train_vae'), '--data', data, '--out', vae, '--steps',
-             s['vae_steps'], '--held-out', *held_out, '--device', s['device'],
-             *env_progress]], [vae])
-    st.run('hppn', 'training the HPPN', {'robot': s['robot_epochs'],
-                                          'human': s['human_epochs'], 'held': held_out,
-                                          'device': s['device']}, ['collect', 'vae'],
+             s['vae_steps'], '--held-out', *held_out, '--device', s['device'], '--seed', seed,
+             *progress]], [vae])
+    st.run('hppn', 'training the HPPN', seeded({'robot': s['robot_epochs'],
+                                                'human': s['human_epochs'], 'held': held_out,
+                                                'device': s['device']}, seed),
+           ['collect', 'vae'],
            [[exe('guide_hppn', 'train_hppn'), '--data', data, '--vae', vae, '--out', hppn,
              '--robot-epochs', s['robot_epochs'], '--human-epochs', s['human_epochs'],
-             '--held-out', *held_out, '--device', s['device'], *env_progress]], [hppn])
+             '--held-out', *held_out, '--device', s['device'], '--seed', seed, *progress]],
+           [hppn])
     st.run('evaluate', f'evaluating the HPPN on {" and ".join(held_out)}', {},
            ['collect', 'vae', 'hppn'],
            [[exe('guide_hppn', 'evaluate_hppn'), '--data', data, '--hppn', hppn, '--vae', vae,
-             '--participants', *held_out, '--out', RUNS / 'eval']],
-           [RUNS / 'eval' / 'hppn_eval.md'])
+             '--participants', *held_out, '--out', runs / 'eval']],
+           [runs / 'eval' / 'hppn_eval.md'])
     return vae, hppn
 
 
-def _policy_stages(st, s, data, vae, hppn, held_out, env_progress):
-    """CMA-ES for both rewards and the supervised baseline; return {name: checkpoint}."""
-    policies = {}
-    for reward in ('g_only', 'g_plus_h'):
-        out = RUNS / reward
-        policies[reward] = out / 'policy.pt'
-        st.run(reward, f'CMA-ES with the {reward} reward on the HPPN simulator',
-               {'generations': s['generations'], 'patience': s['patience'], 'held': held_out},
-               ['collect', 'vae', 'hppn'],
-               [fresh(out), [exe('guide_policy', 'train_policy'), '--reward', reward, '--data',
-                             data, '--hppn', hppn, '--vae', vae, '--held-out', *held_out,
-                             '--generations', s['generations'], '--patience', s['patience'],
-                             '--out', out, *env_progress]], [policies[reward]])
-    baseline = RUNS / 'baseline.pt'
-    policies['baseline'] = baseline
+def policy_stage(st, s, reward, data, vae, hppn, held_out, progress, out=None, seed=0):
+    """CMA-ES with one reward into out (default st.runs / reward); return the policy."""
+    out = out or st.runs / reward
+    st.run(reward, f'CMA-ES with the {reward} reward on the HPPN simulator',
+           seeded({'generations': s['generations'], 'patience': s['patience'],
+                   'held': held_out}, seed), ['collect', 'vae', 'hppn'],
+           [fresh(out), [exe('guide_policy', 'train_policy'), '--reward', reward, '--data',
+                         data, '--hppn', hppn, '--vae', vae, '--held-out', *held_out,
+                         '--generations', s['generations'], '--patience', s['patience'],
+                         '--seed', seed, '--out', out, *progress]], [out / 'policy.pt'])
+    return out / 'policy.pt'
+
+
+def baseline_stage(st, s, data, vae, hppn, held_out, progress, seed=0):
+    """Train the supervised baseline into st.runs; return its checkpoint."""
+    baseline = st.runs / 'baseline.pt'
     st.run('baseline', 'training the supervised baseline on the bags',
-           {'epochs': s['baseline_epochs'], 'held': held_out}, ['collect', 'vae', 'hppn'],
+           seeded({'epochs': s['baseline_epochs'], 'held': held_out}, seed),
+           ['collect', 'vae', 'hppn'],
            [[exe('guide_policy', 'train_baseline'), '--data', data, '--vae', vae, '--hppn',
              hppn, '--out', baseline, '--epochs', s['baseline_epochs'], '--held-out',
-             *held_out, *env_progress]], [baseline])
-    return policies
+             *held_out, '--seed', seed, *progress]], [baseline])
+    return baseline
 
 
-def _user_test_stage(st, s, vae, hppn, policies, env_progress):
-    """Run the user test; return its folder."""
-    ut = RUNS / 'user_test'
+def user_test_stage(st, s, vae, hppn, policies, progress, out, population=()):
+    """Run the user test into out (population: extra options, e.g. --population); return out."""
     st.run('user_test', f'user test: {s["test_participants"]} new participants x 7 paths x 3 '
-           f'policies x {s["trials"]} trials', {'participants': s['test_participants'],
-                                                 'trials': s['trials']},
+           f'policies x {s["trials"]} trials',
+           {'participants': s['test_participants'], 'trials': s['trials'],
+            **({'population': list(map(str, population))} if population else {})},
            ['vae', 'hppn', 'g_only', 'g_plus_h', 'baseline'],
-           [fresh(ut), [exe('guide_eval', 'user_test'), '--hppn', hppn, '--vae', vae,
-                        '--policy', *[f'{k}={policies[k]}' for k in
-                                      ('baseline', 'g_only', 'g_plus_h')],
-                        '--participants', s['test_participants'], '--trials', s['trials'],
-                        '--jobs', 2, '--out', ut, *env_progress]], [ut / 'report.md'])
-    return ut
+           [fresh(out), [exe('guide_eval', 'user_test'), '--hppn', hppn, '--vae', vae,
+                         '--policy', *[f'{k}={policies[k]}' for k in
+                                       ('baseline', 'g_only', 'g_plus_h')],
+                         '--participants', s['test_participants'], '--trials', s['trials'],
+                         *population, '--jobs', 2, '--out', out, *progress]],
+           [out / 'report.md'])
+    return out
 
 
-def write_report(path, ut, ev, s, held_out):
-    hppn = (ev / 'hppn_eval.md').read_text()
-    user = (ut / 'report.md').read_text().replace('](', '](user_test/')
-    path.write_text(
-        '# guide demo report\n\n'
-        f'{s["participants"] - 2} training participants x {s["episodes"]} episodes; the HPPN '
-        f'is evaluated on {" and ".join(held_out)}, never seen in training; the user test '
-        'runs on eight more participants drawn apart from all of them.\n\n'
-        '## The HPPN on held-out participants\n\n' + hppn.replace('](', '](eval/') +
-        '\n![HPPN paths](eval/hppn_paths.png)\n\n' + user.replace('# User test', '## User test'))
+def _user_test_stage(st, s, vae, hppn, policies, progress):
+    return user_test_stage(st, s, vae, hppn, policies, progress, RUNS / 'user_test')
 
 
 if __name__ == '__main__':

@@ -36,3 +36,19 @@ def test_every_stage_names_the_packages_it_runs():
         assert set(code) <= packages, stage
     assert {'guide_policy', 'guide_eval'} <= set(demo.STAGE_CODE['user_test'])
     assert 'guide_policy' not in demo.STAGE_CODE['hppn']
+
+
+def test_seed_0_keeps_the_demos_keys_and_a_stage_remembers_its_time(tmp_path):
+    demo = demo_module()
+    assert demo.seeded({'steps': 5}, 0) == {'steps': 5}, 'seed 0 is the demo: same key'
+    assert demo.seeded({'steps': 5}, 2) == {'steps': 5, 'seed': 2}
+    lines = []
+    out = tmp_path / 'vae.pt'
+    first = demo.Stages(tmp_path / 'runs', say=lines.append)
+    key = first.run('vae', 'vae', {'steps': 5}, [], [lambda: out.write_text('w')], [out])
+    assert first.times['vae']['cached'] is False
+    again = demo.Stages(tmp_path / 'runs', say=lines.append)
+    assert again.run('vae', 'vae', {'steps': 5}, [], [lambda: 1 / 0], [out]) == key
+    assert again.times['vae'] == {'seconds': first.times['vae']['seconds'], 'cached': True}
+    assert (tmp_path / 'runs' / 'stamps' / 'vae.seconds').exists()
+    assert demo.held_out_of({'participants': 12}) == ['P10', 'P11']

@@ -1,0 +1,265 @@
+"""The results pages, docs/results/*.md: a header block (where and when), then the body (what).
+
+Every page is
+
+    # title
+    <!-- header -->
+    commit, machine, date, per-stage times: whatever differs between two runs of one commit
+    <!-- /header -->
+    body: only what the runs measured (no seconds, no machine-specific paths)
+
+so two fresh clones of one commit that measure the same write the same body, and a test can
+compare bodies. The README quotes headline lines of a page between `<!-- results:NAME -->`
+and `<!-- /results -->`; each quoted line must be a line of docs/results/NAME.md
+(tests/test_results_pages.py). `python -m guide_eval.results_page quote README.md` refreshes
+those blocks from the pages.
+"""
+
+import datetime
+import os
+import pathlib
+import platform
+import re
+import shutil
+import subprocess
+import sys
+
+HEADER = '<!-- header -->'
+END = '<!-- /header -->'
+QUOTE = re.compile(r'^<!-- results:(\w+) -->\n(.*?)^<!-- /results -->', re.M | re.S)
+HEADLINE = re.compile(r'^- (holds|does not hold)(: | in \d+ of \d+ runs: ).*$', re.M)
+"""A headline line: one finding of the user test or of the reproduction."""
+
+
+def commit(root):
+    """Return the commit of the work tree at root (git rev-parse HEAD; '+ changes' if dirty)."""
+    def git(*args):
+        return subprocess.run(['git', *args], cwd=root, capture_output=True, text=True)
+    head = git('rev-parse', 'HEAD')
+    if head.returncode != 0:
+        return 'unknown (not a git work tree)'
+    dirty = git('status', '--porcelain', '--untracked-files=no').stdout.strip()
+    return head.stdout.strip() + (' + uncommitted changes' if dirty else '')
+
+
+def machine():
+    """Return the CPU model and the number of cores, e.g. 'Intel Xeon ..., 2 cores'."""
+    model = platform.processor() or platform.machine()
+    try:
+        for line in pathlib.Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                model = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f'{model}, {os.cpu_count()} cores'
+
+
+def stage_times_table(times):
+    """Return a Markdown table of {stage: {'seconds': s, 'cached': bool}}."""
+    lines = ['| stage | seconds | |', '| --- | --- | --- |']
+    for name, t in times.items():
+        seconds = '?' if t.get('seconds') is None else f'{t["seconds"]:.0f}'
+        note = 'cached (the time of the run that built it)' if t.get('cached') else ''
+        lines.append(f'| {name} | {seconds} | {note} |')
+    return '\n'.join(lines)
+
+
+def header_block(root, times, extra=()):
+    """Return the header's lines: commit, machine, date, extra (label, value), stage times."""
+    now = datetime.datetime.now(datetime.UTC).strftime('%Y-%m-%d %H:%M UTC')
+    lines = [f'- commit: {commit(root)}', f'- machine: {machine()}', f'- date: {now}']
+    lines += [f'- {label}: {value}' for label, value in extra]
+    return '\n'.join(lines) + '\n\nStage times:\n\n' + stage_times_table(times)
+
+
+def page(title, header, body):
+    """Return a results page: the title, the header between its markers, the body."""
+    return f'# {title}\n\n{HEADER}\n{header.strip()}\n{END}\n\n{body.strip()}\n'
+
+
+def split(text):
+    """Return (header, body) of a results page; ValueError if its markers are missing."""
+    if text.count(HEADER) != 1 or text.count(END) != 1 or text.index(HEADER) > text.index(END):
+        raise ValueError('a results page has one header block, between '
+                         f'{HEADER} and {END}')
+    before, rest = text.split(HEADER)
+    header, body = rest.split(END)
+    return header.strip(), body.strip()
+
+
+def demote(markdown):
+    """Return markdown with every heading one level down (# -> ##)."""
+    return re.sub(r'^(#+) ', r'#\1 ', markdown, flags=re.M)
+
+
+def relink(markdown, prefix):
+    """Return markdown whose relative image and file links point under prefix."""
+    return re.sub(r'\]\((?!https?:|/|#)([^)]+)\)', lambda m: f']({prefix}/{m.group(1)})',
+                  markdown)
+
+
+def without_seconds(markdown):
+    """Return markdown without wall-clock phrases (' in 123 s', ' (12.3 s)') from a body."""
+    return re.sub(r' in \d+(\.\d+)? s\b', '', markdown)
+
+
+def copy_figures(src, dst):
+    """Copy src's PNG figures into dst (emptied first); return their names."""
+    shutil.rmtree(dst, ignore_errors=True)
+    dst.mkdir(parents=True)
+    names = sorted(p.name for p in pathlib.Path(src).glob('*.png'))
+    for name in names:
+        shutil.copyfile(pathlib.Path(src) / name, dst / name)
+    return names
+
+
+def demo_body(hppn_eval_md, user_test_md, sizes, held_out, figures='demo'):
+    """Return the demo page's body from the HPPN evaluation and the user test's report.md."""
+    intro = (f'{sizes["participants"] - 2} training participants x {sizes["episodes"]} '
+             f'episodes (VAE {sizes["vae_steps"]} steps, HPPN {sizes["robot_epochs"]} / '
+             f'{sizes["human_epochs"]} epochs, CMA-ES up to {sizes["generations"]} '
+             f'generations, patience {sizes["patience"]}); the HPPN is evaluated on '
+             f'{" and ".join(held_out)}, never seen in training; the user test runs on '
+             f'{sizes["test_participants"]} more participants of the development population '
+             f'x {sizes["trials"]} trials. One run: which findings hold moves between runs, '
+             'see reproduce.md for many.')
+    hppn = relink(hppn_eval_md.strip(), f'{figures}/eval')
+    user = demote(relink(without_seconds(user_test_md.strip()), f'{figures}/user_test'))
+    return (f'{intro}\n\n## The HPPN on held-out participants\n\n{hppn}\n\n'
+            f'![HPPN paths]({figures}/eval/hppn_paths.png)\n\n{user}\n')
+
+
+def write_demo(results, eval_dir, user_test_dir, sizes, held_out, times, root):
+    """Write results/demo.md and its figures (results/demo/eval, results/demo/user_test)."""
+    results = pathlib.Path(results)
+    figures = results / 'demo'
+    copy_figures(eval_dir, figures / 'eval')
+    copy_figures(user_test_dir, figures / 'user_test')
+    body = demo_body((pathlib.Path(eval_dir) / 'hppn_eval.md').read_text(),
+                     (pathlib.Path(user_test_dir) / 'report.md').read_text(), sizes, held_out)
+    header = header_block(root, times, [('sizes', ', '.join(f'{k} {v}' for k, v in
+                                                             sizes.items()))])
+    path = results / 'demo.md'
+    path.write_text(page('guide demo: the whole method once, on simulated participants',
+                         header, body))
+    return path
+
+
+def _number(x, digits=3):
+    return '–' if x is None else f'{x:.{digits}f}'.replace('-', '−')
+
+
+def _interval(ci):
+    return 'n/a (one data seed)' if ci is None else f'[{_number(ci[0])}, {_number(ci[1])}]'
+
+
+def reproduce_findings(merged):
+    """Return the findings' lines and table of a merged reproduction (reproduce.merge)."""
+    lines = []
+    table = ['| finding | kind | holds | pooled a − b (95 % CI over data seeds) | per data seed '
+             '| margin |', '| --- |' + ' --- |' * 5]
+    for f in merged['findings']:
+        word = 'holds' if f['holds'] == f['runs'] else 'does not hold'
+        lines.append(f'- {word} in {f["holds"]} of {f["runs"]} runs: {f["finding"]}')
+        per_seed = ', '.join(_number(v) for v in f['per_data_seed'].values())
+        table.append(f'| {f["id"]} | {f["kind"]} | {f["holds"]} of {f["runs"]} | '
+                     f'{_number(f["mean_diff"])} {_interval(f["ci"])} | {per_seed} | '
+                     f'{"" if f.get("margin") is None else f["margin"]} |')
+    return lines, table
+
+
+def reproduce_hppn(merged):
+    """Return the table of the HPPN's closed-loop error over data seeds."""
+    table = ['| horizon | mean (m) | sd (m) | min–max (m) | per data seed (m) |',
+             '| --- |' + ' --- |' * 4]
+    for h, r in merged['hppn_closed_loop_m'].items():
+        table.append(f'| {h} | {_number(r["mean"])} | {_number(r["sd"])} | '
+                     f'{_number(r["min"])}–{_number(r["max"])} | '
+                     + ', '.join(_number(v) for v in r['per_data_seed'].values()) + ' |')
+    return table
+
+
+def reproduce_body(merged):
+    """Return the reproduction page's body (no times, no commits: those are the header's)."""
+    s = merged['settings'] or {}
+    d, m = merged['data_seeds'], merged['cma_seeds']
+    lines, findings = reproduce_findings(merged)
+    ids = [f['id'] for f in merged['findings']]
+    runs = ['| run | data seed | CMA-ES seed | ' + ' | '.join(ids) + ' |',
+            '| --- |' + ' --- |' * (2 + len(ids))]
+    for r in merged['per_run']:
+        runs.append(f'| {r["run"]} | {r["data_seed"]} | {r["cma_seed"]} | ' + ' | '.join(
+            {True: 'holds', False: 'no'}.get(r['holds'].get(i), '–') for i in ids) + ' |')
+    missing = (f'\n\nNot finished, left out: {", ".join(merged["missing"])}.'
+               if merged['missing'] else '')
+    return '\n'.join([
+        f'{merged["runs"]} runs: {d} data seeds x {m} CMA-ES seeds, at the demo\'s sizes ('
+        + ', '.join(f'{k} {v}' for k, v in s.items()) + '). Each data seed has its own '
+        'dataset, VAE, HPPN and baseline, shared by its CMA-ES seeds; each run trains G Only '
+        'and G + H with its CMA-ES seed and runs the user test on a population drawn afresh '
+        'from the confirmation stream (run index = data seed x CMA-ES seeds + CMA-ES seed), '
+        'which only this command touches.' + missing, '',
+        "## The paper's findings over the runs", '', *lines, '',
+        'Pooled paired difference a − b (the per-run mean over participants): CMA-ES seeds '
+        'are nested within data seeds, whose runs share an HPPN, so the runs of a data seed '
+        'are averaged first and the 95 % t-interval is over data seeds (df = data seeds − 1).',
+        '', *findings, '', "## The HPPN's closed-loop error over data seeds", '',
+        'Mean error of the predicted person position on the held-out participants, the HPPN '
+        'run as the simulator (hppn_closed_loop of evaluate_hppn).', '',
+        *reproduce_hppn(merged), '', '## Per run', '', *runs])
+
+
+def write_reproduce(results, merged, root):
+    """Write results/reproduce.md and results/reproduce.json; return the page's path."""
+    import json
+
+    results = pathlib.Path(results)
+    results.mkdir(parents=True, exist_ok=True)
+    times = {k: {'seconds': v['seconds'], 'cached': False}
+             for k, v in merged['stage_seconds'].items()}
+    header = header_block(root, times, [
+        ('commits of the runs', ', '.join(merged['commits'])),
+        ('machines of the runs', '; '.join(merged['machines']))])
+    header += ('\n\nStage times are means over the runs that built the stage (data.*: once '
+               'per data seed).')
+    (results / 'reproduce.json').write_text(json.dumps(merged, indent=1, sort_keys=True) + '\n')
+    path = results / 'reproduce.md'
+    path.write_text(page('guide reproduction: the findings over data and CMA-ES seeds',
+                         header, reproduce_body(merged)))
+    return path
+
+
+def quoted(readme_text):
+    """Return {page name: [quoted lines]} of the README's results blocks."""
+    return {name: [line for line in block.splitlines() if line.strip()]
+            for name, block in QUOTE.findall(readme_text)}
+
+
+def headlines(body):
+    """Return the headline lines of a page's body: its findings, one line each."""
+    return [m.group(0) for m in HEADLINE.finditer(body)]
+
+
+def requote(readme_text, pages):
+    """Return the README with each results block replaced by its page's headline lines."""
+    def block(m):
+        lines = headlines(split(pages[m.group(1)])[1]) if m.group(1) in pages else []
+        return f'<!-- results:{m.group(1)} -->\n' + ''.join(f'{x}\n' for x in lines) + \
+            '<!-- /results -->'
+    return QUOTE.sub(block, readme_text)
+
+
+def main(argv=None):
+    """Refresh README.md's quoted headlines: python -m guide_eval.results_page quote README.md."""
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 2 or argv[0] != 'quote':
+        sys.exit('usage: python -m guide_eval.results_page quote README.md')
+    readme = pathlib.Path(argv[1])
+    results = readme.parent / 'docs' / 'results'
+    pages = {p.stem: p.read_text() for p in results.glob('*.md')}
+    readme.write_text(requote(readme.read_text(), pages))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,109 @@
+"""The results pages: a header for where and when, a body for what; the README quotes them."""
+
+import json
+import pathlib
+import re
+
+import pytest
+
+from guide_eval import reproduce as rp
+from guide_eval import results_page
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+RESULTS = ROOT / 'docs' / 'results'
+SIZES = {'participants': 12, 'episodes': 6, 'vae_steps': 1000, 'robot_epochs': 60,
+         'human_epochs': 30, 'generations': 100, 'patience': 25, 'baseline_epochs': 40,
+         'test_participants': 8, 'trials': 3, 'depth_step': 1, 'device': 'cpu'}
+
+
+def test_every_line_the_readme_quotes_is_a_line_of_its_results_page():
+    quoted = results_page.quoted((ROOT / 'README.md').read_text())
+    assert 'demo' in quoted, 'the README quotes no headline of docs/results/demo.md'
+    for name, lines in quoted.items():
+        page = RESULTS / f'{name}.md'
+        assert page.exists(), f'the README quotes {page}, which is not there'
+        _, body = results_page.split(page.read_text())
+        body_lines = set(body.splitlines())
+        for line in lines:
+            assert line in body_lines, f'README line not in the body of {page.name}: {line!r}'
+
+
+def test_commits_and_times_live_in_the_pages_headers_not_in_the_readme():
+    readme = (ROOT / 'README.md').read_text()
+    assert not re.search(r'\b[0-9a-f]{40}\b', readme), 'a full commit hash in the README'
+    for page in RESULTS.glob('*.md'):
+        _, body = results_page.split(page.read_text())
+        assert not re.search(r'\b[0-9a-f]{40}\b', body), f'a commit in the body of {page.name}'
+
+
+def test_a_page_splits_into_its_header_and_body_and_refuses_a_page_without_one():
+    text = results_page.page('t', '- commit: abc\n- date: today', 'the body\n')
+    assert results_page.split(text) == ('- commit: abc\n- date: today', 'the body')
+    assert text.index(results_page.HEADER) < text.index(results_page.END) < \
+        text.index('the body')
+    with pytest.raises(ValueError):
+        results_page.split('# t\n\nno header\n')
+
+
+def _fake_runs(root):
+    ev, ut = root / 'eval', root / 'user_test'
+    ev.mkdir(parents=True)
+    ut.mkdir()
+    (ev / 'hppn_eval.md').write_text('HPPN on held-out participants P10, P11.\n')
+    (ev / 'hppn_paths.png').write_bytes(b'png')
+    (ut / 'report.md').write_text(
+        '# User test on simulated participants\n\n8 participants; 504 episodes in 118 s.\n\n'
+        "## The paper's findings, as measured here\n\n- holds: G Only below the baseline\n\n"
+        '## Figures\n\n![paths](paths.png)\n')
+    (ut / 'paths.png').write_bytes(b'png')
+    return ev, ut
+
+
+def test_the_demo_page_body_is_the_same_on_another_machine_at_another_time(tmp_path,
+                                                                          monkeypatch):
+    bodies = []
+    for i, where in enumerate(('clone_a', 'other/clone_b')):
+        ev, ut = _fake_runs(tmp_path / where / 'runs')
+        monkeypatch.setattr(results_page, 'commit', lambda root, i=i: f'{i:040x}')
+        monkeypatch.setattr(results_page, 'machine', lambda i=i: f'cpu {i}, 2 cores')
+        times = {'vae': {'seconds': 150.0 + i, 'cached': False}}
+        page = results_page.write_demo(tmp_path / where / 'results', ev, ut, SIZES,
+                                       ['P10', 'P11'], times, tmp_path / where)
+        header, body = results_page.split(page.read_text())
+        assert f'{i:040x}' in header and f'cpu {i}' in header and f'{150 + i}' in header
+        assert str(tmp_path) not in body and ' in 118 s' not in body
+        assert '![paths](demo/user_test/paths.png)' in body
+        assert (page.parent / 'demo' / 'user_test' / 'paths.png').exists()
+        assert '## User test on simulated participants' in body
+        bodies.append(body)
+    assert bodies[0] == bodies[1]
+    assert results_page.headlines(bodies[0]) == ['- holds: G Only below the baseline']
+
+
+def test_the_reproduction_page_reports_k_of_n_and_the_nested_interval(tmp_path, monkeypatch):
+    runs = []
+    for d, c, x in [(0, 0, 1.0), (0, 1, 3.0), (1, 0, 4.0), (1, 1, 6.0)]:
+        runs.append({'data_seed': d, 'cma_seed': c, 'manifest': {'run': d * 2 + c,
+                                                                 'sizes': SIZES},
+                     'report': {'findings': [{'id': 'f', 'finding': 'G Only below baseline',
+                                              'kind': 'difference', 'mean_diff': x,
+                                              'holds': x > 2}]},
+                     'hppn_eval': {'table': {'hppn_closed_loop': {'1s': {'position_m': 0.05}}}},
+                     'times': {'commit': 'c0ffee', 'machine': 'cpu',
+                               'stages': {'g_only': {'seconds': 12.0}}}})
+    merged = rp.merge(runs, 2, 2)
+    page = results_page.write_reproduce(tmp_path, merged, ROOT)
+    header, body = results_page.split(page.read_text())
+    assert '- does not hold in 3 of 4 runs: G Only below baseline' in body
+    assert 'c0ffee' in header and 'c0ffee' not in body and '12' in header
+    assert 'nested within data seeds' in body
+    assert json.loads((tmp_path / 'reproduce.json').read_text())['findings'][0]['holds'] == 3
+
+
+def test_requote_replaces_a_readme_block_with_the_pages_headlines():
+    page = results_page.page('t', 'h', '- holds: one\ntext\n- does not hold: two\n')
+    readme = 'intro\n<!-- results:demo -->\n- holds: old\n<!-- /results -->\nend\n'
+    new = results_page.requote(readme, {'demo': page})
+    assert new == ('intro\n<!-- results:demo -->\n- holds: one\n- does not hold: two\n'
+                   '<!-- /results -->\nend\n')
+    assert results_page.quoted(new) == {'demo': ['- holds: one', '- does not hold: two']}
