@@ -94,7 +94,7 @@ def test_the_reproduction_page_reports_k_of_n_and_the_nested_interval(tmp_path, 
     merged = rp.merge(runs, 2, 2)
     page = results_page.write_reproduce(tmp_path, merged, ROOT)
     header, body = results_page.split(page.read_text())
-    assert '- does not hold in 3 of 4 runs: G Only below baseline' in body
+    assert '- holds in 3 of 4 runs: G Only below baseline' in body
     assert 'c0ffee' in header and 'c0ffee' not in body and '12' in header
     assert 'nested within data seeds' in body
     assert json.loads((tmp_path / 'reproduce.json').read_text())['findings'][0]['holds'] == 3

@@ -157,6 +157,7 @@ def pool(runs):
     rows = {}
     for run in runs:
         for f in run['report'].get('findings', []):
+            f = {**f, 'id': f.get('id') or f['finding']}  # a report.json without ids: wording
             rows.setdefault(f['id'], []).append((run['data_seed'], run['cma_seed'], f))
     return [pool_finding(r) for r in rows.values()]
 
@@ -199,7 +200,7 @@ def merge(runs, data_seeds, cma_seeds, missing=()):
             'findings': pool(runs), 'hppn_closed_loop_m': hppn_spread(runs),
             'per_run': [{'data_seed': r['data_seed'], 'cma_seed': r['cma_seed'],
                          'run': r['manifest'].get('run'),
-                         'holds': {f['id']: bool(f['holds'])
+                         'holds': {f.get('id') or f['finding']: bool(f['holds'])
                                    for f in r['report'].get('findings', [])}}
                         for r in runs],
             'commits': sorted({r['times'].get('commit', '?') for r in runs}),

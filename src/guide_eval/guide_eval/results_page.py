@@ -160,10 +160,9 @@ def reproduce_findings(merged):
     table = ['| finding | kind | holds | pooled a − b (95 % CI over data seeds) | per data seed '
              '| margin |', '| --- |' + ' --- |' * 5]
     for f in merged['findings']:
-        word = 'holds' if f['holds'] == f['runs'] else 'does not hold'
-        lines.append(f'- {word} in {f["holds"]} of {f["runs"]} runs: {f["finding"]}')
+        lines.append(f'- holds in {f["holds"]} of {f["runs"]} runs: {f["finding"]}')
         per_seed = ', '.join(_number(v) for v in f['per_data_seed'].values())
-        table.append(f'| {f["id"]} | {f["kind"]} | {f["holds"]} of {f["runs"]} | '
+        table.append(f'| {f["id"]} | {f["kind"] or ""} | {f["holds"]} of {f["runs"]} | '
                      f'{_number(f["mean_diff"])} {_interval(f["ci"])} | {per_seed} | '
                      f'{"" if f.get("margin") is None else f["margin"]} |')
     return lines, table
@@ -194,7 +193,8 @@ def reproduce_body(merged):
     missing = (f'\n\nNot finished, left out: {", ".join(merged["missing"])}.'
                if merged['missing'] else '')
     return '\n'.join([
-        f'{merged["runs"]} runs: {d} data seeds x {m} CMA-ES seeds, at the demo\'s sizes ('
+        f'{merged["runs"]} of {d * m} runs ({d} data seeds x {m} CMA-ES seeds), at the '
+        "demo's sizes ("
         + ', '.join(f'{k} {v}' for k, v in s.items()) + '). Each data seed has its own '
         'dataset, VAE, HPPN and baseline, shared by its CMA-ES seeds; each run trains G Only '
         'and G + H with its CMA-ES seed and runs the user test on a population drawn afresh '
