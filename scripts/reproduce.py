@@ -28,7 +28,6 @@ import json
 import os
 import pathlib
 import shutil
-import subprocess
 import sys
 
 import demo  # scripts/demo.py, beside this file: the demo's sizes, stages and paths
@@ -41,10 +40,6 @@ BAGS = demo.ROOT / 'bags' / 'reproduce'
 RESULTS = demo.ROOT / 'docs' / 'results'
 QUIET = ['--no-progress']
 SHARED = ('collect', 'vae', 'hppn', 'evaluate', 'baseline')
-CONFIRMATION_FALLBACK = 1000
-"""ADAPTER, delete once user_test has --population: an older user_test has only --seed
-(the development stream); run r then uses --seed 1000 + r, a stand-in, said in its manifest."""
-
 
 def _count(name, default):
     value = os.environ.get(name, str(default))
@@ -122,14 +117,9 @@ def shared_stages(d, s, held_out, out, say):
     return st, data
 
 
-@functools.cache
 def user_test_population(index):
-    """Return user_test's options for confirmation population index (see the ADAPTER)."""
-    shown = subprocess.run([demo.exe('guide_eval', 'user_test'), '--help'],
-                           capture_output=True, text=True).stdout
-    if '--population' in shown:
-        return ('--population', rp.POPULATION, '--run', str(index))
-    return ('--seed', str(CONFIRMATION_FALLBACK + index))
+    """Return user_test's options for run index: a fresh draw of the confirmation population."""
+    return ('--population', rp.POPULATION, '--run', str(index))
 
 
 def run_one(index, cma_seeds, s, out, log):

@@ -15,7 +15,7 @@ same starts (the first response and the person's start pose of each user-test ep
 along the same paths, beside what the participant model did.
 
 report.md carries no wall-clock time or anything else of the machine: the same episodes
-give the same text anywhere (the run's seconds stay in report.json's facts).
+give the same text anywhere (the run's seconds go to timing.json, not here).
 """
 
 from dataclasses import dataclass
@@ -348,10 +348,14 @@ def _bias_against_traits(episodes, traits):
 
 
 def sim_to_real(episodes, policies, hppn, policy_paths):
-    """Each policy on the HPPN simulator from the user test's own starts and paths."""
+    """Each policy on the HPPN simulator from the user test's own starts and paths.
+
+    Under the controller's rules (StopAtEnd: the goal's end stops it), as the user test ran.
+    """
     from guide_hppn import checkpoint
     from guide_hppn.hppn_numpy import NumpyHppn
     from guide_policy import goal_paths
+    from guide_policy.controller import StopAtEnd
     from guide_policy.policy import load_policy
     from guide_policy.simulate import StartBank, run_guide
 
@@ -364,7 +368,7 @@ def sim_to_real(episodes, policies, hppn, policy_paths):
         bank = StartBank(np.array([e['start_response'] for e in eps]),
                          np.array([e['start_relative_pose'] for e in eps]),
                          [(e['participant'], e['path']) for e in eps])
-        guide = load_policy(policy_paths[pol], hppn_ckpt)
+        guide = StopAtEnd(load_policy(policy_paths[pol], hppn_ckpt))
         scores, _, _ = run_guide(model, bank, guide,
                                  np.stack([goals[e['path']] for e in eps]), np.arange(len(eps)))
         table[pol] = {
@@ -403,7 +407,8 @@ def build_report(result, hppn=None, vae=None, policy_paths=None):
     if vae is not None:
         from guide_eval.user_test import latent_agreement
 
-        report['depth_resolution'] = latent_agreement(vae)
+        report['depth_resolution'] = latent_agreement(
+            vae, facts.get('population', 'development'), facts.get('run', 0))
     return report
 
 

@@ -137,9 +137,9 @@ class StopAtEnd:
 
     Wrapped around a guide given to the offline simulator (simulate.run_guide), it
     ends episodes by the controller's rules: the stop degree becomes 1 where
-    guide.reached_end(). Only test_closed_loop_ros wraps a guide in it, to compare the
-    DDS loop with the simulator under the controller's rule; the product's simulator
-    runs (training, the user test's sim_to_real) stop on the policy's stop degree alone.
+    guide.reached_end(). test_closed_loop_ros and the user test's sim-to-real table wrap
+    a guide in it, to compare a robot's loop with the simulator under the controller's
+    rule; training stops on the policy's stop degree alone.
     """
 
     def __init__(self, guide):
