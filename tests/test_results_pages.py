@@ -24,6 +24,8 @@ def test_every_line_the_readme_quotes_is_a_line_of_its_results_page():
         assert page.exists(), f'the README quotes {page}, which is not there'
         _, body = results_page.split(page.read_text())
         body_lines = set(body.splitlines())
+        if results_page.headlines(body):
+            assert lines, f'the README quotes none of the headlines of {page.name}'
         for line in lines:
             assert line in body_lines, f'README line not in the body of {page.name}: {line!r}'
 
@@ -107,3 +109,18 @@ def test_requote_replaces_a_readme_block_with_the_pages_headlines():
     assert new == ('intro\n<!-- results:demo -->\n- holds: one\n- does not hold: two\n'
                    '<!-- /results -->\nend\n')
     assert results_page.quoted(new) == {'demo': ['- holds: one', '- does not hold: two']}
+
+
+def test_the_user_tests_own_finding_lines_are_headlines():
+    from guide_eval.report import _findings_section
+
+    finding = {'id': 'frechet_g_only_below_baseline', 'holds': True, 'finding': 'G Only below',
+               'metric': 'frechet_m', 'a': 'g_only', 'b': 'baseline', 'mean_a': 0.3,
+               'mean_b': 0.9, 'mean_diff': -0.6, 'ci': [-0.7, -0.5], 'd_z': -3.0, 'n': 8,
+               't': -9.0, 'p_t': 1e-5, 'w': 0.0, 'p_w': 0.004, 'p_holm': 1e-4, 'paper': '',
+               'kind': 'difference'}
+    lines = _findings_section({'findings': [finding, {**finding, 'holds': False}]})
+    found = results_page.headlines('\n'.join(lines))
+    assert len(found) == 2
+    assert found[0].startswith('- frechet_g_only_below_baseline: holds: G Only below')
+    assert found[1].startswith('- frechet_g_only_below_baseline: does not hold: ')

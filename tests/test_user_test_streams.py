@@ -9,6 +9,7 @@
 """
 
 import numpy as np
+import pytest
 
 from guide_common.streams import SEED_LENGTH, Population, Purpose, StreamKey, training
 from guide_eval import user_test
@@ -95,9 +96,12 @@ def test_a_guide_acts_on_the_robots_sensors_alone(tiny_models, tiny_policies, mo
 
 def test_the_start_is_the_hppns_estimate_not_the_truth(tiny_models, tiny_policies):
     _, _, _, sensors, guided = _episode(tiny_models, tiny_policies)
-    world = sensors.sensors.world
+    from guide_common.geometry import relative_poses
+
     assert guided.start_estimate.shape == (3,)
-    truth = np.array(world.person_in_robot_frame().as_array())
+    start = user_test.PRE_ROLL_STEPS
+    truth = relative_poses(np.array(sensors.sensors.robot_poses[start]),
+                           np.array(sensors.sensors.human_poses[start]))
     assert not np.allclose(guided.start_estimate, truth)
     # An estimate of a person behind the robot, within a metre of the truth.
     assert guided.start_estimate[0] < 0
@@ -169,3 +173,57 @@ def test_the_populations_are_apart():
                                           if k != 'participant_id')) for t in ts}]
     d, c, c1 = (as_values[0](x) for x in (dev, conf, later))
     assert not d & c and not c & c1 and len(d) == len(c) == 8
+
+
+class Scripted:
+    """A guide that drives on and stops (degree 0.9) or reaches the end at given steps."""
+
+    def __init__(self, stop_at=None, end_at=None):
+        self.stop_at, self.end_at, self.k = stop_at, end_at, 0
+
+    def reset(self, goal_xy):
+        self.k = 0
+
+    def act(self, obs):
+        self.k += 1
+        return np.full((1, 2), 3.0), np.array([0.9 if self.k == self.stop_at else 0.1]), None
+
+    def reached_end(self):
+        return np.array([self.k == self.end_at])
+
+
+class StillSensors:
+    """A person who is never seen moving: zero force, an empty depth image."""
+
+    def __init__(self):
+        self.commands = []
+
+    def read(self):
+        return np.zeros(2), np.zeros((480, 640), np.uint16)
+
+    def execute(self, command):
+        self.commands.append(command)
+
+
+@pytest.mark.parametrize('guide, max_steps, code, steps', [
+    (Scripted(stop_at=4), 100, 'policy', 3),
+    (Scripted(end_at=3), 100, 'goal_end', 2),
+    (Scripted(), 5, 'step_cap', 5),
+])
+def test_every_end_of_an_episode_has_its_code(tiny_models, guide, max_steps, code, steps):
+    from guide_policy import goal_paths
+    from guide_policy.controller import ControllerCore
+
+    _, live = _live(tiny_models)
+    sensors = StillSensors()
+    guided = guide_episode(sensors, live, ControllerCore(guide, max_steps=max_steps),
+                           goal_paths.user_test_paths()['straight'])
+    assert guided.stop_reason == code
+    assert guided.steps == steps
+    assert sensors.commands[user_test.PRE_ROLL_STEPS:] == guided.commands
+    assert all(c[:2] == (3.0, 3.0) for c in guided.commands)
+
+
+def test_an_unknown_stop_reason_is_an_error():
+    with pytest.raises(ValueError, match='unknown controller stop reason'):
+        user_test.stop_code('the operator sneezed')

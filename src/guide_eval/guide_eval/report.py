@@ -125,7 +125,7 @@ def slowdown_steps(robot_speed, share=SLOWDOWN_SHARE, smooth=SMOOTH_STEPS):
 
 
 def metric_value(episode, metric):
-    """Return the episode's value of a metric (slowdown_steps: only if the policy stopped)."""
+    """Return the episode's value of a metric (slowdown_steps: only if it ended by a stop)."""
     if metric == SLOWDOWN[0]:
         return slowdown_steps(episode['robot_speed_mps']) if episode['stopped'] else math.nan
     return float(episode[metric])
@@ -219,8 +219,10 @@ def summary(episodes, policies):
         slow = [v for v in (metric_value(e, SLOWDOWN[0]) for e in eps) if math.isfinite(v)]
         out[pol] = {'episodes': len(eps),
                     'stopped_share': float(np.mean([e['stopped'] for e in eps])),
-                    **{m: {'mean': float(np.mean([e[m] for e in eps])),
-                           'std': float(np.std([e[m] for e in eps]))} for m, _ in METRICS},
+                    'ended_by': {r: sum(e.get('stop_reason') == r for e in eps)
+                                 for r in sorted({e.get('stop_reason', '') for e in eps})},
+                    **{m: {'mean': float(np.nanmean([e[m] for e in eps])),
+                           'std': float(np.nanstd([e[m] for e in eps]))} for m, _ in METRICS},
                     SLOWDOWN[0]: {'mean': float(np.mean(slow)) if slow else math.nan,
                                   'std': float(np.std(slow)) if slow else math.nan}}
     return out
@@ -292,17 +294,23 @@ def person_offset_from_robot(human_xy, robot_xy, min_step_m=0.01):
     return float(np.mean(u[:, 0] * rel[:, 1] - u[:, 1] * rel[:, 0]))
 
 
-LATERAL_BIAS = ("the person's measured mean lateral offset from the robot (+ left of the "
-                "robot, in the robot's heading frame), over all their episodes")
+LATERAL_BIAS = ("the person's lateral offset from the robot at the episode's start, standing "
+                "behind it (+ left of the robot; the true pose), mean over all their episodes")
 LATERAL_DEVIATION = ("the robot's mean signed lateral deviation from the goal path (+ left "
                      "of the goal), over the participant's episodes under the policy")
 
 
 def lateral_bias(episodes):
-    """{participant: mean over all their episodes of person_offset_from_robot}."""
+    """{participant: mean over their episodes of the lateral offset at the start, m}.
+
+    Taken from the stance before the robot moves, apart from the guided paths that give
+    the deviation it is plotted against (a robot swerve the person does not follow would
+    otherwise enter both with opposite signs). person_offset_from_robot, the offset while
+    walking, is reported beside it.
+    """
     by = {}
     for e in episodes:
-        value = person_offset_from_robot(e['human_xy'], e['robot_xy'])
+        value = float(e['start_relative_pose'][1])
         if math.isfinite(value):
             by.setdefault(e['participant'], []).append(value)
     return {p: float(np.mean(v)) for p, v in sorted(by.items())}
@@ -342,7 +350,13 @@ def _bias_against_traits(episodes, traits):
              if 'participant_id' in t and 'lateral_offset_m' in t}
     people = sorted(set(bias) & set(trait))
     r, p = statistics.pearson([bias[q] for q in people], [trait[q] for q in people])
+    walking = {}
+    for e in episodes:
+        value = person_offset_from_robot(e['human_xy'], e['robot_xy'])
+        if math.isfinite(value):
+            walking.setdefault(e['participant'], []).append(value)
     return {'measure': LATERAL_BIAS, 'deviation': LATERAL_DEVIATION, 'bias_m': bias,
+            'walking_offset_m': {q: float(np.mean(v)) for q, v in sorted(walking.items())},
             'trait_lateral_offset_m': {q: trait[q] for q in people},
             'r_with_trait': r, 'p_with_trait': p}
 
@@ -451,7 +465,7 @@ def _header(report):
              f'paths, {f["trials"]} trials per policy and path, seeded random order; {n} '
              f'episodes. Depth rendered at {_pixels(f["depth_step"])}.', '',
              '## Per policy (mean ± sd over episodes)', '',
-             '| policy | episodes | stopped by the policy | ' +
+             "| policy | episodes | stopped (policy or goal's end) | " +
              ' | '.join(name for _, name in (*METRICS, SLOWDOWN)) + ' |', '| --- |' + ' --- |' * 6]
     for pol, s in report['summary'].items():
         lines.append(f'| {pol} | {s["episodes"]} | {s["stopped_share"]:.0%} | ' + ' | '.join(
@@ -508,7 +522,7 @@ def _per_path_section(report):
     for key, name, fmt in (('frechet_m', 'Fréchet distance (m)', _num),
                            ('sparc', 'SPARC', _num), ('time_s', 'completion time (s)',
                                                       lambda v: _num(v, 2)),
-                           ('stopped_share', 'stopped by the policy',
+                           ('stopped_share', "stopped (policy or goal's end)",
                             lambda v: f'{v:.0%}')):
         lines += ['', f'{name}:', '', '| path | ' + ' | '.join(policies) + ' |',
                   '| --- |' + ' --- |' * len(policies)]

@@ -27,8 +27,9 @@ import sys
 HEADER = '<!-- header -->'
 END = '<!-- /header -->'
 QUOTE = re.compile(r'^<!-- results:(\w+) -->\n(.*?)^<!-- /results -->', re.M | re.S)
-HEADLINE = re.compile(r'^- (holds|does not hold)(: | in \d+ of \d+ runs: ).*$', re.M)
-"""A headline line: one finding of the user test or of the reproduction."""
+HEADLINE = re.compile(r'^- (?:\w+: )?(holds|does not hold)(: | in \d+ of \d+ runs: ).*$', re.M)
+"""A headline line: one finding of the user test ('- id: holds: ...', report.markdown) or
+of the reproduction ('- holds in k of N runs: ...')."""
 
 
 def commit(root):

@@ -170,10 +170,12 @@ def pearson(x, y) -> tuple[float, float]:
 
 
 def holm(p_values) -> list[float]:
-    """Holm's step-down adjusted p-values, in the order given (NaN stays NaN, out of the family).
+    """Holm's step-down adjusted p-values, in the order given (a NaN p stays NaN).
 
     The k-th smallest of m p-values is multiplied by m - k + 1; the running maximum keeps
-    the adjusted values in the order of the raw ones; nothing exceeds 1.
+    the adjusted values in the order of the raw ones; nothing exceeds 1. A finding that
+    could not be tested (NaN) still counts in m, as a p of 1: the family was fixed before
+    the results, so a missing test must not loosen the others' correction.
     """
     p = np.asarray(p_values, dtype=np.float64)
     out = np.full(p.shape, math.nan)
@@ -181,7 +183,7 @@ def holm(p_values) -> list[float]:
     if np.any((p[valid] < 0) | (p[valid] > 1)):
         raise ValueError(f'p-values must lie in [0, 1], not {p_values}')
     order = valid[np.argsort(p[valid], kind='stable')]
-    m = len(order)
+    m = len(p)
     running = 0.0
     for k, i in enumerate(order):
         running = max(running, min(1.0, (m - k) * p[i]))

@@ -33,6 +33,7 @@ Participants run in parallel jobs.
 import argparse
 from dataclasses import dataclass
 import json
+import math
 import pathlib
 import sys
 import time
@@ -173,6 +174,15 @@ class Guided:
 
 
 STOP_REASONS = (('policy stop', 'policy'), ("goal's end", 'goal_end'), ('step cap', 'step_cap'))
+"""ControllerCore's STOP reasons (their first words) and the user test's codes for them."""
+
+
+def stop_code(reason: str) -> str:
+    """Return the code of a STOP reason of ControllerCore; an unknown one is an error."""
+    for text, code in STOP_REASONS:
+        if reason.startswith(text):
+            return code
+    raise ValueError(f'unknown controller stop reason {reason!r}; STOP_REASONS lacks it')
 
 
 def guide_episode(sensors, live, core, goal_local, pre_roll_steps=PRE_ROLL_STEPS) -> Guided:
@@ -194,6 +204,8 @@ def guide_episode(sensors, live, core, goal_local, pre_roll_steps=PRE_ROLL_STEPS
     estimate = np.array(core.latest.human_pose) if core.latest is not None else np.zeros(3)
     start_response = np.array(live.response)
     decision = core.set_goal(goal_local, GOAL_START_FRAME, now)
+    if START not in [e.kind for e in decision.events]:
+        raise RuntimeError(f'the controller did not start on the goal: {decision.message}')
     commands = []
     while True:
         kinds = [e.kind for e in decision.events]
@@ -204,8 +216,7 @@ def guide_episode(sensors, live, core, goal_local, pre_roll_steps=PRE_ROLL_STEPS
             reason = ended[0].reason
             if ended[0].kind == ABORT:
                 return Guided(commands, f'abort: {reason}', estimate, start_response)
-            code = next((c for text, c in STOP_REASONS if reason.startswith(text)), reason)
-            return Guided(commands, code, estimate, start_response)
+            return Guided(commands, stop_code(reason), estimate, start_response)
         if decision.command is None:
             raise RuntimeError(f'controller gave no command on a fresh state: {decision}')
         commands.append(decision.command)
@@ -250,7 +261,8 @@ def _score(human_xy, goal_xy, steps):
     frechet = metrics.frechet_distance(goal_xy, human_xy) if len(human_xy) > 1 else \
         float(np.hypot(*(goal_xy[-1] - human_xy[0])))
     speed = metrics.path_speed(human_xy, paper.STEP_S)
-    sparc = metrics.spectral_arc_length(speed, 1.0 / paper.STEP_S) if len(speed) else 0.0
+    # An episode that never moved has no smoothness (not the best one, 0).
+    sparc = metrics.spectral_arc_length(speed, 1.0 / paper.STEP_S) if len(speed) else math.nan
     return frechet, sparc, speed
 
 

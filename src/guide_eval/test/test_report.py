@@ -39,7 +39,7 @@ def episode(participant, policy, path='straight', trial=0, frechet=0.3, sparc=-2
             'steps': 40, 'stopped': stopped, 'time_s': time, 'frechet_m': frechet,
             'sparc': sparc, 'goal_xy': world[0], 'robot_xy': world[1], 'human_xy': world[2],
             'robot_speed_mps': speeds(slow), 'human_speed_mps': speeds(slow),
-            'start_response': [0.0] * 18, 'start_relative_pose': [-0.4, 0.1, 0.0]}
+            'start_response': [0.0] * 18, 'start_relative_pose': [-0.4, bias, 0.0]}
 
 
 def result(episodes, policies, paths=('straight',), seconds=123.4):

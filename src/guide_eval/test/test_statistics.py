@@ -71,10 +71,11 @@ def test_holm_on_a_worked_example():
     assert holm([]) == []
 
 
-def test_holm_leaves_nan_out_of_the_family():
+def test_holm_counts_an_untestable_finding_in_the_family():
+    # m stays 3: 0.01 x 3 and 0.04 x 2 (the NaN ranks as p = 1, last).
     adjusted = holm([0.01, math.nan, 0.04])
-    assert adjusted[0] == pytest.approx(0.02) and math.isnan(adjusted[1])
-    assert adjusted[2] == pytest.approx(0.04)
+    assert adjusted[0] == pytest.approx(0.03) and math.isnan(adjusted[1])
+    assert adjusted[2] == pytest.approx(0.08)
 
 
 def test_holm_refuses_values_that_are_not_p_values():
