@@ -117,9 +117,15 @@ def shared_stages(d, s, held_out, out, say):
     return st, data
 
 
-def user_test_population(index):
-    """Return user_test's options for run index: a fresh draw of the confirmation population."""
-    return ('--population', rp.POPULATION, '--run', str(index))
+def user_test_population(draw):
+    """Return user_test's options for a draw of the confirmation population."""
+    return ('--population', rp.POPULATION, '--run', str(draw))
+
+
+def run_code():
+    """Digests of the code a run's own stages run: a change redoes a finished run."""
+    return {stage: demo.code_digest(demo.STAGE_CODE[stage])
+            for stage in (*demo.REWARDS, 'user_test')}
 
 
 def run_one(index, cma_seeds, s, out, log):
@@ -130,9 +136,10 @@ def run_one(index, cma_seeds, s, out, log):
     with rp.locked(out / f'data{d}.lock'):
         shared, data = shared_stages(d, s, held_out, out, say)
     folder = out / rp.folder_name(d, c)
-    population = user_test_population(index)
+    population = user_test_population(rp.population_run(d, c))
     manifest = {'run': index, 'data_seed': d, 'cma_seed': c, 'population': rp.POPULATION,
                 'user_test_options': list(population), 'sizes': s, 'held_out': held_out,
+                'code': run_code(),
                 'shared': {k: shared.keys[k] for k in SHARED},
                 'shared_folder': os.path.relpath(shared.runs, demo.ROOT)}
     if rp.start(folder, manifest) == 'finished':
@@ -197,7 +204,9 @@ def run_all(indices, a, s, log):
 
 
 def merge(a):
-    runs, missing = rp.read_runs(a.out, a.data_seeds, a.cma_seeds)
+    _, s = demo.sizes()
+    expect = {'sizes': s, 'held_out': demo.held_out_of(s), 'code': run_code()}
+    runs, missing = rp.read_runs(a.out, a.data_seeds, a.cma_seeds, expect)
     if not runs:
         sys.exit(f'reproduce: error: no finished run under {a.out}')
     page = results_page.write_reproduce(a.results, rp.merge(runs, a.data_seeds, a.cma_seeds,

@@ -109,3 +109,29 @@ def test_the_ids_of_the_findings_are_data_and_a_finding_missing_from_a_run_is_co
     assert pooled['new_one']['ci'] is None, 'one data seed: no interval'
     assert pooled['new_one']['margin'] == 0.05
     assert pooled['x']['mean_diff'] == pytest.approx(2.0)
+
+
+def test_the_confirmation_draw_depends_on_the_seeds_not_on_the_grid():
+    draws = {rp.population_run(d, c) for d in range(5) for c in range(7)}
+    assert len(draws) == 35
+    assert rp.population_run(1, 2) == rp.population_run(1, 2) != rp.population_run(2, 1)
+    with pytest.raises(ValueError):
+        rp.population_run(0, rp.MAX_CMA_SEEDS)
+
+
+def test_a_finished_run_of_other_settings_or_code_is_not_merged(tmp_path):
+    _write_run(tmp_path, 0, 0, 1, {'x': (1.0, True)})
+    runs, missing = rp.read_runs(tmp_path, 1, 1, expect={'sizes': {'episodes': 6}})
+    assert len(runs) == 1 and not missing
+    runs, missing = rp.read_runs(tmp_path, 1, 1, expect={'sizes': {'episodes': 24}})
+    assert not runs and missing == ['d0_c0']
+    runs, missing = rp.read_runs(tmp_path, 1, 1, expect={'code': {'user_test': 'new'}})
+    assert not runs and missing == ['d0_c0']
+
+
+def test_a_run_without_a_difference_does_not_poison_the_pooled_estimate():
+    runs = [{'data_seed': d, 'cma_seed': 0, 'report': {'findings': [_finding('x', v, True)]}}
+            for d, v in enumerate([1.0, math.nan, 3.0])]
+    (f,) = rp.pool(runs)
+    assert f['per_data_seed'] == {'0': 1.0, '2': 3.0}
+    assert f['mean_diff'] == pytest.approx(2.0) and math.isfinite(f['ci'][0])

@@ -1,11 +1,13 @@
 """The reproduction's bookkeeping: run index -> seeds, run folders that resume, the merge.
 
 `make reproduce` (scripts/reproduce.py) runs N data seeds x M CMA-ES seeds. Run r is data
-seed r // M with CMA-ES seed r % M, and its user test draws confirmation population r, so
-every run meets people of its own. Each run writes one folder, d{d}_c{c}/, holding
-manifest.json (its seeds and settings) and, once everything in it is written, the marker
-`finished` (the manifest's digest): a folder without it, or whose manifest is not the one
-asked for, is redone. The merge reads only finished folders.
+seed r // M with CMA-ES seed r % M, and its user test draws the confirmation population's
+draw population_run(d, c), which depends on the seeds alone (not on M), so every run meets
+people of its own and a wider sweep keeps the runs it had. Each run writes one folder,
+d{d}_c{c}/, holding manifest.json (its seeds, settings and code digests) and, once
+everything in it is written, the marker `finished` (the manifest's digest): a folder
+without it, or whose manifest is not the one asked for, is redone. The merge reads only
+finished folders.
 
 Pooling: runs that share a data seed share its dataset, VAE, HPPN and baseline, so they are
 not independent. Per finding, the paired differences (a - b, each run's mean over its
@@ -40,6 +42,17 @@ def run_index(data_seed, cma_seed, cma_seeds):
     if not 0 <= cma_seed < cma_seeds:
         raise ValueError(f'CMA-ES seed {cma_seed} outside 0..{cma_seeds - 1}')
     return data_seed * cma_seeds + cma_seed
+
+
+MAX_CMA_SEEDS = 1000
+"""CMA-ES seeds per data seed the confirmation draws leave room for."""
+
+
+def population_run(data_seed, cma_seed):
+    """Return the confirmation population's draw (user_test --run) of (data seed, CMA-ES seed)."""
+    if not (data_seed >= 0 and 0 <= cma_seed < MAX_CMA_SEEDS):
+        raise ValueError(f'seeds ({data_seed}, {cma_seed}) outside 0.. and 0..{MAX_CMA_SEEDS - 1}')
+    return data_seed * MAX_CMA_SEEDS + cma_seed
 
 
 def folder_name(data_seed, cma_seed):
@@ -101,8 +114,11 @@ def locked(path):
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
-def read_runs(root, data_seeds, cma_seeds):
+def read_runs(root, data_seeds, cma_seeds, expect=None):
     """Return (finished runs, missing folder names) of the grid under root.
+
+    expect: manifest entries every run must have (the sweep's sizes, held-out people, code
+    digests); a finished run of other settings or other code counts as missing.
 
     A run: {'data_seed', 'cma_seed', 'manifest', 'report', 'hppn_eval', 'times'} from the
     folder's manifest.json, report.json (the user test's), hppn_eval.json (its data seed's
@@ -115,7 +131,8 @@ def read_runs(root, data_seeds, cma_seeds):
             folder = pathlib.Path(root) / folder_name(d, c)
             found = folder / MANIFEST
             manifest = json.loads(found.read_text()) if found.exists() else None
-            if manifest is None or state(folder, manifest) != 'finished':
+            if manifest is None or state(folder, manifest) != 'finished' or any(
+                    manifest.get(k) != v for k, v in (expect or {}).items()):
                 missing.append(folder.name)
                 continue
             runs.append({'data_seed': d, 'cma_seed': c, 'manifest': manifest,
@@ -138,12 +155,13 @@ def t_interval(values, level=0.95):
 def pool_finding(rows):
     """Pool one finding over runs: rows of (data seed, CMA-ES seed, finding dict)."""
     first = rows[0][2]
-    out = {k: first.get(k) for k in ('id', 'finding', 'kind', 'metric', 'a', 'b', 'margin')}
+    out = {k: first.get(k) for k in ('id', 'finding', 'kind', 'metric', 'a', 'b', 'margin',
+                                     'margin_share')}
     out['runs'] = len(rows)
     out['holds'] = sum(bool(f['holds']) for _, _, f in rows)
     by_seed = {}
     for d, _, f in rows:
-        if f.get('mean_diff') is not None:
+        if f.get('mean_diff') is not None and math.isfinite(float(f['mean_diff'])):
             by_seed.setdefault(d, []).append(float(f['mean_diff']))
     out['per_data_seed'] = {str(d): sum(v) / len(v) for d, v in sorted(by_seed.items())}
     out['data_seeds'] = len(by_seed)
