@@ -84,6 +84,16 @@ def code_digest(packages, root=ROOT):
     return h.hexdigest()[:16]
 
 
+def _argument(value):
+    """Return a command's argument; a path inside the work tree relative to it (the commands
+    run there), so that the checkpoints, which name their inputs, do not depend on where the
+    clone is.
+    """
+    if isinstance(value, pathlib.Path) and value.is_absolute() and value.is_relative_to(ROOT):
+        return str(value.relative_to(ROOT))
+    return str(value)
+
+
 def exe(package, name):
     return str(ROOT / 'install' / package / 'lib' / package / name)
 
@@ -148,9 +158,10 @@ class Stages:
                 continue
             log = self.runs / 'logs' / f'{name}.log'
             with open(log, 'a') as f:
-                f.write('$ ' + ' '.join(map(str, cmd)) + '\n')
+                cmd = [_argument(x) for x in cmd]
+                f.write('$ ' + ' '.join(cmd) + '\n')
                 f.flush()
-                code = subprocess.call(list(map(str, cmd)), stdout=f, stderr=subprocess.STDOUT,
+                code = subprocess.call(cmd, stdout=f, stderr=subprocess.STDOUT,
                                        cwd=ROOT)
             tail = log.read_text().splitlines()
             if code != 0:
