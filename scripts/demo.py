@@ -85,9 +85,10 @@ def code_digest(packages, root=ROOT):
 
 
 def _argument(value):
-    """Return a command's argument; a path inside the work tree relative to it (the commands
-    run there), so that the checkpoints, which name their inputs, do not depend on where the
-    clone is.
+    """Return a command's argument: a path inside the work tree relative to it.
+
+    The commands run there; the checkpoints name their inputs, so a relative path keeps
+    them independent of where the clone is.
     """
     if isinstance(value, pathlib.Path) and value.is_absolute() and value.is_relative_to(ROOT):
         return str(value.relative_to(ROOT))
