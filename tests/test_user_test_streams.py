@@ -227,3 +227,29 @@ def test_every_end_of_an_episode_has_its_code(tiny_models, guide, max_steps, cod
 def test_an_unknown_stop_reason_is_an_error():
     with pytest.raises(ValueError, match='unknown controller stop reason'):
         user_test.stop_code('the operator sneezed')
+
+
+def test_the_enumeration_holds_every_stream_the_code_draws(tiny_models, tiny_policies,
+                                                           monkeypatch, tmp_path):
+    from guide_collect.random_guidance import GuidanceConfig
+    from guide_common import streams
+    from guide_sim.collect import collect_session
+
+    drawn, real = [], streams.generator
+
+    def recording(key):
+        drawn.append(key)
+        return real(key)
+
+    monkeypatch.setattr(streams, 'generator', recording)
+    monkeypatch.setattr(user_test, 'generator', recording)
+    _run(tiny_models, tiny_policies, ['g_only'])
+    user_test.latent_agreement(str(tiny_models['vae']), 'development', 0, frames=2)
+    collect_session(tmp_path / 'P01', 4, 1, 2, depth_step=8,
+                    guidance=GuidanceConfig(episode_min_s=8.0, episode_max_s=10.0))
+    enumerated = set(run_streams('development', 0, participants=8, paths=7, trials=3))
+    enumerated |= set(_training_keys(4, participants=2, episodes=2))
+    purposes = {k.purpose for k in drawn}
+    assert {Purpose.TRAITS, Purpose.WORLD, Purpose.GAIT, Purpose.DEPTH_NOISE,
+            Purpose.SCHEDULE, Purpose.GUIDANCE, Purpose.MEASUREMENT} <= purposes
+    assert set(drawn) <= enumerated, set(drawn) - enumerated
