@@ -27,8 +27,12 @@ arrays. One episode runs like this:
 Goal frames (the frame_id of the nav_msgs/Path):
 
 - `goal_start` (or empty): the goal in its own frame, starting at (0, 0)
-  heading +x (goal_paths.user_test_paths()); placed at the person's predicted
-  pose when the episode starts, as the simulator places its goals.
+  heading +x (goal_paths.user_test_paths()); placed when the episode starts at
+  the person's predicted position, heading the robot's way (goal_start_pose):
+  a person holding the handle stands behind the robot facing where it faces,
+  and the HPPN's heading estimate of a standing person is the least reliable
+  thing it gives (in the user test 0.25 rad sd where people stand within 0.03
+  rad of the robot's heading; each 0.1 rad turns a 4 m goal 0.4 m at its end).
 - `hppn_episode`: taken as is, in the frame of the episode this goal starts
   (the robot's pose at START is the origin, x forward).
 
@@ -130,6 +134,12 @@ def goal_from_path(xy, frame_id):
     if goal_paths.goal_length(xy[None])[0] < 2 * goal_paths.GOAL_SPACING_M:
         raise GoalError('goal shorter than 4 cm')
     return xy
+
+
+def goal_start_pose(person_pose):
+    """Return where a goal_start goal begins: the person's position, the robot's heading."""
+    person = np.asarray(person_pose, dtype=np.float64)
+    return np.array([person[0], person[1], 0.0])
 
 
 class StopAtEnd:
@@ -316,7 +326,7 @@ class ControllerCore:
         person = np.asarray(state.human_pose, dtype=np.float64)
         goal = self.goal
         if self.goal_frame != EPISODE_FRAME:
-            goal = goal_paths.place(goal, person)
+            goal = goal_paths.place(goal, goal_start_pose(person))
         self.guide.reset(goal_paths.uniform_goal(goal[None]))
         self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
         zero = State(state.stamp_s, 0, np.zeros(paper.HIDDEN_SIZE), person, np.zeros(3),

@@ -62,6 +62,16 @@ def test_a_goal_starts_an_episode_and_acts_at_once_on_the_reset_state():
     assert stop < 0.5
     # Goal placed at the person's predicted pose: it starts 0.7 m behind the robot.
     assert core.guide.goal[0, 0] == pytest.approx([-0.7, 0.0])
+
+
+def test_a_goal_starts_at_the_persons_position_heading_the_robots_way():
+    core = ControllerCore(forward_guide())
+    core.on_state(state(10.0, step=50, human=np.array([-0.7, 0.1, 0.3])), 10.0)
+    core.set_goal(goal_paths.user_test_paths()['straight'], 'goal_start', 10.0)
+    goal = core.guide.goal[0]
+    assert goal[0] == pytest.approx([-0.7, 0.1])
+    # Straight ahead along the robot's x, not turned by the estimate's 0.3 rad.
+    assert goal[-1] == pytest.approx([-0.7 + 4.0, 0.1], abs=0.06)
     # A state from before the reset is not acted on; one after it is.
     assert core.on_state(state(10.1, step=51), 10.1).command is None
     after = core.on_state(state(10.2, step=1), 10.2)
