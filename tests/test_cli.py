@@ -20,8 +20,6 @@ import pytest
 
 from helpers.procs import REPO, executable
 
-BUDGET_S = 15.0
-"""Longest a refusal may take: start-up and the argument checks, on a loaded CI machine."""
 
 NODES = {'stella_b2_driver', 'omega7_spring', 'xtion_depth', 'sim_b2_controller', 'hppn_node',
          'policy_controller', 'participant', 'random_guidance', 'bag_recorder',
@@ -49,8 +47,13 @@ def run(package, name, args, timeout=120):
 
 
 def assert_refused(package, name, args, *words):
-    """Run name with args; assert a quick exit 2 with one error line holding every word."""
-    out, elapsed = run(package, name, args)
+    """Run name with args; assert exit 2 with one error line holding every word.
+
+    No time bound (a loaded CI machine took 41 s to start a trainer that then refused):
+    that the refusal comes before any work shows in the one error line being all it says
+    on stderr, and in the tests that check no output was written.
+    """
+    out, _ = run(package, name, args)
     text = out.stdout + out.stderr
     assert out.returncode == 2, text
     assert 'Traceback' not in text, text
@@ -60,7 +63,6 @@ def assert_refused(package, name, args, *words):
     assert out.stderr.strip().splitlines()[-1] == errors[0], text
     for word in words:
         assert word in errors[0], errors[0]
-    assert elapsed < BUDGET_S, f'{elapsed:.1f} s before refusing: {errors[0]}'
     return errors[0]
 
 
