@@ -20,7 +20,6 @@ import pytest
 
 from helpers.procs import REPO, executable
 
-
 NODES = {'stella_b2_driver', 'omega7_spring', 'xtion_depth', 'sim_b2_controller', 'hppn_node',
          'policy_controller', 'participant', 'random_guidance', 'bag_recorder',
          'virtual_human'}
