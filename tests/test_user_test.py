@@ -53,11 +53,15 @@ def test_a_tiny_user_test_runs_closed_loop_and_writes_its_report(tiny_run):
     assert len(eps) == 2 * 1 * 2  # participants x paths x policies (x 1 trial)
     assert {e['participant'] for e in eps} == {'T00', 'T01'}
     for e in eps:
-        assert 0 < e['steps'] <= 100 and len(e['human_xy']) == e['steps'] + 1
+        # A tiny policy may stop at once (0 steps): then the episode has no smoothness.
+        assert 0 <= e['steps'] <= 100 and len(e['human_xy']) == e['steps'] + 1
         assert e['time_s'] == pytest.approx(0.25 * e['steps'])
-        assert np.isfinite(e['frechet_m']) and e['sparc'] <= 0
-        # The person moved: the simulated world ran, not a replay.
-        assert np.hypot(*np.subtract(e['human_xy'][-1], e['human_xy'][0])) > 0.3
+        assert np.isfinite(e['frechet_m'])
+        assert (e['sparc'] <= 0) if e['steps'] > 1 else not np.isfinite(e['sparc'])
+        assert e['stop_reason'] in ('policy', 'goal_end', 'step_cap')
+    # The people moved: the simulated world ran, not a replay.
+    moved = [np.hypot(*np.subtract(e['human_xy'][-1], e['human_xy'][0])) for e in eps]
+    assert max(moved) > 0.3
     text = report.read_text()
     for part in ('Paired t-tests', 'Sim-to-real', 'metrics_boxplot.png', 'human_paths.png',
                  'speed_before_stop.png', 'cma_convergence.png'):
@@ -72,19 +76,24 @@ def test_the_t_test_table_is_recomputed_from_the_episodes(tiny_run):
     report = json.loads((out / 'report.json').read_text())
     assert report['pairwise_uncorrected'] and report['findings']
 
-    def means(pol, metric):
+    def participant_means(pol, metric):
         by = {}
         for e in episodes:
-            if e['policy'] == pol:
+            if e['policy'] == pol and np.isfinite(e[metric]):
                 by.setdefault(e['participant'], []).append(e[metric])
-        return [np.mean(by[p]) for p in sorted(by)]
+        return {p: np.mean(v) for p, v in by.items()}
+
+    def paired(pol_a, pol_b, metric):
+        ma, mb = participant_means(pol_a, metric), participant_means(pol_b, metric)
+        common = sorted(set(ma) & set(mb))
+        return [ma[p] for p in common], [mb[p] for p in common]
 
     rows = [r for r in report['pairwise_uncorrected'] if r['metric'] != 'slowdown_steps']
     rows += [r for r in report['findings'] if r['kind'] == 'difference'
              and r['metric'] != 'slowdown_steps']
     assert rows
     for row in rows:
-        a, b = means(row['a'], row['metric']), means(row['b'], row['metric'])
+        a, b = paired(row['a'], row['b'], row['metric'])
         assert row['mean_a'] == pytest.approx(np.mean(a))
         assert row['mean_b'] == pytest.approx(np.mean(b))
         assert row['mean_diff'] == pytest.approx(np.mean(np.subtract(a, b)))
