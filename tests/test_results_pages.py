@@ -18,7 +18,9 @@ SIZES = {'participants': 12, 'episodes': 6, 'vae_steps': 1000, 'robot_epochs': 6
 
 def test_every_line_the_readme_quotes_is_a_line_of_its_results_page():
     quoted = results_page.quoted((ROOT / 'README.md').read_text())
-    assert 'demo' in quoted, 'the README quotes no headline of docs/results/demo.md'
+    # Headline findings come from the confirmation population (the reproduction), never
+    # from the development one the demo runs on.
+    assert set(quoted) == {'reproduce'}, f'the README quotes {sorted(quoted)}'
     for name, lines in quoted.items():
         page = RESULTS / f'{name}.md'
         assert page.exists(), f'the README quotes {page}, which is not there'
