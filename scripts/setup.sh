@@ -66,13 +66,17 @@ if [ ! -f "$build_stamp" ] || [ -n "$(find src -newer "$build_stamp" -print -qui
   touch "$build_stamp"
 fi
 
-# 5. numba's compiled kernels (guide_policy.compiled): compiled once here into the source
-#    tree's __pycache__ after each build, so no node or test pays the seconds.
+# 5. numba's compiled kernels (guide_common.compiled: the goal track, the policy step, the
+#    depth renderer's spheres and block means): compiled once here into the source tree's
+#    __pycache__ after each build, so no node or test pays the seconds.
 kernels_stamp="$root/install/.guide-kernels-stamp"
 if [ ! "$kernels_stamp" -nt "$build_stamp" ]; then
   log 'compiling the numba kernels'
   (set +u; source scripts/env.sh && python -c 'from guide_policy.controller import load_kernels
-load_kernels(simulator=True)') || { echo '[setup] compiling the numba kernels failed' >&2; exit 1; }
+load_kernels(simulator=True)
+from guide_drivers.xtion.depth_render import figure_scene
+from guide_sim.depth_blocks import render_block_means
+render_block_means(figure_scene(-0.7, 0.0, 0.0))') || { echo '[setup] compiling the numba kernels failed' >&2; exit 1; }
   touch "$kernels_stamp"
 fi
 log 'ready'

@@ -18,10 +18,9 @@ from guide_eval.user_test import guide_episode, run_participant, run_streams, st
 
 def _live(tiny_models):
     from guide_hppn.checks import check_pair
-    from guide_hppn.live import LiveHppn
 
     pair = check_pair(str(tiny_models['hppn']), str(tiny_models['vae']))
-    return pair, LiveHppn(pair.hppn.model, pair.vae.model)
+    return pair, user_test.live_core(pair)
 
 
 class Recording:
@@ -111,7 +110,7 @@ def test_the_start_is_the_hppns_estimate_not_the_truth(tiny_models, tiny_policie
 def _run(tiny_models, tiny_policies, names, paths=('curve1', 'straight')):
     policies = {n: str(tiny_policies[n]['path']) for n in names}
     return run_participant(('development', 0, 0, str(tiny_models['hppn']),
-                            str(tiny_models['vae']), policies, list(paths), 1))
+                            str(tiny_models['vae']), policies, list(paths), 1, 'blocks'))
 
 
 def test_a_policys_episodes_do_not_depend_on_the_other_policies(tiny_models, tiny_policies):
@@ -193,13 +192,15 @@ class Scripted:
 
 
 class StillSensors:
-    """A person who is never seen moving: zero force, an empty depth image."""
+    """A person who is never seen: zero force, no depth in any block."""
 
     def __init__(self):
         self.commands = []
 
     def read(self):
-        return np.zeros(2), np.zeros((480, 640), np.uint16)
+        from guide_sim.depth_blocks import BLOCK_SHAPE
+
+        return np.zeros(2), np.zeros(BLOCK_SHAPE, np.float32)
 
     def execute(self, command):
         self.commands.append(command)

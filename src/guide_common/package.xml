@@ -15,7 +15,8 @@
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <!-- rosbags (bag writer and reader) has no rosdep key: it is installed from PyPI,
-       pinned in requirements.txt (the README's robot install says how). -->
+       pinned in requirements.txt (the README's robot install says how). So is numba
+       (compiled: the simulator's compiled loops), at the pin the tests ran with. -->
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

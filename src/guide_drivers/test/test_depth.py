@@ -130,12 +130,12 @@ def test_table_normals_are_standard_normal():
 
 
 def test_dropouts_are_bernoulli():
-    from guide_drivers.xtion.depth_render import _bernoulli_positions
+    from guide_drivers.xtion.depth_render import bernoulli_positions
 
     rng = np.random.default_rng(0)
-    counts = [(_bernoulli_positions(rng, 307_200, 0.005)).size for _ in range(50)]
+    counts = [(bernoulli_positions(rng, 307_200, 0.005)).size for _ in range(50)]
     assert abs(np.mean(counts) - 1536) < 3 * np.sqrt(1536 / 50)
-    positions = _bernoulli_positions(rng, 1000, 0.3)
+    positions = bernoulli_positions(rng, 1000, 0.3)
     assert np.all(np.diff(positions) > 0) and positions.max() < 1000
 
 

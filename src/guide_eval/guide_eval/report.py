@@ -463,7 +463,7 @@ def _header(report):
              f'{len(f["participants"])} held-out participants ({", ".join(f["participants"])}; '
              f'drawn from their own seed stream, in no training data), {len(f["paths"])} goal '
              f'paths, {f["trials"]} trials per policy and path, seeded random order; {n} '
-             f'episodes. Depth rendered at {_pixels(f["depth_step"])}.', '',
+             f'episodes. {_depth_text(f)}', '',
              '## Per policy (mean ± sd over episodes)', '',
              "| policy | episodes | stopped (policy or goal's end) | " +
              ' | '.join(name for _, name in (*METRICS, SLOWDOWN)) + ' |', '| --- |' + ' --- |' * 6]
@@ -567,11 +567,17 @@ def _depth_section(report):
     steps = d['steps']
     coarser = '; '.join(f'{_pixels(int(k))}: {v["relative_difference"]:.1%}'
                         for k, v in steps.items() if k != '1')
-    return ['', f'Depth resolution, on {d["frames"]} scenes: how far the latents of a '
-            "coarser rendering are from those of a full one, as a share of the latents' "
-            f'spread across scenes: {coarser}; a second full rendering with fresh sensor '
-            f'noise: {steps["1"]["relative_difference"]:.1%}. The user test renders '
-            f'{_pixels(d["step_used"])}.']
+    lines = ['', f'Depth resolution, on {d["frames"]} scenes: how far the latents of a '
+             "coarser rendering are from those of a full one, as a share of the latents' "
+             f'spread across scenes: {coarser}; a second full rendering with fresh sensor '
+             f'noise: {steps["1"]["relative_difference"]:.2%}.']
+    if 'blocks' in d:
+        b = d['blocks']
+        lines[-1] += (f' The block means drawn directly (what the user test senses by '
+                      f'default): {b["relative_difference"]:.2%}, {b["to_noise_floor"]:.2f}x '
+                      f'the second full rendering ({"within" if d["blocks_hold"] else "beyond"}'
+                      f' the {d["blocks_bound"]}x it may be).')
+    return lines
 
 
 def markdown(report):
@@ -587,6 +593,13 @@ def markdown(report):
     lines += ['', '## Figures', ''] + [f'![{name}]({path})'
                                        for name, path in report.get('figures', {}).items()]
     return '\n'.join(lines) + '\n'
+
+
+def _depth_text(facts):
+    if facts.get('depth', 'image') == 'blocks':
+        return ("Depth sensed as the VAE's 80 x 60 block means of the 640 x 480 image, drawn "
+                'from the sensor model (guide_sim.depth_blocks).')
+    return f'Depth rendered at {_pixels(facts["depth_step"])}.'
 
 
 def _pixels(step):

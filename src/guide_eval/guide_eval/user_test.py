@@ -24,9 +24,12 @@ drawn from streams keyed by (population, run, participant, path, trial) and shar
 the policies (guide_common.streams), so one policy's episodes do not depend on which
 other policies run, nor on the order.
 
-Depth is rendered at the camera's full 640 x 480 (DEPTH_STEP), as in the training bags,
-and reduced to the VAE's 80 x 60 by the live HPPN core; the report shows how far the
-latents of coarser renderings (AGREEMENT_STEPS) are from it on the same scenes.
+Depth (DEPTH_MODES): by default the robot senses the VAE's 80 x 60 block means of the
+camera's full 640 x 480 image drawn directly from the sensor model (guide_sim.depth_blocks,
+'blocks'), about 3x cheaper than rendering the image and reducing it as hppn_node does
+('image', at DEPTH_STEP, as in the training bags). Every report measures how far the
+latents of the block means, and of coarser renderings (AGREEMENT_STEPS), are from those of
+full images on the same scenes, against a second full image with fresh sensor noise.
 Participants run in parallel jobs.
 """
 
@@ -44,7 +47,8 @@ from guide_common import paper
 from guide_common.command import executed_action
 from guide_common.geometry import relative_poses
 from guide_common.streams import SHARED, Population, Purpose, StreamKey, generator
-from guide_drivers.xtion.depth_render import CameraModel, render_scene
+from guide_drivers.xtion.depth_render import CameraModel, SensorNoise, render_scene
+from guide_sim.depth_blocks import BLOCK_SHAPE, render_block_means
 from guide_sim.participant import draw_traits
 
 POPULATIONS = {'development': (Population.DEVELOPMENT, 'T'),
@@ -57,8 +61,13 @@ DEPTH_STEP = 1
 reads the 8x block mean of the same image it was trained on. Rendering only its 80 x 60
 grid (step 8) is 6x cheaper but moves the latents by ~20 % of their spread, step 2 by ~1 %,
 where the sensor noise alone moves them by ~0.1 % (latent_agreement, in every report)."""
+DEPTH_MODES = ('blocks', 'image')
+"""How the robot's depth is simulated: block means drawn directly, or the 640 x 480 image."""
 AGREEMENT_STEPS = (2, 4, 8)
 """Render steps latent_agreement compares with full resolution."""
+BLOCKS_AGREEMENT = 1.5
+"""The block means' latents may be at most this far from a full image's, in units of a
+second full image's (fresh sensor noise)."""
 SUBSTEPS = 5
 """World steps of 50 ms per 250 ms control step."""
 PRE_ROLL_STEPS = 4
@@ -140,15 +149,19 @@ class WorldSensors:
     robot and torso poses of every step are kept for the metrics only.
     """
 
-    def __init__(self, world, camera, depth_rng):
+    def __init__(self, world, camera, depth_rng, depth='blocks'):
         self.world, self.camera, self.depth_rng = world, camera, depth_rng
+        self.depth = depth
         self.robot_poses = [world.robot.pose.as_array()]
         self.human_poses = [world.person.torso_pose().as_array()]
 
     def read(self):
         w = self.world
-        depth = render_scene(w.person.depth_scene(w.robot.pose), self.camera,
-                             rng=self.depth_rng, step=DEPTH_STEP)
+        scene = w.person.depth_scene(w.robot.pose)
+        if self.depth == 'blocks':
+            depth = render_block_means(scene, self.camera, rng=self.depth_rng)
+        else:
+            depth = render_scene(scene, self.camera, rng=self.depth_rng, step=DEPTH_STEP)
         return w.handle.user_force_n(), depth
 
     def execute(self, command):
@@ -235,7 +248,7 @@ def _state(live, result, stamp_s):
                  np.array(live.response))
 
 
-def run_episode(traits, guide, goal_local, live, camera, streams):
+def run_episode(traits, guide, goal_local, live, camera, streams, depth='blocks'):
     """One guided episode on a fresh world; the true paths, what the robot did.
 
     streams: purpose -> generator for this (participant, path, trial), shared by every
@@ -248,7 +261,7 @@ def run_episode(traits, guide, goal_local, live, camera, streams):
 
     world = World(traits, streams[Purpose.WORLD])
     world.start_episode(streams[Purpose.GAIT])
-    sensors = WorldSensors(world, camera, streams[Purpose.DEPTH_NOISE])
+    sensors = WorldSensors(world, camera, streams[Purpose.DEPTH_NOISE], depth)
     guided = guide_episode(sensors, live, ControllerCore(guide), goal_local)
     human = np.array(sensors.human_poses[PRE_ROLL_STEPS:])
     robot = np.array(sensors.robot_poses[PRE_ROLL_STEPS:])
@@ -266,22 +279,31 @@ def _score(human_xy, goal_xy, steps):
     return frechet, sparc, speed
 
 
+def live_core(pair, depth='blocks'):
+    """hppn_node's live core, taking the depth the user test senses (DEPTH_MODES)."""
+    from guide_hppn.live import LiveHppn
+
+    if depth == 'blocks':
+        return LiveHppn(pair.hppn.model, pair.vae.model, depth_shape=BLOCK_SHAPE,
+                        depth_dtype=np.float32)
+    return LiveHppn(pair.hppn.model, pair.vae.model,
+                    depth_shape=(paper.DEPTH_HEIGHT_PX // DEPTH_STEP,
+                                 paper.DEPTH_WIDTH_PX // DEPTH_STEP))
+
+
 def run_participant(args) -> list:
     """All episodes of one test participant (a worker's job)."""
     import torch
 
     from guide_hppn.checks import check_pair
-    from guide_hppn.live import LiveHppn
     from guide_policy import goal_paths
     from guide_policy.policy import load_policy
 
     torch.set_num_threads(1)
-    population, run, index, hppn, vae, policy_paths, path_names, trials = args
+    population, run, index, hppn, vae, policy_paths, path_names, trials, depth = args
     pair = check_pair(hppn, vae)
     guides = {name: load_policy(path, pair.hppn.ckpt) for name, path in policy_paths.items()}
-    live = LiveHppn(pair.hppn.model, pair.vae.model,
-                    depth_shape=(paper.DEPTH_HEIGHT_PX // DEPTH_STEP,
-                                 paper.DEPTH_WIDTH_PX // DEPTH_STEP))
+    live = live_core(pair, depth)
     traits = test_traits(population, run, index)
     camera = CameraModel()
     goals = goal_paths.user_test_paths()
@@ -292,7 +314,7 @@ def run_participant(args) -> list:
         streams = {p: stream(population, run, index, p, path_index[path], trial + 1)
                    for p in (Purpose.WORLD, Purpose.GAIT, Purpose.DEPTH_NOISE)}
         guided, human, robot, goal_world = run_episode(traits, guides[policy], goals[path],
-                                                       live, camera, streams)
+                                                       live, camera, streams, depth)
         k = guided.steps
         frechet, sparc, h_speed = _score(human[:, :2], goal_world, k)
         r_speed = np.hypot(*np.diff(robot[:, :2], axis=0).T) / paper.STEP_S
@@ -306,25 +328,30 @@ def run_participant(args) -> list:
     return out
 
 
-def latent_agreement(vae_path, population='development', run=0, frames=24,
+def latent_agreement(vae_path, population='development', run=0, frames=48,
                      steps=AGREEMENT_STEPS):
-    """Measure how far latents of coarser renderings are from those of 640 x 480 ones.
+    """Measure how far the latents of the user test's cheaper depth are from full images'.
 
-    Same scenes (test participants at random poses behind the robot), same sensor
-    noise model. For each render step: the mean |latent difference| from a full
-    rendering, also relative to the spread of the latents across the scenes; and
-    the same for a second full rendering with fresh noise (the sensor's own floor).
+    Same scenes (test participants at random poses behind the robot), same sensor noise
+    model, the VAE fed float32 as the live core feeds it. For the block means drawn
+    directly (blocks) and each coarser render step: the mean |latent difference| from a
+    full rendering, also relative to the spread of the latents across the scenes and to
+    the same difference for a second full rendering with fresh noise (the sensor's own
+    floor, step '1'). The blocks' ratio to that floor is what the user test's depth
+    stands on (<= BLOCKS_AGREEMENT).
     """
     from guide_common.geometry import Pose2D
+    from guide_drivers.xtion.depth_render import scene_depth
     from guide_hppn.depth_preprocess import downsample
     from guide_hppn.vae import encode_frames, load_vae
+    from guide_sim.depth_blocks import sense_block_means
     from guide_sim.participant import Participant
 
     vae = load_vae(vae_path)
     rng = stream(population, run, 0, Purpose.MEASUREMENT)
     camera = CameraModel()
     variants = (1, *steps)
-    images = {v: [] for v in ('full', *variants)}
+    images = {v: [] for v in ('full', 'blocks', *variants)}
     for i in range(frames):
         person = Participant(test_traits(population, run, i % 8), rng)
         robot = Pose2D()
@@ -335,21 +362,29 @@ def latent_agreement(vae_path, population='development', run=0, frames=24,
         images['full'].append(downsample(render_scene(scene, camera, rng=rng, step=1)))
         for step in variants:
             images[step].append(downsample(render_scene(scene, camera, rng=rng, step=step)))
-    z = {k: encode_frames(vae, np.array(v, dtype=np.float16)[:, None])
+        depth, box = scene_depth(scene, camera)
+        images['blocks'].append(downsample(sense_block_means(depth, box, camera,
+                                                             SensorNoise(), rng)))
+    z = {k: encode_frames(vae, np.array(v, dtype=np.float32)[:, None])
          for k, v in images.items()}
     spread = float(z['full'].std(axis=0).mean())
-    by_step = {}
-    for step in variants:
-        diff = float(np.abs(z['full'] - z[step]).mean())
-        by_step[str(step)] = {'mean_abs_latent_difference': diff,
-                              'relative_difference': diff / spread}
-    return {'frames': frames, 'latent_spread_std': spread, 'steps': by_step,
+    floor = float(np.abs(z['full'] - z[1]).mean())
+    by_variant = {}
+    for name in ('blocks', *variants):
+        diff = float(np.abs(z['full'] - z[name]).mean())
+        by_variant[str(name)] = {'mean_abs_latent_difference': diff,
+                                 'relative_difference': diff / spread,
+                                 'to_noise_floor': diff / floor if floor > 0 else math.nan}
+    blocks = by_variant.pop('blocks')
+    return {'frames': frames, 'latent_spread_std': spread, 'steps': by_variant,
+            'blocks': blocks, 'blocks_bound': BLOCKS_AGREEMENT,
+            'blocks_hold': bool(blocks['to_noise_floor'] <= BLOCKS_AGREEMENT),
             'step_used': DEPTH_STEP}
 
 
 def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
                   trials: int = 3, paths=None, population: str = 'development', run: int = 0,
-                  jobs: int = 2, show_progress: bool = True) -> dict:
+                  jobs: int = 2, show_progress: bool = True, depth: str = 'blocks') -> dict:
     """Run the user test; write episodes.json (and its wall time to timing.json); return them."""
     from guide_policy import goal_paths
 
@@ -357,8 +392,8 @@ def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths_by_name = {k: str(v) for k, v in policy_paths.items()}
-    jobs_args = [(population, run, i, str(hppn), str(vae), paths_by_name, path_names, trials)
-                 for i in range(participants)]
+    jobs_args = [(population, run, i, str(hppn), str(vae), paths_by_name, path_names, trials,
+                  depth) for i in range(participants)]
     began = time.perf_counter()
     bar = None
     if show_progress and sys.stderr.isatty():
@@ -387,7 +422,7 @@ def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
              'traits': [t.as_dict() for t in people],
              'paths': path_names, 'trials': trials, 'policies': list(policy_paths),
              'population': population, 'run': run, 'pre_roll_steps': PRE_ROLL_STEPS,
-             'depth_step': DEPTH_STEP}
+             'depth': depth, 'depth_step': DEPTH_STEP}
     seconds = time.perf_counter() - began
     (out / 'episodes.json').write_text(json.dumps({'facts': facts, 'episodes': episodes}))
     (out / 'timing.json').write_text(json.dumps({'seconds': seconds, 'episodes': len(episodes)}))
@@ -434,6 +469,9 @@ def main(argv=None):
                    'confirmation for the reproduction only')
     p.add_argument('--run', type=int, default=0,
                    help='which draw of the population (>= 0): its people, order and noise')
+    p.add_argument('--depth', choices=DEPTH_MODES, default=DEPTH_MODES[0],
+                   help="the robot's depth: the VAE's block means drawn from the sensor model "
+                   '(blocks), or the 640 x 480 image reduced as hppn_node does (image)')
     p.add_argument('--jobs', type=int, default=2,
                    help='participants run in parallel (worker processes)')
     p.add_argument('--no-progress', action='store_true',
@@ -468,7 +506,7 @@ def main(argv=None):
     except OSError as err:
         p.error(f'cannot create --out {out} ({err.strerror}); give a folder you can write to')
     result = run_user_test(a.hppn, a.vae, policies, a.out, a.participants, a.trials, a.paths,
-                           a.population, a.run, a.jobs, not a.no_progress)
+                           a.population, a.run, a.jobs, not a.no_progress, a.depth)
     from guide_eval.report import write_report
 
     report = write_report(result, a.out, hppn=a.hppn, vae=a.vae, policy_paths=policies)

@@ -22,14 +22,19 @@ def downsample(depth_mm: np.ndarray, factor: int | None = None) -> np.ndarray:
     """uint16 mm (H, W) -> float32 (H/f, W/f) in [0, 1]; 0 where a block has no depth.
 
     Images already rendered at a coarser step (H < 480) are reduced by the factor
-    that lands on the same 60 x 80 grid. The block sums run as torch sum pools
-    (a 640 x 480 frame in ~0.8 ms against ~2 ms as numpy reshaped sums, most of
+    that lands on the same 60 x 80 grid; a 60 x 80 image (the simulated camera's block
+    means in float32 mm, guide_sim.depth_blocks) is only scaled. The block sums run as
+    torch sum pools (a 640 x 480 frame in ~0.8 ms against ~2 ms as numpy reshaped sums, most of
     the live step); they are sums of integers below 2**24, exact in float32, and
     the mean is then taken in float64 and rounded once to float32.
     """
     if factor is None:
         factor = max(1, depth_mm.shape[0] // HEIGHT)
     h, w = depth_mm.shape[0] // factor, depth_mm.shape[1] // factor
+    if factor == 1:  # already block means: the same arithmetic without the pools
+        mm = np.asarray(depth_mm[:h, :w], dtype=np.float32).astype(np.float64)
+        mean = np.where(mm > 0, mm, 0.0)
+        return np.clip(mean / MAX_RANGE_MM, 0.0, 1.0).astype(np.float32)
     mm = torch.from_numpy(np.ascontiguousarray(depth_mm[:h * factor, :w * factor],
                                                dtype=np.float32))[None]
     with torch.no_grad():

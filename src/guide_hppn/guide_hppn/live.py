@@ -63,9 +63,15 @@ class LiveHppn:
     """The node's core without ROS: inputs in, one HPPN step, state and rollout out."""
 
     def __init__(self, model: NumpyHppn, vae, stale_steps: int = 2, horizon_steps: int = 8,
-                 depth_shape=DEPTH_SHAPE):
+                 depth_shape=DEPTH_SHAPE, depth_dtype=np.uint16):
+        """Build the core; depth_shape and depth_dtype say what depth step() takes.
+
+        The node's 640 x 480 uint16 mm by default; a simulation may give (60, 80) float32
+        block means in mm (guide_sim.depth_blocks), which downsample passes through.
+        """
         self.model = model
         self.depth_shape = tuple(depth_shape)
+        self.depth_dtype = np.dtype(depth_dtype)
         self.vae = vae
         self.stale_steps = stale_steps
         self.horizon_steps = horizon_steps
@@ -96,7 +102,7 @@ class LiveHppn:
         since the driver's watchdog has stopped the base by then. A non-finite
         output resets the state and returns ok False.
         """
-        depth_ok = (isinstance(depth_mm, np.ndarray) and depth_mm.dtype == np.uint16
+        depth_ok = (isinstance(depth_mm, np.ndarray) and depth_mm.dtype == self.depth_dtype
                     and depth_mm.shape == self.depth_shape)
         depth_stale = not depth_ok or not depth_age_steps <= self.stale_steps
         force_ok = force is not None and np.shape(force) == (2,) and bool(

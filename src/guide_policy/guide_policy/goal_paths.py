@@ -16,8 +16,8 @@ immediate_goal().
 import numpy as np
 
 from guide_common import paper
+from guide_common.compiled import compiled
 from guide_common.geometry import compose_poses
-from guide_policy.compiled import compiled
 from guide_policy.metrics import arc_length, resample
 
 GOAL_SPACING_M = 0.02

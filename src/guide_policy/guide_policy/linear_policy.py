@@ -20,7 +20,7 @@ import functools
 import numpy as np
 
 from guide_common import paper
-from guide_policy.compiled import compiled
+from guide_common.compiled import compiled
 
 FEATURE_SIZE = paper.FEATURE_SIZE
 ACTION_SIZE = paper.POLICY_ACTION_SIZE

@@ -23,6 +23,7 @@ import statistics
 import numpy as np
 
 from guide_common import paper
+from guide_common.compiled import compiled
 
 
 @dataclass(frozen=True)
@@ -257,31 +258,44 @@ def _render_spheres(depth, box, spheres, cam, ax, ay, ray_sq):
             bounds[k] = np.where(outside, np.maximum(bounds[k], lo - slack), bounds[k])
             bounds[k + 1] = np.where(outside, np.minimum(bounds[k + 1], hi + slack),
                                      bounds[k + 1])
-    c0 = np.searchsorted(ax, bounds[0], 'right').tolist()
-    c1 = np.searchsorted(ax, bounds[1], 'left').tolist()
-    r0 = np.searchsorted(ay, bounds[2], 'right').tolist()
-    r1 = np.searchsorted(ay, bounds[3], 'left').tolist()
-    cq_all = (np.einsum('ij,ij->i', sc, sc) - radius * radius).tolist()
-    with np.errstate(invalid='ignore'):
-        for i in np.nonzero(ahead)[0].tolist():
-            if c1[i] <= c0[i] or r1[i] <= r0[i]:
-                continue
-            block = depth[r0[i]:r1[i], c0[i]:c1[i]]
-            if block.max() <= near[i]:
-                continue  # hidden behind what is already there
-            x, y, z = sc[i]
-            # Ray (ax, ay, 1) * t meets the sphere where aq t^2 - 2 bq t + cq = 0;
-            # where it misses, the root is NaN and fmin keeps what was there.
-            # float64: in float32 the silhouette moves by a pixel here and there.
-            bq = (ay[r0[i]:r1[i]] * y + z)[:, None] + (ax[c0[i]:c1[i]] * x)[None, :]
-            aq = ray_sq[r0[i]:r1[i], c0[i]:c1[i]]
-            dq = bq * bq
-            dq -= aq * cq_all[i]
-            np.sqrt(dq, out=dq)
-            bq -= dq
-            bq /= aq
-            np.fmin(block, bq, out=block, casting='unsafe')
-            box.add(r0[i], r1[i], c0[i], c1[i])
+    c0 = np.searchsorted(ax, bounds[0], 'right')
+    c1 = np.searchsorted(ax, bounds[1], 'left')
+    r0 = np.searchsorted(ay, bounds[2], 'right')
+    r1 = np.searchsorted(ay, bounds[3], 'left')
+    cq = np.einsum('ij,ij->i', sc, sc) - radius * radius
+    drawn = np.zeros(len(spheres), dtype=np.bool_)
+    _draw_spheres(depth, ax, ay, ray_sq, sc, cq, near, ahead, r0, r1, c0, c1, drawn)
+    for i in np.nonzero(drawn)[0].tolist():
+        box.add(int(r0[i]), int(r1[i]), int(c0[i]), int(c1[i]))
+
+
+def _draw_spheres(depth, ax, ay, ray_sq, sc, cq, near, ahead, r0, r1, c0, c1, drawn):
+    # Ray (ax, ay, 1) * t meets sphere i where aq t^2 - 2 bq t + cq = 0; where it
+    # misses, the root is NaN and the depth keeps what was there. float64: in float32
+    # the silhouette moves by a pixel here and there. A sphere behind everything
+    # already in its rectangle is skipped (and does not widen the box).
+    for i in range(sc.shape[0]):
+        if not ahead[i] or c1[i] <= c0[i] or r1[i] <= r0[i]:
+            continue
+        deepest = -np.inf
+        for r in range(r0[i], r1[i]):
+            for c in range(c0[i], c1[i]):
+                deepest = max(deepest, depth[r, c])
+        if deepest <= near[i]:
+            continue
+        drawn[i] = True
+        x, y, z = sc[i, 0], sc[i, 1], sc[i, 2]
+        for r in range(r0[i], r1[i]):
+            row = ay[r] * y + z
+            for c in range(c0[i], c1[i]):
+                bq = row + ax[c] * x
+                aq = ray_sq[r, c]
+                t = (bq - np.sqrt(bq * bq - aq * cq[i])) / aq
+                if t < depth[r, c]:
+                    depth[r, c] = np.float32(t)
+
+
+_draw_spheres = compiled(_draw_spheres)
 
 
 def scene_depth(scene: Scene, cam: CameraModel = CameraModel(), step: int = 1):
@@ -368,21 +382,32 @@ def sense(depth_m, box, cam: CameraModel, noise: SensorNoise | None, rng, shadow
         out[region] = z
     if noise is None:
         return out
-    if shadow_px and box is not None:
-        # Projector shadow: pixels just right of a jump to a farther surface lose depth.
-        # Rows outside the box are floor or sky, constant along the row: no jumps.
-        c0, c1 = max(0, box[2] - 1), min(cols, box[3] + shadow_px)
-        # Sky reads 99 m (anything beyond the person does: a jump only needs the near side).
-        d = np.minimum(depth_m[box[0]:box[1], c0:c1], np.float32(99.0))
-        jump = np.zeros(d.shape, dtype=bool)
-        np.greater(d[:, 1:] - d[:, :-1], 0.15, out=jump[:, 1:])
-        shadow = jump.copy()
-        for k in range(1, shadow_px):
-            shadow[:, k:] |= jump[:, :-k]
-        np.copyto(out[box[0]:box[1], c0:c1], 0, where=shadow)
+    shadow = shadow_mask(depth_m, box, shadow_px)
+    if shadow is not None:
+        np.copyto(out[shadow[0]], 0, where=shadow[1])
     if noise.dropout > 0:
-        out.reshape(-1)[_bernoulli_positions(rng, out.size, noise.dropout)] = 0
+        out.reshape(-1)[bernoulli_positions(rng, out.size, noise.dropout)] = 0
     return out
+
+
+def shadow_mask(depth_m, box, shadow_px: int):
+    """Return (region, mask) of the pixels the projector's shadow blanks, or None.
+
+    Pixels just right of a jump to a farther surface (> 0.15 m) lose depth, shadow_px
+    of them. Rows outside the solids' box are floor or sky, constant along the row: no
+    jumps there, so region (a pair of slices) is the box widened by the shadow.
+    """
+    if not shadow_px or box is None:
+        return None
+    c0, c1 = max(0, box[2] - 1), min(depth_m.shape[1], box[3] + shadow_px)
+    # Sky reads 99 m (anything beyond the person does: a jump only needs the near side).
+    d = np.minimum(depth_m[box[0]:box[1], c0:c1], np.float32(99.0))
+    jump = np.zeros(d.shape, dtype=bool)
+    np.greater(d[:, 1:] - d[:, :-1], 0.15, out=jump[:, 1:])
+    shadow = jump.copy()
+    for k in range(1, shadow_px):
+        shadow[:, k:] |= jump[:, :-k]
+    return (slice(box[0], box[1]), slice(c0, c1)), shadow
 
 
 NORMAL_TABLE_BITS = 16
@@ -396,6 +421,11 @@ def _normal_quantiles() -> np.ndarray:
     table = np.array([inv_cdf((i + 0.5) / size) for i in range(size)], dtype=np.float32)
     table.flags.writeable = False
     return table
+
+
+def normal_table_bound() -> float:
+    """Return the largest |sample| standard_normal_f32 can draw (about 4.33)."""
+    return float(_normal_quantiles()[-1])
 
 
 def standard_normal_f32(rng: np.random.Generator, shape) -> np.ndarray:
@@ -413,7 +443,7 @@ def standard_normal_f32(rng: np.random.Generator, shape) -> np.ndarray:
     return _normal_quantiles().take(bits).reshape(shape)
 
 
-def _bernoulli_positions(rng, n: int, p: float) -> np.ndarray:
+def bernoulli_positions(rng, n: int, p: float) -> np.ndarray:
     """Return the indices in [0, n) where Bernoulli(p) trials succeed (geometric gaps)."""
     expected = n * p
     batch = int(expected + 6.0 * math.sqrt(expected) + 16)

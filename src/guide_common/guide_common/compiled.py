@@ -1,6 +1,7 @@
-"""numba's njit as guide_policy uses it: cached on disk, GIL released, never fatal.
+"""numba's njit as the workspace uses it: cached on disk, GIL released, never fatal.
 
-The simulator's per-step loops (goal_paths, linear_policy) are compiled. The
+The simulator's per-step loops (guide_policy's goal_paths and linear_policy, and
+guide_sim's depth_blocks) are compiled. The
 first use in a process loads them from the on-disk cache (a few ms; compiling
 them afresh takes a few seconds once per install); a process with nowhere
 writable for the cache compiles them itself instead of failing at import.
