@@ -84,7 +84,7 @@ def hand_forces(seed, steps=600, scale=2.0, bursts=False):
 
 
 @pytest.mark.parametrize('bursts', [False, True])
-def test_closed_form_spring_loop_is_the_haptic_step_loop(bursts):
+def test_compiled_spring_loop_is_the_haptic_step_loop(bursts):
     """run_spring equals haptic_step once per period on a moving clock, to 1e-9 m."""
     spring = Spring2D()
     clock = FakeClock()

@@ -32,6 +32,7 @@ from guide_drivers.xtion.depth_render import (
     CameraModel,
     SensorNoise,
     bernoulli_positions,
+    floor_depth_m,
     normal_table_bound,
     scene_depth,
     shadow_mask,
@@ -52,14 +53,17 @@ normal of sd sigma to whole millimetres is biased by up to exp(-2 pi^2 sigma^2) 
 1.11x the sensor's own noise floor; with it, 0.94x (48 user-test scenes, the demo's VAE)."""
 
 
-def _block_sums(depth_m, blanked, factor, lo_m, hi_m, lo_mm, hi_mm, coeff, bound,
+def _block_sums(depth_m, blanked, region, factor, lo_m, hi_m, lo_mm, hi_mm, coeff, bound,
                 min_sigma, sums, variance, counts, uncertain):
+    # region (first solid row, first floor row in range, solids' first and last column + 1):
+    # everything outside it is beyond the range before any noise.
     rows, cols = depth_m.shape
     k = 0
     thousand = np.float32(1000.0)
-    for r in range(rows):
+    for r in range(min(region[0], region[1]), rows):
         br = r // factor
-        for c in range(cols):
+        c_lo, c_hi = (0, cols) if r >= region[1] else (region[2], region[3])
+        for c in range(c_lo, c_hi):
             d = depth_m[r, c]
             if blanked[r, c] or not (d >= lo_m and d <= hi_m):
                 continue
@@ -111,7 +115,11 @@ def sense_block_means(depth_m, box, cam: CameraModel, noise: SensorNoise, rng,
     counts = np.zeros(shape, dtype=np.int64)
     uncertain = np.empty(rows * cols, dtype=np.int64)
     lo_mm, hi_mm = cam.min_range_m * 1000.0, cam.max_range_m * 1000.0
-    k = _block_sums(np.ascontiguousarray(depth_m, dtype=np.float32), blanked, factor,
+    floor = np.nonzero(floor_depth_m(cam) <= cam.max_range_m)[0]
+    first_floor = int(floor[0]) if floor.size else rows
+    region = np.array((rows, first_floor, 0, 0) if box is None else
+                      (box[0], first_floor, box[2], box[3]), dtype=np.int64)
+    k = _block_sums(np.ascontiguousarray(depth_m, dtype=np.float32), blanked, region, factor,
                     np.float32(cam.min_range_m), np.float32(cam.max_range_m),
                     lo_mm + MARGIN_MM, hi_mm - MARGIN_MM, np.float32(noise.sigma_coeff_per_mm),
                     normal_table_bound(), min_sigma_mm, sums, variance, counts, uncertain)

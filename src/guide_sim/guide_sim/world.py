@@ -28,7 +28,7 @@ class HandleSim:
     """The simulated Omega.7 and its spring loop at haptic_dt_s, on the world's clock.
 
     The loop is omega7_spring's (HapticDevice.haptic_step once per period); the
-    simulated device runs it in closed form over each world step (run_spring).
+    simulated device runs it compiled over each world step (run_spring).
     """
 
     def __init__(self, spring: Spring2D = Spring2D(), haptic_dt_s: float = 0.002):

@@ -7,21 +7,21 @@ through the forcedimension-core bindings (Force Dimension's SDK must be
 installed); SimulatedOmega7 is a handle with mass and damping that a simulated
 hand pushes, with the same workspace and force limit.
 
-The simulated handle is linear between contacts (the workspace walls, the
-force saturation): under a force held over an interval its motion is solved
-exactly (HandleDynamics.free_motion), and the spring loop at a fixed period
-composes into one linear map per loop period, so run_spring advances any
-number of periods in closed form and falls back to period-by-period stepping
-only where a contact happens.
+Under a force held over an interval the simulated handle's motion is solved
+exactly (HandleDynamics.free_motion); run_spring runs the spring loop at its
+fixed period over a whole world step in one compiled loop (a few microseconds
+for the 25 periods of a 50 ms step, contacts with the walls and the force
+saturation included).
 """
 
 from dataclasses import dataclass
-import functools
 import math
 import threading
 from typing import NamedTuple
 
 import numpy as np
+
+from guide_common.compiled import compiled
 
 MAX_FORCE_N = 12.0
 """Largest force the Omega.7 renders, N (the device's continuous rating)."""
@@ -72,7 +72,7 @@ class HapticDevice:
 
         spring: a guide_drivers.omega7.spring.Spring2D (anything with rendered_force(p, v)).
         The omega7_spring node's haptic thread calls this once per period, whatever
-        the backend; the simulated world's handle is the same loop in closed form.
+        the backend; the simulated world's handle is the same loop, compiled (run_spring).
         """
         p = self.position_m()
         v = self.velocity_mps()
@@ -126,30 +126,58 @@ class HandleDynamics:
         return p, v
 
 
-@functools.lru_cache(maxsize=16)
-def _spring_loop_maps(dynamics: HandleDynamics, stiffness_npm: tuple, damping_nspm: float,
-                      period_s: float, periods: int):
-    """State maps of the unsaturated spring loop at period_s, per axis, for 0..periods periods.
+def _render(p, v, stiffness, damping, spring_max, out):
+    # Spring2D.rendered_force into out; returns whether it saturated.
+    for i in range(3):
+        out[i] = -stiffness[i] * p[i] - damping * v[i]
+    if not (np.isfinite(out[0]) and np.isfinite(out[1]) and np.isfinite(out[2])):
+        out[:] = 0.0
+        return True
+    norm = np.sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2])
+    if norm > spring_max:
+        for i in range(3):
+            out[i] = out[i] * (spring_max / norm)
+        return True
+    return False
 
-    With the force held over each period at F = -k x - d v + F_hand (read at the
-    period's start), one period is [x, v] <- M [x, v] + n F_hand. Returns (P, Q):
-    P[j] = M^j (axes, j, 2, 2) and Q[j] = sum_{i<j} M^i n (axes, j, 2), j = 0..periods.
-    """
-    a, b = dynamics.free_motion(period_s)
-    maps_p, maps_q = [], []
-    for k in stiffness_npm:
-        m = a - np.outer(b, [k, damping_nspm])
-        p = np.empty((periods + 1, 2, 2))
-        q = np.empty((periods + 1, 2))
-        p[0], q[0] = np.eye(2), 0.0
-        for j in range(periods):
-            p[j + 1] = m @ p[j]
-            q[j + 1] = m @ q[j] + b
-        maps_p.append(p)
-        maps_q.append(q)
-    out_p, out_q = np.stack(maps_p), np.stack(maps_q)
-    out_p.flags.writeable = out_q.flags.writeable = False
-    return out_p, out_q
+
+_render = compiled(_render)
+
+
+def _command(force, device_max, device_force):
+    # SimulatedOmega7.set_force: the device's own limit.
+    norm = np.sqrt(force[0] * force[0] + force[1] * force[1] + force[2] * force[2])
+    scale = device_max / norm if norm > device_max else 1.0
+    for i in range(3):
+        device_force[i] = force[i] * scale
+
+
+_command = compiled(_command)
+
+
+def _spring_periods(p, v, device_force, force, hand, a, b, workspace, stiffness, damping,
+                    spring_max, device_max, periods):
+    # haptic_step once per period, then the exact motion over the period under the
+    # commanded force and the hand's (HandleDynamics.advance); p, v, device_force and
+    # force (the last period's rendered force) are updated in place. Returns whether
+    # the last rendering saturated.
+    for _ in range(periods):
+        _render(p, v, stiffness, damping, spring_max, force)
+        _command(force, device_max, device_force)
+        for i in range(3):
+            f = device_force[i] + hand[i]
+            x = a[0, 0] * p[i] + a[0, 1] * v[i] + b[0] * f
+            u = a[1, 0] * p[i] + a[1, 1] * v[i] + b[1] * f
+            if abs(x) > workspace:
+                x = min(max(x, -workspace), workspace)
+                u = 0.0
+            p[i], v[i] = x, u
+    saturated = _render(p, v, stiffness, damping, spring_max, force)
+    _command(force, device_max, device_force)
+    return saturated
+
+
+_spring_periods = compiled(_spring_periods)
 
 
 class SimulatedOmega7(HapticDevice):
@@ -236,46 +264,26 @@ class SimulatedOmega7(HapticDevice):
 
         The same as calling haptic_step(spring) once per period while a clock moves
         on by period_s before each call (the loop of omega7_spring, and the old
-        world's), computed in closed form: the loop is linear while no period
-        saturates the force and the handle stays inside the workspace, so the
-        states at every period boundary are one product of precomputed maps; from
-        the first period that leaves that regime on, it steps period by period.
-        The clock is not read: the caller moves it on by duration_s. Returns the
-        last period's sample (what the loop commanded at the end).
+        world's): each period renders the spring at the period's start, saturates it
+        as the spring and the device do, and moves the handle exactly under it
+        (HandleDynamics.advance, walls included), all in one compiled loop. The clock
+        is not read: the caller moves it on by duration_s. Returns the last period's
+        sample (what the loop commanded at the end).
         """
         periods = max(1, round(duration_s / period_s))
-        k = (spring.k_npm, spring.k_npm, spring.k_z_npm)
+        a, b = self.dynamics.free_motion(period_s)
+        stiffness = np.array([spring.k_npm, spring.k_npm, spring.k_z_npm], dtype=float)
         with self._lock:
-            maps_p, maps_q = _spring_loop_maps(self.dynamics, k, spring.damping_nspm,
-                                               period_s, periods)
-            x0 = np.stack([self._p, self._v], axis=1)  # (axes, 2)
-            states = (np.einsum('ajbc,ac->jab', maps_p, x0)
-                      + maps_q.transpose(1, 0, 2) * self.hand_force_n[None, :, None])
-            pos, vel = states[..., 0], states[..., 1]  # (periods + 1, axes)
-            force = -np.asarray(k) * pos - spring.damping_nspm * vel
-            limit = min(self.max_force_n, spring.max_force_n)
-            saturated = np.einsum('ja,ja->j', force, force) > limit * limit
-            wall = (np.abs(pos) > self.dynamics.workspace_m).any(axis=1)
-            # Period j (from state j to j + 1) is linear if the force rendered at
-            # state j is not saturated and state j + 1 lies inside the workspace.
-            linear = ~saturated[:-1] & ~wall[1:]
-            exact = periods if linear.all() else int(np.argmin(linear))
-            self._p, self._v = pos[exact].copy(), vel[exact].copy()
-            hand = self.hand_force_n
-        # Time is driven here, not by the clock: haptic_step only reads and commands.
-        self._held_time = True
-        try:
-            sample = self.haptic_step(spring)
-            for _ in range(periods - exact):
-                with self._lock:
-                    self._p, self._v = self.dynamics.advance(
-                        self._p, self._v, self._device_force + hand, period_s)
-                sample = self.haptic_step(spring)
-        finally:
-            self._held_time = False
+            p, v, device_force = self._p.copy(), self._v.copy(), np.zeros(3)
+            force = np.zeros(3)
+            saturated = _spring_periods(
+                p, v, device_force, force, np.asarray(self.hand_force_n, dtype=float), a, b,
+                self.dynamics.workspace_m, stiffness, float(spring.damping_nspm),
+                float(spring.max_force_n), float(self.max_force_n), periods)
+            self._p, self._v, self._device_force = p, v, device_force
         if self._t is not None:
             self._t += periods * period_s
-        return sample
+        return HapticSample(p.copy(), v.copy(), force, bool(saturated))
 
     def button(self):
         return self.gripped

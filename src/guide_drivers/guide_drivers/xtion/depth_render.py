@@ -136,6 +136,11 @@ def _rays(cam: CameraModel, step: int):
     return ax, ay, floor_z
 
 
+def floor_depth_m(cam: CameraModel, step: int = 1) -> np.ndarray:
+    """Return the floor's depth (m) on each row rendered at step (inf above the horizon)."""
+    return _rays(cam, step)[2]
+
+
 @functools.lru_cache(maxsize=8)
 def _ray_sq(cam: CameraModel, step: int):
     """Squared length of each pixel's ray (ax, ay, 1)."""
@@ -400,14 +405,28 @@ def shadow_mask(depth_m, box, shadow_px: int):
     if not shadow_px or box is None:
         return None
     c0, c1 = max(0, box[2] - 1), min(depth_m.shape[1], box[3] + shadow_px)
+    mask = np.zeros((box[1] - box[0], c1 - c0), dtype=np.bool_)
+    _shadow(depth_m, box[0], c0, shadow_px, mask)
+    return (slice(box[0], box[1]), slice(c0, c1)), mask
+
+
+def _shadow(depth_m, r0, c0, shadow_px, mask):
     # Sky reads 99 m (anything beyond the person does: a jump only needs the near side).
-    d = np.minimum(depth_m[box[0]:box[1], c0:c1], np.float32(99.0))
-    jump = np.zeros(d.shape, dtype=bool)
-    np.greater(d[:, 1:] - d[:, :-1], 0.15, out=jump[:, 1:])
-    shadow = jump.copy()
-    for k in range(1, shadow_px):
-        shadow[:, k:] |= jump[:, :-k]
-    return (slice(box[0], box[1]), slice(c0, c1)), shadow
+    far = np.float32(99.0)
+    for i in range(mask.shape[0]):
+        left = min(depth_m[r0 + i, c0], far)
+        since = shadow_px  # columns since the last jump
+        for j in range(1, mask.shape[1]):
+            d = min(depth_m[r0 + i, c0 + j], far)
+            if d - left > 0.15:
+                since = 0
+            else:
+                since += 1
+            mask[i, j] = since < shadow_px
+            left = d
+
+
+_shadow = compiled(_shadow)
 
 
 NORMAL_TABLE_BITS = 16
