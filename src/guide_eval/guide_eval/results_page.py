@@ -182,6 +182,8 @@ def reproduce_hppn(merged):
 
 def reproduce_body(merged):
     """Return the reproduction page's body (no times, no commits: those are the header's)."""
+    from guide_eval.reproduce import MAX_CMA_SEEDS
+
     s = merged['settings'] or {}
     d, m = merged['data_seeds'], merged['cma_seeds']
     lines, findings = reproduce_findings(merged)
@@ -199,8 +201,9 @@ def reproduce_body(merged):
         + ', '.join(f'{k} {v}' for k, v in s.items()) + '). Each data seed has its own '
         'dataset, VAE, HPPN and baseline, shared by its CMA-ES seeds; each run trains G Only '
         'and G + H with its CMA-ES seed and runs the user test on a population drawn afresh '
-        'from the confirmation stream (run index = data seed x CMA-ES seeds + CMA-ES seed), '
-        'which only this command touches.' + missing, '',
+        f'from the confirmation stream (draw {MAX_CMA_SEEDS} x data seed + CMA-ES seed, so '
+        "a run's people do not depend on how many runs there are), which only this command "
+        'touches.' + missing, '',
         "## The paper's findings over the runs", '', *lines, '',
         'Pooled paired difference a − b (the per-run mean over participants): CMA-ES seeds '
         'are nested within data seeds, whose runs share an HPPN, so the runs of a data seed '
