@@ -36,8 +36,9 @@ def _models(folder: pathlib.Path, tmp: pathlib.Path):
 
     torch.manual_seed(0)
     hppn, vae = tmp / 'hppn.pt', tmp / 'vae.pt'
-    checkpoint.save(hppn, 'hppn', HPPN(HppnConfig()).eval(), {'model': HppnConfig().as_dict()})
     checkpoint.save(vae, 'vae', VAE(VaeConfig()).eval(), {'model': VaeConfig().as_dict()})
+    checkpoint.save(hppn, 'hppn', HPPN(HppnConfig()).eval(), {'model': HppnConfig().as_dict()},
+                    data={'vae_sha256': checkpoint.load_raw(vae, 'vae')['sha256']})
     sha = checkpoint.load_raw(hppn, 'hppn')['sha256']
     params = np.random.default_rng(0).normal(0.0, 0.05, paper.POLICY_PARAMS)
     save_linear(tmp / 'g_only.pt', params, {'train': {'reward': 'g_only'}},
