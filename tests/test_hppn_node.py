@@ -103,8 +103,8 @@ def test_the_node_refuses_bad_checkpoints_with_a_clear_error(launcher, tiny_mode
         checkpoint.save(models['vae'], 'vae', other, {'model': other.config.as_dict()})
         expected = 'latents of another VAE'
     else:
-        models['hppn'] = tmp_path / 'nothing.pt'
-        expected = 'no such checkpoint'
+        models['hppn'] = tmp_path / 'nothing.pt'   # refused by the start-up validation
+        expected = f"hppn_checkpoint must be an existing file (got '{models['hppn']}')"
     node = start_node(launcher, models)
     assert node.popen.wait(60) == 1
     assert expected in node.text()

@@ -8,7 +8,6 @@ the install tree. On the robot, `ros2 launch` runs them.
 """
 
 import pathlib
-import re
 
 import pytest
 import yaml
@@ -93,20 +92,3 @@ def test_each_world_executable_is_started_from_one_launch_file():
     for executable, owner in WORLD_EXECUTABLES.items():
         starting = [n for n, text in sources.items() if f"executable='{executable}'" in text]
         assert starting == [owner], (executable, starting)
-
-
-DECLARE = re.compile(r"\bd\(\s*self,\s*'([a-z_0-9]+)',\s*[^,]+,\s*(['\"])", re.S)
-
-
-@pytest.mark.parametrize('module, config, node', [
-    ('src/guide_policy/guide_policy/policy_controller_node.py',
-     'src/guide_policy/config/policy_controller.yaml', 'policy_controller'),
-    ('src/guide_sim/guide_sim/virtual_human_node.py',
-     'src/guide_sim/config/virtual_human.yaml', 'virtual_human'),
-])
-def test_the_new_nodes_config_yaml_lists_every_declared_parameter(module, config, node):
-    # Declarations with a list default are not matched by the pattern of test_config.
-    source = (REPO / module).read_text()
-    names = {n for n, _ in DECLARE.findall(source)}
-    names |= set(re.findall(r"\bd\(\s*self,\s*'([a-z_0-9]+)',\s*\[", source))
-    assert names == config_keys(REPO / config, node)

@@ -14,6 +14,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <!-- rosbags (bag writer and reader) has no rosdep key: it is installed from PyPI,
        pinned in requirements.txt (the README's robot install says how). -->
   <test_depend>python3-pytest</test_depend>

@@ -13,16 +13,22 @@ import sys
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
-from guide_common import bag_layout, ros_util
+from guide_common import bag_layout, params, ros_util
 from guide_common.bag_writer import SessionWriter
+
+PARAMETERS = (
+    params.Param('path', 'bags/session', 'bag folder to create (must not exist)',
+                 params.NewPath()),
+    params.Param('storage', 'mcap', "'mcap' or 'sqlite3'", params.OneOf('mcap', 'sqlite3')),
+)
+"""Every parameter with its default and the values allowed (guide_common.params)."""
 
 
 class BagRecorderNode(Node):
     def __init__(self):
         super().__init__('bag_recorder')
-        d = ros_util.declare
-        path = d(self, 'path', 'bags/session', 'bag folder to create (must not exist)')
-        storage = d(self, 'storage', 'mcap', "'mcap' or 'sqlite3'")
+        p = ros_util.declare_parameters(self, PARAMETERS)
+        path, storage = p.path, p.storage
         self._closed = False
         self.counts = dict.fromkeys(bag_layout.TOPICS, 0)
         self.writer = SessionWriter(path, storage).open()

@@ -26,45 +26,70 @@ from guide_collect.random_guidance import (
     session_rng,
     session_ticks,
 )
-from guide_common import bag_layout, paper, ros_util
+from guide_common import bag_layout, command, paper, params, ros_util
+from guide_common.dataset import MAX_EPISODE_S as EPISODE_LIMIT_S
 from guide_msgs.msg import EpisodeEvent, WheelCommand
 
 SENSOR_TOPICS = tuple(t for t in bag_layout.REQUIRED if t != bag_layout.WHEEL_CMD)
 """The streams an episode's first step samples as their last message before START."""
 
 
+P = params.Param
+PARAMETERS = (
+    P('seed', 0, 'session seed (the offline collector draws the same)',
+      params.Integer(0, 2 ** 63 - 1)),
+    P('participant_index', 0, 'participant index, for ids and the seed',
+      params.Integer(0, 10 ** 6)),
+    P('participant_id', '', "participant id ('' : P<index>)", params.Text()),
+    P('episodes', 10, 'episodes to run, then exit', params.Integer(1, 10 ** 6)),
+    P('rest_s', 2.0, 'stopped time between episodes, s', params.Number(0.0, 600.0, unit='s')),
+    P('wait_for_subscribers_s', 30.0, 'how long to wait for the subscribers and a first '
+      'message on every sensor topic, s', params.positive(3600.0, 's')),
+    P('settle_s', 2.0, 'wait after that, before the first episode, s',
+      params.Number(0.0, 600.0, unit='s')),
+    P('episode_subscribers', 1, 'subscribers of episode to wait for (the recorder and the '
+      'participant: 2), so no START is lost', params.Integer(0, 100)),
+    P('wheel_min_radps', paper.COLLECT_WHEEL_MIN_RADPS, 'slowest wheel speed drawn, rad/s',
+      params.positive(command.MAX_WHEEL_RADPS, 'rad/s')),
+    P('wheel_max_radps', paper.COLLECT_WHEEL_MAX_RADPS, 'fastest wheel speed drawn, rad/s (at '
+      "most the command contract's limit: faster would be clamped)",
+      params.positive(command.MAX_WHEEL_RADPS, 'rad/s')),
+    P('hold_min_steps', paper.COLLECT_HOLD_MIN_STEPS, 'shortest hold of a speed pair, steps',
+      params.Integer(1, 10 ** 4)),
+    P('hold_max_steps', paper.COLLECT_HOLD_MAX_STEPS, 'longest hold of a speed pair, steps',
+      params.Integer(1, 10 ** 4)),
+    P('episode_min_s', paper.COLLECT_EPISODE_MIN_S, 'shortest episode, s',
+      params.positive(EPISODE_LIMIT_S, 's')),
+    P('episode_max_s', paper.COLLECT_EPISODE_MAX_S, 'longest episode, s (the dataset reader '
+      'drops longer ones)', params.positive(EPISODE_LIMIT_S, 's')),
+    P('step_s', paper.STEP_S, 'control period, s', params.positive(10.0, 's')),
+)
+"""Every parameter with its default and the values allowed (guide_common.params)."""
+
+
+def _ordered(p):
+    """Refuse a range whose upper end is below its lower end."""
+    return [f'{hi} ({p[hi]:g}) must not be below {lo} ({p[lo]:g})'
+            for lo, hi in (('wheel_min_radps', 'wheel_max_radps'),
+                           ('hold_min_steps', 'hold_max_steps'),
+                           ('episode_min_s', 'episode_max_s')) if p[hi] < p[lo]]
+
+
+CROSS_CHECKS = (_ordered,)
+
+
 class RandomGuidanceNode(Node):
     def __init__(self):
         super().__init__('random_guidance')
-        d = ros_util.declare
-        seed = d(self, 'seed', 0, 'session seed (the offline collector draws the same)')
-        index = d(self, 'participant_index', 0, 'participant index, for ids and the seed')
-        self.participant_id = d(self, 'participant_id', '', "participant id ('' : P<index>)") \
-            or participant_id(index)
-        self.episodes = d(self, 'episodes', 10, 'episodes to run, then exit')
-        self.rest_s = d(self, 'rest_s', 2.0, 'stopped time between episodes, s')
-        self.wait_s = d(self, 'wait_for_subscribers_s', 30.0,
-                        'how long to wait for the subscribers and a first message on every '
-                        'sensor topic, s')
-        self.settle_s = d(self, 'settle_s', 2.0, 'wait after that, before the first '
-                          'episode, s')
-        self.episode_subscribers = d(self, 'episode_subscribers', 1,
-                                     'subscribers of episode to wait for (the recorder and '
-                                     'the participant: 2), so no START is lost')
+        p = ros_util.declare_parameters(self, PARAMETERS, CROSS_CHECKS)
+        seed, index = p.seed, p.participant_index
+        self.participant_id = p.participant_id or participant_id(index)
+        self.episodes, self.rest_s, self.wait_s = p.episodes, p.rest_s, p.wait_for_subscribers_s
+        self.settle_s, self.episode_subscribers = p.settle_s, p.episode_subscribers
         self.config = GuidanceConfig(
-            wheel_min_radps=d(self, 'wheel_min_radps', paper.COLLECT_WHEEL_MIN_RADPS,
-                              'slowest wheel speed drawn, rad/s'),
-            wheel_max_radps=d(self, 'wheel_max_radps', paper.COLLECT_WHEEL_MAX_RADPS,
-                              'fastest wheel speed drawn, rad/s'),
-            hold_min_steps=d(self, 'hold_min_steps', paper.COLLECT_HOLD_MIN_STEPS,
-                             'shortest hold of a speed pair, steps'),
-            hold_max_steps=d(self, 'hold_max_steps', paper.COLLECT_HOLD_MAX_STEPS,
-                             'longest hold of a speed pair, steps'),
-            episode_min_s=d(self, 'episode_min_s', paper.COLLECT_EPISODE_MIN_S,
-                            'shortest episode, s'),
-            episode_max_s=d(self, 'episode_max_s', paper.COLLECT_EPISODE_MAX_S,
-                            'longest episode, s'),
-            step_s=d(self, 'step_s', paper.STEP_S, 'control period, s'))
+            wheel_min_radps=p.wheel_min_radps, wheel_max_radps=p.wheel_max_radps,
+            hold_min_steps=p.hold_min_steps, hold_max_steps=p.hold_max_steps,
+            episode_min_s=p.episode_min_s, episode_max_s=p.episode_max_s, step_s=p.step_s)
         self._ticks = session_ticks(session_rng(seed, index), self.episodes, self.config,
                                     int(round(self.rest_s / self.config.step_s)))
         self.cmd_pub = self.create_publisher(WheelCommand, 'wheel_cmd', ros_util.COMMAND_QOS)

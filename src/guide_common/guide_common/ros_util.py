@@ -7,6 +7,7 @@ import contextlib
 import math
 import signal
 import sys
+import types
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
@@ -19,6 +20,9 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 from rclpy.signals import SignalHandlerOptions
+import yaml
+
+from guide_common import params
 
 COMMAND_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST)
@@ -33,6 +37,57 @@ def declare(node, name, default, description):
     """Declare a parameter with its description; return its value."""
     node.declare_parameter(name, default, ParameterDescriptor(description=description))
     return node.get_parameter(name).value
+
+
+BUILT_IN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+"""Parameters rclpy declares on every node itself."""
+
+
+def declare_parameters(node, parameters, cross_checks=()):
+    """Declare a node's parameters (guide_common.params.Param) and check them all at once.
+
+    Each is declared read-only (the nodes read their parameters once, at start) with
+    dynamic typing, so a wrong type reaches the check and gets its one line rather than
+    rclpy's exception: an integer given for a float is taken, 'abc' for a number is
+    refused. A parameter given (file or -p) that the node does not declare is refused
+    too, as a likely typo. Returns a SimpleNamespace of the checked values; raises
+    params.ParameterError, one line, before the node opens anything.
+    """
+    values = {}
+    for p in parameters:
+        node.declare_parameter(p.name, p.default, ParameterDescriptor(
+            description=p.description, additional_constraints=p.allowed, read_only=True,
+            dynamic_typing=True))
+        values[p.name] = node.get_parameter(p.name).value
+    given = getattr(node, '_parameter_overrides', {})
+    unknown = set(given) - {p.name for p in parameters} - set(BUILT_IN_PARAMETERS)
+    return types.SimpleNamespace(**params.check(node.get_name(), parameters, values,
+                                                cross_checks, unknown))
+
+
+def check_params_files(argv):
+    """Read every --params-file of argv as YAML; return a one-line problem or None.
+
+    rcl's own parser would fail inside rclpy.init with a multi-line error; this says
+    which file and why in one line before rcl sees it.
+    """
+    argv = list(argv)
+    if '--ros-args' not in argv:
+        return None
+    for flag, path in zip(argv, argv[1:]):
+        if flag != '--params-file':
+            continue
+        try:
+            with open(path) as f:
+                content = yaml.safe_load(f)
+        except (OSError, yaml.YAMLError) as err:
+            return f'cannot read parameter file {path}: ' + ' '.join(str(err).split())
+        if not isinstance(content, dict) or not all(
+                isinstance(v, dict) and isinstance(v.get('ros__parameters'), dict)
+                for v in content.values()):
+            return (f'parameter file {path} is not a map of node names to '
+                    f'{{ros__parameters: {{name: value}}}}')
+    return None
 
 
 def message_class(msgtype: str):
@@ -139,8 +194,16 @@ def spin_node(node_factory, args=None, name=None):
     ignored, so the shutdown hook always runs to its end.
     """
     global _signals
+    problem = check_params_files(sys.argv if args is None else args)
+    if problem is not None:
+        print(f'[FATAL] ParameterError: {problem}', flush=True)
+        return 1
     # Own handlers, so the context stays valid while shutdown() stops devices and logs.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as err:  # malformed --ros-args: one line, not a traceback
+        print(f'[FATAL] {type(err).__name__}: ' + ' '.join(str(err).split()), flush=True)
+        return 1
     signals = _signals = _Signals(name or getattr(node_factory, '__name__', 'node'))
     signals.install()
     node = None

@@ -19,7 +19,7 @@ from geometry_msgs.msg import PointStamped, WrenchStamped
 from rclpy.node import Node
 from std_msgs.msg import Bool, String
 
-from guide_common import paper, ros_util
+from guide_common import paper, params, ros_util
 from guide_drivers.omega7.device import MAX_FORCE_N, ForceDimensionOmega7, SimulatedOmega7
 from guide_drivers.omega7.haptic_loop import HapticLoop
 from guide_drivers.omega7.spring import Spring2D
@@ -29,28 +29,54 @@ class HapticFault(RuntimeError):
     """Raised inside the haptic loop on request (sim/haptic_fault)."""
 
 
+P = params.Param
+PARAMETERS = (
+    P('backend', 'dhd', "'dhd': Force Dimension SDK; 'sim': simulated handle",
+      params.OneOf('dhd', 'sim')),
+    P('k_npm', paper.SPRING_K_NPM, 'planar spring stiffness, N/m (the paper: 500)',
+      params.positive(5000.0, 'N/m')),
+    P('k_z_npm', 2000.0, 'stiffness holding the handle to the plane, N/m',
+      params.positive(10000.0, 'N/m')),
+    P('damping_nspm', 5.0, 'damping of the rendered force, N*s/m',
+      params.Number(0.0, 50.0, unit='N*s/m')),
+    P('max_force_n', MAX_FORCE_N, "force saturation, N (at most the Omega.7's own 12 N)",
+      params.positive(MAX_FORCE_N, 'N')),
+    P('haptic_rate_hz', 1000.0, 'haptic loop rate, Hz (slower renders the spring unstably; '
+      'faster than 4 kHz this Python loop cannot keep)', params.Number(100.0, 4000.0,
+                                                                       unit='Hz')),
+    P('publish_rate_hz', 1.0 / paper.STEP_S, 'handle/force rate, Hz',
+      params.positive(1000.0, 'Hz')),
+    P('fast_rate_hz', 50.0, 'handle/force_fast rate, Hz (0: off)',
+      params.Number(0.0, 1000.0, unit='Hz')),
+    P('frame_id', 'handle', 'frame of the force and position', params.FrameId()),
+    P('grip_check', True, 'publish handle/grip heartbeats from the button', params.Flag()),
+    P('grip_rate_hz', 20.0, 'handle/grip heartbeat rate, Hz (at least 4: two beats within the '
+      "driver's 0.5 s grip timeout)", params.Number(4.0, 1000.0, unit='Hz')),
+    P('device_index', -1, 'DHD device index (-1: first found)', params.Integer(-1, 64)),
+)
+"""Every parameter with its default and the values allowed (guide_common.params)."""
+
+
+def _rates(p):
+    """Refuse topics that would sample the haptic loop faster than it runs."""
+    return [f'{name} ({p[name]:g} Hz) must not exceed haptic_rate_hz '
+            f'({p["haptic_rate_hz"]:g} Hz)'
+            for name in ('publish_rate_hz', 'fast_rate_hz', 'grip_rate_hz')
+            if p[name] > p['haptic_rate_hz']]
+
+
+CROSS_CHECKS = (_rates,)
+
+
 class Omega7Node(Node):
     def __init__(self):
         super().__init__('omega7_spring')
-        d = ros_util.declare
-        backend = d(self, 'backend', 'dhd', "'dhd': Force Dimension SDK; 'sim': simulated handle")
-        self.spring = Spring2D(
-            k_npm=d(self, 'k_npm', paper.SPRING_K_NPM, 'planar spring stiffness, N/m'),
-            k_z_npm=d(self, 'k_z_npm', 2000.0, 'stiffness holding the handle to the plane, N/m'),
-            damping_nspm=d(self, 'damping_nspm', 5.0, 'damping of the rendered force, N*s/m'),
-            max_force_n=d(self, 'max_force_n', MAX_FORCE_N,
-                          'force saturation of the device, N'))
-        rate_hz = d(self, 'haptic_rate_hz', 1000.0, 'haptic loop rate, Hz')
-        publish_hz = d(self, 'publish_rate_hz', 1.0 / paper.STEP_S, 'handle/force rate, Hz')
-        fast_hz = d(self, 'fast_rate_hz', 50.0, 'handle/force_fast rate, Hz (0: off)')
-        self.frame_id = d(self, 'frame_id', 'handle', 'frame of the force and position')
-        self.grip_check = d(self, 'grip_check', True, 'publish handle/grip heartbeats from the '
-                            'button')
-        grip_hz = d(self, 'grip_rate_hz', 20.0, 'handle/grip heartbeat rate, Hz')
-        device_index = d(self, 'device_index', -1, 'DHD device index (-1: first found)')
-
-        if not 0 < grip_hz < float('inf'):
-            raise ValueError(f'grip_rate_hz must be a finite number > 0 (got {grip_hz!r})')
+        p = ros_util.declare_parameters(self, PARAMETERS, CROSS_CHECKS)
+        backend, rate_hz, device_index = p.backend, p.haptic_rate_hz, p.device_index
+        self.spring = Spring2D(k_npm=p.k_npm, k_z_npm=p.k_z_npm, damping_nspm=p.damping_nspm,
+                               max_force_n=p.max_force_n)
+        publish_hz, fast_hz, grip_hz = p.publish_rate_hz, p.fast_rate_hz, p.grip_rate_hz
+        self.frame_id, self.grip_check = p.frame_id, p.grip_check
         if backend == 'sim':
             self.device = SimulatedOmega7(max_force_n=self.spring.max_force_n)
             self.create_subscription(WrenchStamped, 'sim/hand_force', self._on_hand,
@@ -59,10 +85,8 @@ class Omega7Node(Node):
             self.create_subscription(String, 'sim/haptic_fault', self._on_fault,
                                      ros_util.COMMAND_QOS)
             self._hand_gripped = True
-        elif backend == 'dhd':
-            self.device = ForceDimensionOmega7(device_index, self.spring.max_force_n)
         else:
-            raise ValueError(f"backend must be 'dhd' or 'sim', not {backend!r}")
+            self.device = ForceDimensionOmega7(device_index, self.spring.max_force_n)
         self.device.open()
         self.loop = HapticLoop(self.device, self.spring, rate_hz).start()
         self.get_logger().info(f'{backend} Omega.7 open; spring {self.spring.k_npm:.0f} N/m, '

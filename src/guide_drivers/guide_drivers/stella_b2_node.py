@@ -15,6 +15,7 @@ import dataclasses
 import math
 import sys
 import time
+import types
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
@@ -23,11 +24,11 @@ from rclpy.node import Node
 from rclpy.time import Time
 from std_msgs.msg import Bool
 
-from guide_common import command, paper, ros_util
+from guide_common import command, paper, params, ros_util
 from guide_common.diff_drive import DiffDriveGeometry
 from guide_common.geometry import Pose2D
 from guide_drivers.stella_b2.causes import Level
-from guide_drivers.stella_b2.driver import ConfigError, DriverConfig, StellaB2Driver
+from guide_drivers.stella_b2.driver import DriverConfig, StellaB2Driver
 from guide_drivers.stella_b2.health import HealthConfig
 from guide_drivers.stella_b2.protocol import STATE_TEXT, StopMode
 from guide_drivers.stella_b2.sim_controller import SimB2Controller
@@ -37,89 +38,97 @@ DIAGNOSTIC_LEVEL = {Level.OK: ros_util.OK, Level.WARN: ros_util.WARN,
                     Level.ERROR: ros_util.ERROR}
 
 
+P = params.Param
+PARAMETERS = (
+    P('backend', 'serial', "'serial': a real port; 'sim': a simulated controller on a "
+      'pseudo-terminal', params.OneOf('serial', 'sim')),
+    P('port', '/dev/ttyUSB0', 'serial device of the B2 controller (the driver retries until '
+      'it appears)', params.Text(empty=False)),
+    P('baud', 115200, 'serial baud rate (B2: 115200 8N1)', params.Integer(1200, 4000000)),
+    P('wheel_radius_m', paper.WHEEL_RADIUS_M, 'wheel radius, m', params.positive(1.0, 'm')),
+    P('wheelbase_m', paper.WHEELBASE_M, 'distance between wheels, m', params.positive(5.0, 'm')),
+    P('gear_ratio', paper.GEAR_RATIO, 'motor revolutions per wheel revolution',
+      params.positive(1000.0)),
+    P('encoder_counts_per_motor_rev', paper.ENCODER_COUNTS_PER_MOTOR_REV,
+      'encoder counts per motor revolution', params.Integer(1, 1_000_000)),
+    P('left_sign', 1, '+1 if positive CV on the left motor is forward', params.OneOf(1, -1)),
+    P('right_sign', 1, '+1 if positive CV on the right motor is forward', params.OneOf(1, -1)),
+    P('command_timeout_s', command.COMMAND_TIMEOUT_S, 'watchdog: stop when no command arrived '
+      'for this long, s', params.positive(2.0, 's')),
+    P('stamp_tolerance_s', command.STAMP_TOLERANCE_S, 'clock offset allowed on command '
+      'stamps, s', params.Number(0.0, 1.0, unit='s')),
+    P('reply_timeout_s', 0.1, 'how long to wait for a reply, s', params.positive(1.0, 's')),
+    P('max_failures', 3, 'failed exchanges in a row before the port is reopened',
+      params.Integer(1, 100)),
+    P('reconnect_min_s', 0.5, 'first reconnect back-off, s', params.positive(60.0, 's')),
+    P('reconnect_max_s', 5.0, 'longest reconnect back-off, s', params.positive(600.0, 's')),
+    P('recover_exchanges', 10, 'good exchanges in a row before a link-fault block lifts',
+      params.Integer(1, 10000)),
+    P('escalate_faults', 3, 'link fault episodes that escalate within escalate_window_s',
+      params.Integer(1, 1000)),
+    P('escalate_window_s', 10.0, 'window of the escalation count, s',
+      params.positive(3600.0, 's')),
+    P('quiet_period_s', 5.0, 'an escalated link is trusted again after this long without a '
+      'fault, s', params.positive(3600.0, 's')),
+    P('stop_mode', 3, 'CSTOP mode: 1 free, 2 hold, 3 decelerate then hold',
+      params.OneOf(*(int(m) for m in StopMode))),
+    P('stop_confirm_s', 0.5, 'after a stop, how long the base may still run before the stop '
+      'is resent, s', params.positive(10.0, 's')),
+    P('stop_speed_tolerance_radps', 0.2, 'wheel speed below which the base counts as '
+      'stopped, rad/s', params.positive(5.0, 'rad/s')),
+    P('supervisor_timeout_s', 0.3, 'the supervisor stops the base after this long without a '
+      'heartbeat, s', params.positive(5.0, 's')),
+    P('control_rate_hz', 20.0, 'control exchanges per second', params.positive(200.0, 'Hz')),
+    P('step_s', paper.STEP_S, 'robot_motion period, s', params.positive(10.0, 's')),
+    P('odom_frame', 'odom', 'frame of the odometry pose', params.FrameId()),
+    P('base_frame', 'base_link', 'frame of the robot', params.FrameId()),
+    P('grip_check', True, 'refuse to move unless handle/grip heartbeats say the user holds '
+      'the handle', params.Flag()),
+    P('grip_timeout_s', 0.5, 'grip heartbeat silence after which the grip counts as lost, s',
+      params.positive(5.0, 's')),
+)
+"""Every parameter with its default and the values allowed (guide_common.params); the
+driver core's DriverConfig.problems() then checks them against each other."""
+
+
+def driver_config(p) -> DriverConfig:
+    """Return the driver core's configuration from the checked parameters."""
+    return DriverConfig(
+        port=p.port, baud=p.baud,
+        geometry=DiffDriveGeometry(p.wheel_radius_m, p.wheelbase_m, p.gear_ratio,
+                                   p.encoder_counts_per_motor_rev),
+        limits=dataclasses.replace(command.LIMITS, command_timeout_s=p.command_timeout_s,
+                                   stamp_tolerance_s=p.stamp_tolerance_s),
+        left_sign=p.left_sign, right_sign=p.right_sign, reply_timeout_s=p.reply_timeout_s,
+        max_failures=p.max_failures, reconnect_min_s=p.reconnect_min_s,
+        reconnect_max_s=p.reconnect_max_s, stop_mode=StopMode(p.stop_mode),
+        health=HealthConfig(recover_exchanges=p.recover_exchanges,
+                            escalate_faults=p.escalate_faults,
+                            escalate_window_s=p.escalate_window_s,
+                            quiet_period_s=p.quiet_period_s),
+        stop_confirm_s=p.stop_confirm_s,
+        stop_speed_tolerance_radps=p.stop_speed_tolerance_radps,
+        supervisor_timeout_s=p.supervisor_timeout_s, control_period_s=1.0 / p.control_rate_hz,
+        grip_check=p.grip_check, grip_timeout_s=p.grip_timeout_s)
+
+
+def _driver_problems(p):
+    """Return what the driver core refuses of the parameters together (DriverConfig.problems)."""
+    return driver_config(types.SimpleNamespace(**p)).problems()
+
+
+CROSS_CHECKS = (_driver_problems,)
+
+
 class StellaB2Node(Node):
     def __init__(self):
         super().__init__('stella_b2_driver')
-        d = ros_util.declare
-        backend = d(self, 'backend', 'serial', "'serial': a real port; 'sim': a simulated "
-                    'controller on a pseudo-terminal')
-        port = d(self, 'port', '/dev/ttyUSB0', 'serial device of the B2 controller')
-        baud = d(self, 'baud', 115200, 'serial baud rate (B2: 115200 8N1)')
-        geometry = self._declare_geometry()
-        limits = dataclasses.replace(
-            command.LIMITS,
-            command_timeout_s=d(self, 'command_timeout_s', command.COMMAND_TIMEOUT_S,
-                                'watchdog: stop when no command arrived for this long, s'),
-            stamp_tolerance_s=d(self, 'stamp_tolerance_s', command.STAMP_TOLERANCE_S,
-                                'clock offset allowed on command stamps, s'))
-        rate_hz = d(self, 'control_rate_hz', 20.0, 'control exchanges per second')
-        self.config = self._declare_config(port, baud, geometry, limits, rate_hz)
-        self.step_s = d(self, 'step_s', paper.STEP_S, 'robot_motion period, s')
-        self.odom_frame = d(self, 'odom_frame', 'odom', 'frame of the odometry pose')
-        self.base_frame = d(self, 'base_frame', 'base_link', 'frame of the robot')
-        self._check_parameters(backend)
-        # Validates every parameter before any port or pty is opened.
+        # Every parameter is checked, alone and against the others, before a port or pty opens.
+        p = ros_util.declare_parameters(self, PARAMETERS, CROSS_CHECKS)
+        self.config = driver_config(p)
+        self.step_s, self.odom_frame, self.base_frame = p.step_s, p.odom_frame, p.base_frame
         self.driver = StellaB2Driver(self.config, self._log)
-        self._start(backend, rate_hz)
-
-    def _declare_geometry(self):
-        d = ros_util.declare
-        return DiffDriveGeometry(
-            wheel_radius_m=d(self, 'wheel_radius_m', paper.WHEEL_RADIUS_M, 'wheel radius, m'),
-            wheelbase_m=d(self, 'wheelbase_m', paper.WHEELBASE_M, 'distance between wheels, m'),
-            gear_ratio=d(self, 'gear_ratio', paper.GEAR_RATIO,
-                         'motor revolutions per wheel revolution'),
-            encoder_counts_per_motor_rev=d(self, 'encoder_counts_per_motor_rev',
-                                           paper.ENCODER_COUNTS_PER_MOTOR_REV,
-                                           'encoder counts per motor revolution'))
-
-    def _declare_config(self, port, baud, geometry, limits, rate_hz):
-        """Declare the link, recovery, stop and grip parameters; return the driver's config."""
-        d = ros_util.declare
-        return DriverConfig(
-            port=port, baud=baud, geometry=geometry, limits=limits,
-            left_sign=d(self, 'left_sign', 1, '+1 if positive CV on the left motor is forward'),
-            right_sign=d(self, 'right_sign', 1, '+1 if positive CV on the right motor is '
-                         'forward'),
-            reply_timeout_s=d(self, 'reply_timeout_s', 0.1, 'how long to wait for a reply, s'),
-            max_failures=d(self, 'max_failures', 3, 'failed exchanges in a row before the '
-                           'port is reopened'),
-            reconnect_min_s=d(self, 'reconnect_min_s', 0.5, 'first reconnect back-off, s'),
-            reconnect_max_s=d(self, 'reconnect_max_s', 5.0, 'longest reconnect back-off, s'),
-            stop_mode=d(self, 'stop_mode', 3, 'CSTOP mode: 1 free, 2 hold, '
-                        '3 decelerate then hold'),
-            health=HealthConfig(
-                recover_exchanges=d(self, 'recover_exchanges', 10, 'good exchanges in a row '
-                                    'before a link-fault block lifts'),
-                escalate_faults=d(self, 'escalate_faults', 3, 'link fault episodes that '
-                                  'escalate within escalate_window_s'),
-                escalate_window_s=d(self, 'escalate_window_s', 10.0, 'window of the '
-                                    'escalation count, s'),
-                quiet_period_s=d(self, 'quiet_period_s', 5.0, 'an escalated link is trusted '
-                                 'again after this long without a fault, s')),
-            stop_confirm_s=d(self, 'stop_confirm_s', 0.5, 'after a stop, how long the base may '
-                             'still run before the stop is resent, s'),
-            stop_speed_tolerance_radps=d(self, 'stop_speed_tolerance_radps', 0.2, 'wheel '
-                                         'speed below which the base counts as stopped, rad/s'),
-            supervisor_timeout_s=d(self, 'supervisor_timeout_s', 0.3, 'the supervisor stops '
-                                   'the base after this long without a heartbeat, s'),
-            control_period_s=1.0 / rate_hz if rate_hz > 0 else math.nan,
-            grip_check=d(self, 'grip_check', True, 'refuse to move unless handle/grip '
-                         'heartbeats say the user holds the handle'),
-            grip_timeout_s=d(self, 'grip_timeout_s', 0.5, 'grip heartbeat silence after which '
-                             'the grip counts as lost, s'))
-
-    def _check_parameters(self, backend):
-        """Refuse the node's own parameters the driver does not check."""
-        if self.config.stop_mode not in tuple(StopMode):
-            raise ConfigError(f'invalid stella_b2_driver parameters: stop_mode must be 1, 2 '
-                              f'or 3 (got {self.config.stop_mode!r})')
-        self.config.stop_mode = StopMode(self.config.stop_mode)
-        if not (isinstance(self.step_s, float) and 0 < self.step_s < math.inf):
-            raise ConfigError(f'invalid stella_b2_driver parameters: step_s must be a '
-                              f'finite number > 0 (got {self.step_s!r})')
-        if backend not in ('serial', 'sim'):
-            raise ValueError(f"backend must be 'serial' or 'sim', not {backend!r}")
+        self._start(p.backend, p.control_rate_hz)
 
     def _start(self, backend, rate_hz):
         """Start the simulated controller if asked, the topics, the link and the timers."""

@@ -14,7 +14,7 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
-from guide_common import paper, ros_util
+from guide_common import paper, params, ros_util
 from guide_common.depth_codec import COMPRESSED_DEPTH_FORMAT, encode_png
 from guide_common.geometry import yaw_of_quaternion
 from guide_drivers.xtion.depth_render import Body, CameraModel
@@ -38,35 +38,60 @@ def depth_image(depth_mm, header) -> Image:
                  data=depth_mm.tobytes())
 
 
+P = params.Param
+OPENNI2_MODES = ((640, 480), (320, 240), (160, 120))
+"""Depth modes (width, height) of the Xtion through OpenNI2: VGA, QVGA, QQVGA."""
+PARAMETERS = (
+    P('backend', 'openni2', "'openni2': a real Xtion; 'sim': rendered",
+      params.OneOf('openni2', 'sim')),
+    P('rate_hz', 1.0 / paper.STEP_S, 'publication rate, Hz (the device runs at 30)',
+      params.positive(30.0, 'Hz')),
+    P('frame_id', 'camera_depth_optical_frame', 'optical frame', params.FrameId()),
+    P('publish_compressed', True, 'also publish the PNG compressedDepth copy', params.Flag()),
+    P('reconnect_s', 1.0, 'wait before reopening a lost device, s', params.positive(60.0, 's')),
+    P('width_px', paper.DEPTH_WIDTH_PX, 'image width, px', params.Integer(16, 1280, 'px')),
+    P('height_px', paper.DEPTH_HEIGHT_PX, 'image height, px', params.Integer(16, 1024, 'px')),
+    P('library_path', '/usr/lib/x86_64-linux-gnu', 'folder of libOpenNI2.so',
+      params.ExistingFolder(), when=('backend', ('openni2',))),
+    P('device_uri', '', "device URI, '.oni' file, or '' for the first", params.Text()),
+    P('seed', 0, '(sim) noise seed', params.Integer(0, 2 ** 63 - 1)),
+    P('sim_torso_half_width_m', Body().half_width_m,
+      '(sim) half shoulder width of the simulated person, m', params.positive(1.0, 'm')),
+    P('sim_hand_side', 1.0, '(sim) +1: the right hand holds the handle, -1: the left',
+      params.OneOf(1.0, -1.0)),
+)
+"""Every parameter with its default and the values allowed (guide_common.params)."""
+
+
+def _mode(p):
+    """Refuse a size the real camera does not stream."""
+    size = (p['width_px'], p['height_px'])
+    if p['backend'] == 'openni2' and size not in OPENNI2_MODES:
+        return [f'width_px x height_px ({size[0]} x {size[1]}) must be one of '
+                + ', '.join(f'{w} x {h}' for w, h in OPENNI2_MODES) + ' with backend openni2']
+    return []
+
+
+CROSS_CHECKS = (_mode,)
+
+
 class XtionNode(Node):
     def __init__(self):
         super().__init__('xtion_depth')
-        d = ros_util.declare
-        backend = d(self, 'backend', 'openni2', "'openni2': a real Xtion; 'sim': rendered")
-        rate_hz = d(self, 'rate_hz', 1.0 / paper.STEP_S, 'publication rate, Hz (device: 30)')
-        self.frame_id = d(self, 'frame_id', 'camera_depth_optical_frame', 'optical frame')
-        self.publish_compressed = d(self, 'publish_compressed', True,
-                                    'also publish the PNG compressedDepth copy')
-        self.reconnect_s = d(self, 'reconnect_s', 1.0, 'wait before reopening a lost device, s')
-        self.camera = CameraModel(
-            width_px=d(self, 'width_px', paper.DEPTH_WIDTH_PX, 'image width, px'),
-            height_px=d(self, 'height_px', paper.DEPTH_HEIGHT_PX, 'image height, px'))
+        p = ros_util.declare_parameters(self, PARAMETERS, CROSS_CHECKS)
+        backend, rate_hz = p.backend, p.rate_hz
+        self.frame_id, self.publish_compressed = p.frame_id, p.publish_compressed
+        self.reconnect_s = p.reconnect_s
+        self.camera = CameraModel(width_px=p.width_px, height_px=p.height_px)
         if backend == 'sim':
-            self.device = SimulatedXtion(self.camera, seed=d(self, 'seed', 0, 'noise seed'))
-            self.device.body = Body(half_width_m=d(
-                self, 'sim_torso_half_width_m', Body().half_width_m,
-                '(sim) half shoulder width of the simulated person, m'))
-            self.device.render_kwargs = {'hand_side': d(
-                self, 'sim_hand_side', 1.0, '(sim) +1: the right hand holds the handle')}
+            self.device = SimulatedXtion(self.camera, seed=p.seed)
+            self.device.body = Body(half_width_m=p.sim_torso_half_width_m)
+            self.device.render_kwargs = {'hand_side': p.sim_hand_side}
             self.create_subscription(PoseStamped, 'sim/person_pose', self._on_person,
                                      ros_util.COMMAND_QOS)
-        elif backend == 'openni2':
-            self.device = OpenNI2Xtion(
-                d(self, 'library_path', '/usr/lib/x86_64-linux-gnu', 'folder of libOpenNI2.so'),
-                d(self, 'device_uri', '', "device URI, '.oni' file, or '' for the first"),
-                self.camera.width_px, self.camera.height_px)
         else:
-            raise ValueError(f"backend must be 'openni2' or 'sim', not {backend!r}")
+            self.device = OpenNI2Xtion(p.library_path, p.device_uri, self.camera.width_px,
+                                       self.camera.height_px)
         self.image_pub = self.create_publisher(Image, 'camera/depth/image_raw',
                                                ros_util.SENSOR_QOS)
         self.info_pub = self.create_publisher(CameraInfo, 'camera/depth/camera_info',

@@ -40,7 +40,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 import torch
 
-from guide_common import paper, ros_util
+from guide_common import paper, params, ros_util
 from guide_common.command import CommandRefused, judge_command
 from guide_hppn.checks import check_pair
 from guide_hppn.live import BadInput, LiveHppn, depth_image
@@ -63,24 +63,46 @@ class _LatentFed(LiveHppn):
         return self._given
 
 
+P = params.Param
+PARAMETERS = (
+    P('hppn_checkpoint', 'runs/hppn.pt', 'HPPN checkpoint (train_hppn)', params.ExistingFile()),
+    P('vae_checkpoint', 'runs/vae.pt', 'VAE checkpoint (train_vae)', params.ExistingFile()),
+    P('step_s', paper.STEP_S, 'HPPN step period, s', params.positive(10.0, 's')),
+    P('stale_steps', 2, 'inputs older than this many steps are stale', params.Integer(1, 1000)),
+    P('horizon_s', 2.0, 'length of the predicted path, s', params.positive(60.0, 's')),
+    P('episode_frame', 'hppn_episode', 'frame of the dead-reckoned poses (robot at episode '
+      'start)', params.FrameId()),
+    P('depth_height_px', paper.DEPTH_HEIGHT_PX, "accepted depth image height, px (the "
+      "Xtion's)", params.Integer(1, 4096, 'px')),
+    P('depth_width_px', paper.DEPTH_WIDTH_PX, "accepted depth image width, px (the Xtion's)",
+      params.Integer(1, 4096, 'px')),
+    P('depth_latent_topic', '', "take the depth latent from this HumanResponse topic instead "
+      "of encoding depth images ('': off; the virtual human's sim/depth_latent)",
+      params.Topic(empty=True)),
+)
+"""Every parameter with its default and the values allowed (guide_common.params)."""
+
+
+def _horizon(p):
+    """Refuse a predicted path shorter than one step."""
+    if p['horizon_s'] < p['step_s']:
+        return [f'horizon_s ({p["horizon_s"]:g} s) must not be below step_s '
+                f'({p["step_s"]:g} s)']
+    return []
+
+
+CROSS_CHECKS = (_horizon,)
+
+
 class HppnNode(Node):
     def __init__(self):
         super().__init__('hppn_node')
-        d = ros_util.declare
-        hppn_path = d(self, 'hppn_checkpoint', 'runs/hppn.pt', 'HPPN checkpoint (train_hppn)')
-        vae_path = d(self, 'vae_checkpoint', 'runs/vae.pt', 'VAE checkpoint (train_vae)')
-        self.step_s = d(self, 'step_s', paper.STEP_S, 'HPPN step period, s')
-        stale = d(self, 'stale_steps', 2, 'inputs older than this many steps are stale')
-        horizon_s = d(self, 'horizon_s', 2.0, 'length of the predicted path, s')
-        self.episode_frame = d(self, 'episode_frame', 'hppn_episode',
-                               'frame of the dead-reckoned poses (robot at episode start)')
-        self.depth_shape = (d(self, 'depth_height_px', paper.DEPTH_HEIGHT_PX,
-                              "accepted depth image height, px (the Xtion's)"),
-                            d(self, 'depth_width_px', paper.DEPTH_WIDTH_PX,
-                              "accepted depth image width, px (the Xtion's)"))
-        latent_topic = d(self, 'depth_latent_topic', '',
-                         "take the depth latent from this HumanResponse topic instead of "
-                         "encoding depth images ('': off; the virtual human's sim/depth_latent)")
+        p = ros_util.declare_parameters(self, PARAMETERS, CROSS_CHECKS)
+        hppn_path, vae_path, stale, horizon_s = (p.hppn_checkpoint, p.vae_checkpoint,
+                                                 p.stale_steps, p.horizon_s)
+        self.step_s, self.episode_frame = p.step_s, p.episode_frame
+        self.depth_shape = (p.depth_height_px, p.depth_width_px)
+        latent_topic = p.depth_latent_topic
         pair = check_pair(hppn_path, vae_path)
         model, vae = pair.hppn.model, pair.vae.model
         torch.set_num_threads(1)

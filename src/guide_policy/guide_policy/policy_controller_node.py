@@ -23,7 +23,7 @@ from nav_msgs.msg import Path
 import numpy as np
 from rclpy.node import Node
 
-from guide_common import paper, ros_util
+from guide_common import paper, params, ros_util
 from guide_hppn import checkpoint
 from guide_msgs.msg import EpisodeEvent, HppnState, HumanResponse, WheelCommand
 from guide_policy.controller import ABORT, ControllerCore, State
@@ -38,33 +38,50 @@ def _stamp_s(stamp):
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
+P = params.Param
+PARAMETERS = (
+    P('policy_checkpoint', 'runs/policy_g_only/policy.pt', 'policy checkpoint (train_policy '
+      'or train_baseline)', params.ExistingFile()),
+    P('hppn_checkpoint', 'runs/hppn.pt', 'the HPPN the policy was trained with (the one '
+      'hppn_node runs)', params.ExistingFile()),
+    P('step_s', paper.STEP_S, 'control step, s (the HPPN step)', params.positive(10.0, 's')),
+    P('stale_steps', 2, 'a state older than this many steps stops', params.Integer(1, 1000)),
+    P('max_steps', paper.EPISODE_CAP_STEPS, 'an episode stops after this many commands',
+      params.Integer(1, 1_000_000)),
+    P('start_timeout_s', 1.0, 'wait for hppn_node to reset after START before resending, s',
+      params.positive(60.0, 's')),
+    P('start_retries', 3, 'START resends before the episode aborts', params.Integer(0, 100)),
+    P('stop_on_stale_input', True, 'abort the episode when the HPPN stepped on stale depth or '
+      'force', params.Flag()),
+    P('check_rate_hz', 20.0, 'watchdog re-decisions per second', params.positive(1000.0, 'Hz')),
+    P('participant_id', '', 'participant id put in episode events', params.Text()),
+    P('goal_path_id', '', 'goal id put in episode events', params.Text()),
+)
+"""Every parameter with its default and the values allowed (guide_common.params)."""
+
+
+def _watchdog(p):
+    """Refuse a watchdog slower than a step: a stale state is seen within a step."""
+    if 1.0 / p['check_rate_hz'] > p['step_s']:
+        return [f'check_rate_hz ({p["check_rate_hz"]:g} Hz) must re-decide at least once a '
+                f'step (>= {1.0 / p["step_s"]:g} Hz for step_s {p["step_s"]:g} s)']
+    return []
+
+
+CROSS_CHECKS = (_watchdog,)
+
+
 class PolicyController(Node):
     def __init__(self):
         super().__init__('policy_controller')
-        d = ros_util.declare
-        policy_path = d(self, 'policy_checkpoint', 'runs/policy_g_only/policy.pt',
-                        'policy checkpoint (train_policy or train_baseline)')
-        hppn_path = d(self, 'hppn_checkpoint', 'runs/hppn.pt',
-                      'the HPPN the policy was trained with (the one hppn_node runs)')
-        step_s = d(self, 'step_s', paper.STEP_S, 'control step, s (the HPPN step)')
-        stale_steps = d(self, 'stale_steps', 2, 'a state older than this many steps stops')
-        max_steps = d(self, 'max_steps', paper.EPISODE_CAP_STEPS,
-                      'an episode stops after this many commands')
-        start_timeout_s = d(self, 'start_timeout_s', 1.0,
-                            'wait for hppn_node to reset after START before resending, s')
-        start_retries = d(self, 'start_retries', 3, 'START resends before the episode aborts')
-        stop_on_stale = d(self, 'stop_on_stale_input', True,
-                          'abort the episode when the HPPN stepped on stale depth or force')
-        check_hz = d(self, 'check_rate_hz', 20.0, 'watchdog re-decisions per second')
-        self.participant_id = d(self, 'participant_id', '', 'participant id put in episode '
-                                'events')
-        self.goal_path_id = d(self, 'goal_path_id', '', 'goal id put in episode events')
-        if not check_hz > 0:
-            raise ValueError(f'check_rate_hz must be > 0 (got {check_hz!r})')
+        p = ros_util.declare_parameters(self, PARAMETERS, CROSS_CHECKS)
+        policy_path, hppn_path, step_s, check_hz = (p.policy_checkpoint, p.hppn_checkpoint,
+                                                    p.step_s, p.check_rate_hz)
+        self.participant_id, self.goal_path_id = p.participant_id, p.goal_path_id
         hppn_ckpt = checkpoint.load_raw(hppn_path, 'hppn')
         guide = load_policy(policy_path, hppn_ckpt)
-        self.core = ControllerCore(guide, step_s, stale_steps, max_steps,
-                                   start_timeout_s, start_retries, stop_on_stale)
+        self.core = ControllerCore(guide, step_s, p.stale_steps, p.max_steps,
+                                   p.start_timeout_s, p.start_retries, p.stop_on_stale_input)
         self.pending = None
         self.pending_t = 0.0
         self.response = None

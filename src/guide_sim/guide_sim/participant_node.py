@@ -17,7 +17,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
-from guide_common import bag_layout, paper, ros_util
+from guide_common import bag_layout, paper, params, ros_util
 from guide_common.geometry import Pose2D, yaw_of_quaternion
 from guide_msgs.msg import EpisodeEvent
 from guide_sim.participant import Participant, episode_rng, participant_traits
@@ -37,13 +37,22 @@ BEFORE_FIRST_EPISODE = 2 ** 31 - 1
 """Episode id of the noise source used until the first START."""
 
 
+PARAMETERS = (
+    params.Param('seed', 0, 'population seed: the same seed, the same people',
+                 params.Integer(0, 2 ** 63 - 1)),
+    params.Param('participant_index', 0, 'which person of the population',
+                 params.Integer(0, 10 ** 6)),
+    params.Param('rate_hz', 20.0, 'simulation steps per second (fixed dt = 1/rate)',
+                 params.Number(1.0, 1000.0, unit='Hz')),
+)
+"""Every parameter with its default and the values allowed (guide_common.params)."""
+
+
 class ParticipantNode(Node):
     def __init__(self):
         super().__init__('participant')
-        d = ros_util.declare
-        self.seed = d(self, 'seed', 0, 'population seed: the same seed, the same people')
-        self.index = d(self, 'participant_index', 0, 'which person of the population')
-        rate_hz = d(self, 'rate_hz', 20.0, 'simulation steps per second (fixed dt = 1/rate)')
+        p = ros_util.declare_parameters(self, PARAMETERS)
+        self.seed, self.index, rate_hz = p.seed, p.participant_index, p.rate_hz
         self.traits = participant_traits(self.seed, self.index)
         self.person = Participant(self.traits,
                                   episode_rng(self.seed, self.index, BEFORE_FIRST_EPISODE),

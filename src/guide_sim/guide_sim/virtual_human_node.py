@@ -34,7 +34,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image
 import torch
 
-from guide_common import bag_layout, paper, ros_util
+from guide_common import bag_layout, paper, params, ros_util
 from guide_common.command import COMMAND_TIMEOUT_S, executed_action
 from guide_common.geometry import quaternion_of_yaw
 from guide_hppn.hppn_numpy import NumpyHppn
@@ -54,29 +54,34 @@ def _pose(msg, pose):
     _, _, msg.orientation.z, msg.orientation.w = quaternion_of_yaw(float(pose[2]))
 
 
+P = params.Param
+PARAMETERS = (
+    P('hppn_checkpoint', 'runs/hppn.pt', 'HPPN checkpoint (the world)', params.ExistingFile()),
+    P('vae_checkpoint', 'runs/vae.pt', "the HPPN's VAE (decodes depth)", params.ExistingFile(),
+      when=('depth_output', ('image', 'both'))),
+    P('step_s', paper.STEP_S, 'HPPN step period, s', params.positive(10.0, 's')),
+    P('depth_output', 'image', "'image' (decoded depth), 'latent' (HumanResponse on "
+      "latent_topic) or 'both'", params.OneOf(*DEPTH_OUTPUTS)),
+    P('latent_topic', 'sim/depth_latent', 'HumanResponse topic of the latent output',
+      params.Topic()),
+    P('start_response', [0.0] * paper.RESPONSE_SIZE, 'force (2, N) and depth latent (16) at '
+      'each episode start', params.Vector(paper.RESPONSE_SIZE)),
+    P('start_relative_pose', [-0.7, 0.0, 0.0], 'person pose at each episode start in the '
+      'robot frame (x, y m, rad)', params.Vector(3)),
+    P('command_timeout_s', COMMAND_TIMEOUT_S, "no wheel command for this long is a stop (the "
+      "driver's watchdog)", params.positive(2.0, 's')),
+)
+"""Every parameter with its default and the values allowed (guide_common.params)."""
+
+
 class VirtualHumanNode(Node):
     def __init__(self):
         super().__init__('virtual_human')
-        d = ros_util.declare
-        hppn_path = d(self, 'hppn_checkpoint', 'runs/hppn.pt', 'HPPN checkpoint (the world)')
-        vae_path = d(self, 'vae_checkpoint', 'runs/vae.pt', "the HPPN's VAE (decodes depth)")
-        self.step_s = d(self, 'step_s', paper.STEP_S, 'HPPN step period, s')
-        self.depth_output = d(self, 'depth_output', 'image',
-                              "'image' (decoded depth), 'latent' (HumanResponse on "
-                              "latent_topic) or 'both'")
-        latent_topic = d(self, 'latent_topic', 'sim/depth_latent',
-                         'HumanResponse topic of the latent output')
-        response = d(self, 'start_response', [0.0] * paper.RESPONSE_SIZE,
-                     'force (2, N) and depth latent (16) at each episode start')
-        relative = d(self, 'start_relative_pose', [-0.7, 0.0, 0.0],
-                     'person pose at each episode start in the robot frame (x, y m, rad)')
-        self.timeout_s = d(self, 'command_timeout_s', COMMAND_TIMEOUT_S,
-                           "no wheel command for this long is a stop (the driver's watchdog)")
-        if self.depth_output not in DEPTH_OUTPUTS:
-            raise ValueError(f'depth_output must be one of {DEPTH_OUTPUTS}, not '
-                             f'{self.depth_output!r}')
-        if not self.step_s > 0 or not self.timeout_s > 0:
-            raise ValueError('step_s and command_timeout_s must be > 0')
+        p = ros_util.declare_parameters(self, PARAMETERS)
+        hppn_path, vae_path, latent_topic = p.hppn_checkpoint, p.vae_checkpoint, p.latent_topic
+        response, relative = p.start_response, p.start_relative_pose
+        self.step_s, self.depth_output, self.timeout_s = (p.step_s, p.depth_output,
+                                                          p.command_timeout_s)
         torch.set_num_threads(1)
         self.world = VirtualHuman(NumpyHppn.load(hppn_path), list(response), list(relative))
         self.vae = None

@@ -13,6 +13,7 @@ import math
 
 from guide_common.command import CommandLimits
 from guide_common.diff_drive import DiffDriveGeometry, wheel_speeds
+from guide_common.params import ParameterError
 from guide_drivers.stella_b2 import protocol
 from guide_drivers.stella_b2.causes import Cause, Level
 from guide_drivers.stella_b2.health import HealthConfig, LinkHealth
@@ -25,8 +26,8 @@ from guide_drivers.stella_b2.units import cv_limit, wheel_to_cv
 __all__ = ['Cause', 'ConfigError', 'DriverConfig', 'Level', 'StellaB2Driver']
 
 
-class ConfigError(ValueError):
-    """Parameters the driver refuses to start with."""
+class ConfigError(ParameterError):
+    """Parameters the driver refuses to start with (a node's ParameterError, one line)."""
 
 
 @dataclass
