@@ -106,6 +106,36 @@ def test_2_a_lost_stop_frame_is_noticed_and_sent_again(launcher, probe, b2, diag
     assert sum(p.startswith('CSTOP') for _, p in b2.received()) >= 2
 
 
+def test_2_a_stop_lost_while_the_base_reports_a_fault_is_resent_confirmed_and_said(
+        launcher, probe, b2, diagnostics):
+    from guide_drivers.stella_b2.protocol import BaseState
+
+    start_driver(launcher, b2)
+    cmd = commander(probe)
+    drive_until_moving(cmd, b2)
+    b2.fault_drop_stops = 1             # the stop the fault brings is lost
+    n = len(diagnostics)
+    b2.fault_state = BaseState.OVERLOAD_BOTH
+    # the fault in the next reply (a tick, 0.05 s), stop_confirm_s 0.5 s, a tick and a reply,
+    # deceleration: without the check under a fault the base would run on
+    assert seconds_until(b2.is_stopped, deadline_s=10.0) < 0.1 + 0.5 + 0.2 + DECEL_S
+    assert b2.fault_drop_stops == 0
+    assert sum(p.startswith('CSTOP') for _, p in b2.received()) >= 2
+    lost = wait_diagnostic(diagnostics, ERROR, 'the base reports a fault', after=n)
+    assert {v.key: v.value for v in lost.values}['cause'] == 'fault_stop_unconfirmed'
+    wait_diagnostic(diagnostics, ERROR, 'stop confirmed during the base fault', after=n)
+
+    def periodic_confirmed():
+        status = diagnostic(diagnostics, ERROR, 'overload on both motors (GSTATE 3); stop '
+                            'confirmed', after=n)
+        return status and {v.key: v.value for v in status.values}
+    values = wait_for(periodic_confirmed, what='the periodic ERROR saying the stop took')
+    assert values['cause'] == 'base_fault' and values['stop_confirmed'] == 'True'
+    n = b2.frame_count
+    wait_for(lambda: b2.frame_count > n + 20, what='commands during the fault')
+    assert not moved_since(b2, n) and b2.is_stopped()
+
+
 # --- 3: stale commands by their stamp -------------------------------------------------------
 def test_3_commands_stamped_10_s_ago_are_refused_and_only_fresh_ones_move(
         launcher, probe, b2, diagnostics):

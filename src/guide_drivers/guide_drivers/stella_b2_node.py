@@ -227,6 +227,7 @@ class StellaB2Node(Node):
             'moving': gate.target.move, 'last_command_age_s': gate.command_age_s(time.monotonic()),
             'refusals': s.refusals, 'clamps': s.clamps, 'failed_exchanges': s.total_failures,
             'reconnect_attempts': s.reconnect_attempts, 'stop_resends': s.stop_resends,
+            'stop_confirmed': s.stop_confirmed,
             'stalls': s.stalls, 'last_event': s.last_reason}
         self.diag_pub.publish(ros_util.diagnostic(self, 'base', DIAGNOSTIC_LEVEL[level],
                                                   message, values))

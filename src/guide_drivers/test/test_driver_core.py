@@ -498,11 +498,13 @@ def test_a_base_fault_blocks_stops_once_and_clears(moving):
         BaseState.OVERLOAD_LEFT
     assert rig.logs[-1] == (Level.ERROR, 'base fault: overload on the left motor (GSTATE 2); '
                             'base stopped, commands refused', Cause.BASE_FAULT)
+    assert d.condition() == (Cause.BASE_FAULT, 'blocked: base fault: overload on the left '
+                                               'motor (GSTATE 2)')
     rig.tick(12)
     assert rig.port.written[n:].count('CSTOP3') == 1
     assert d.command(4.0, 4.0, 0.0, rig.t, 0.01).refused
     assert d.condition() == (Cause.BASE_FAULT, 'blocked: base fault: overload on the left '
-                                               'motor (GSTATE 2)')
+                                               'motor (GSTATE 2); stop confirmed')
     rig.port.state = None
     rig.tick()
     assert d.gate.blocked('base') is None and d.status.base_state is BaseState.NORMAL
@@ -514,11 +516,100 @@ def test_a_base_fault_blocks_stops_once_and_clears(moving):
 
 def test_a_stop_that_cannot_be_written_on_a_base_fault_loses_the_link():
     rig = ready()
+    rig.command()
+    rig.tick(12)                        # the last stop was long ago; the wheels turn
     rig.port.state = BaseState.OVER_VOLTAGE
     rig.port.fail_stops = 1
     rig.tick()
     assert rig.driver.status.connected is False
     assert 'write failed: stop write failed' in rig.logs[-1][1]
+
+
+# --- stops sent while the base reports a fault -------------------------------------------
+def fault_rig(drop_stops, state=BaseState.OVERLOAD_LEFT):
+    """Return a base driving at 55 CV that reports a fault; its first drop_stops stops are lost."""
+    rig = ready()
+    rig.command()
+    rig.tick()
+    rig.port.drop_stops = drop_stops
+    rig.port.state = state
+    rig.tick()
+    assert rig.driver.gate.blocked('base') is Cause.BASE_FAULT
+    return rig
+
+
+def test_a_stop_lost_during_a_base_fault_is_resent_as_an_error_and_then_confirmed():
+    rig = fault_rig(drop_stops=1)
+    d, n, stops = rig.driver, len(rig.logs), rig.port.written.count('CSTOP3')
+    rig.tick(9)
+    assert d.status.stop_resends == 0 and d.status.stop_confirmed is False
+    assert d.condition()[0] is Cause.BASE_FAULT
+    rig.tick()                          # stop_confirm_s (0.5 s) after the stop: turning
+    assert d.status.stop_resends == 1 and rig.port.written.count('CSTOP3') == stops + 1
+    assert rig.logs[n:] == [(Level.ERROR, 'stop not confirmed: GSTATE 2 (overload on the left '
+                             'motor), wheels at 98.46 rad/s 0.50 s after the stop; stop sent '
+                             'again (1); the base reports a fault',
+                             Cause.FAULT_STOP_UNCONFIRMED)]
+    assert d.condition() == (Cause.FAULT_STOP_UNCONFIRMED, 'stop not confirmed (1 sent again)')
+    assert d.status.stop_confirmed is False
+    rig.tick(9)
+    assert len(rig.logs) == n + 1, 'nothing more until the resent stop is checked'
+    rig.tick()
+    assert rig.port.cv == (0, 0) and d.status.stop_resends == 1
+    assert rig.logs[-1] == (Level.ERROR, 'stop confirmed during the base fault: wheels at '
+                            '0.00 rad/s, GSTATE 2 (overload on the left motor)',
+                            Cause.BASE_FAULT)
+    assert d.status.stop_confirmed is True
+    assert d.condition() == (Cause.BASE_FAULT, 'blocked: base fault: overload on the left '
+                                               'motor (GSTATE 2); stop confirmed')
+    rig.tick(40)
+    assert len(rig.logs) == n + 2, 'a confirmed stop is said once'
+    assert d.command(4.0, 4.0, 0.0, rig.t, 0.01).refused
+
+
+def test_a_stop_never_taken_during_a_base_fault_escalates_to_stop_failed():
+    rig = fault_rig(drop_stops=100, state=BaseState.UNDER_VOLTAGE)
+    rig.tick(60)
+    causes = [c for c in rig.causes() if c in (Cause.FAULT_STOP_UNCONFIRMED,
+                                               Cause.STOP_FAILED)]
+    assert causes[:4] == [Cause.FAULT_STOP_UNCONFIRMED] * 3 + [Cause.STOP_FAILED]
+    assert rig.driver.condition()[0] is Cause.STOP_FAILED
+    assert rig.driver.status.stop_confirmed is False
+
+
+def test_a_stop_confirmed_without_a_fault_is_not_said_and_driving_unconfirms_it():
+    rig = ready(Rig())
+    d = rig.driver
+    assert d.status.stop_confirmed is False
+    rig.command()
+    rig.command(stop_degree=1.0)
+    n = len(rig.logs)
+    rig.tick(9)
+    assert d.status.stop_confirmed is False
+    rig.tick(11)
+    assert d.status.stop_confirmed is True and len(rig.logs) == n, 'a routine stop: no line'
+    assert d.condition() == (Cause.STOP_REQUESTED, 'stop requested (stop_degree 1.00)')
+    rig.command()
+    assert d.status.stop_confirmed is False
+    rig.command(stop_degree=1.0)
+    rig.tick(11)
+    assert d.status.stop_confirmed is True
+    rig.port.cv = (55, 55)              # the stopped base turns again (pushed, a firmware bug)
+    rig.tick()
+    assert d.status.stop_confirmed is False and d.status.stop_resends == 1
+    assert d.condition() == (Cause.STOP_UNCONFIRMED, 'stop not confirmed (1 sent again)')
+
+
+def test_a_reconnect_forgets_the_last_confirmed_stop():
+    rig = ready(Rig())
+    rig.tick(11)
+    assert rig.driver.status.stop_confirmed is True
+    rig.driver.shutdown()               # the port closed: reconnect at the next tick
+    rig.tick()
+    assert rig.driver.status.connected and rig.driver.status.reconnect_attempts == 2
+    assert rig.driver.status.stop_confirmed is False
+    rig.tick(11)
+    assert rig.driver.status.stop_confirmed is True
 
 
 # --- stops that do not take ------------------------------------------------------------

@@ -44,6 +44,9 @@ class Cause(enum.Enum):
     BASE_FAULT = ('base_fault', Level.ERROR, 'base')
     CONTROL_STALL = ('control_stall', Level.ERROR, '')
     """The driver's own loop stalled (the supervisor stopped the base)."""
+    FAULT_STOP_UNCONFIRMED = ('fault_stop_unconfirmed', Level.ERROR, '')
+    """A stop sent while the base reports a fault did not take: resent (an overloaded or
+    faulting base that still turns is worse than a lost stop on a healthy one)."""
     STOP_FAILED = ('stop_failed', Level.ERROR, '')
     """Stops resent and still running: only the hardware e-stop is left."""
 

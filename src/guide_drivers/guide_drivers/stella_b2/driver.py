@@ -136,6 +136,9 @@ class DriverStatus:
     clamps: int = 0
     stop_resends: int = 0
     stalls: int = 0
+    stop_confirmed: bool = False
+    """The last stop took: the base at rest stop_confirm_s after it (fault or not); False
+    while driving, before the check and while the stop is being resent."""
 
 
 class StellaB2Driver:
@@ -198,6 +201,7 @@ class StellaB2Driver:
             self._backoff_s = min(2.0 * self._backoff_s, self.config.reconnect_max_s)
             return False
         self.status.connected = True
+        self.status.stop_confirmed = False
         self.status.consecutive_failures = 0
         self._backoff_s = self.config.reconnect_min_s
         self.odometry.reset_counts()
@@ -304,6 +308,7 @@ class StellaB2Driver:
                     wheel_to_cv(decision.left_radps, g.gear_ratio, c.left_sign,
                                 self._limit_cv))
                 self._stop_sent_s = None
+                self.status.stop_confirmed = False
                 state = reply.state
             else:
                 if self._stop_sent_s is None:
@@ -322,7 +327,10 @@ class StellaB2Driver:
         if self.gate.blocked('link') is not None and self.health.trusted():
             self._unblock('link', f'link healthy again ({self.health.good_in_a_row} good '
                           f'exchanges in a row); waiting for a fresh command')
-        if not self._on_reply(reply, state, now_s) and not decision.move:
+        self._on_reply(reply, state, now_s)
+        if self.status.connected:
+            # Every stop is checked, one sent for a base fault too (an overloaded base may
+            # still turn); while driving no stop is pending, so this returns at once.
             self._verify_stop(state, now_s)
 
     def _failed(self, now_s: float, reason: str):
@@ -347,8 +355,8 @@ class StellaB2Driver:
         if self.status.consecutive_failures >= self.config.max_failures:
             self._lost(now_s, f'{self.status.consecutive_failures} failed exchanges in a row')
 
-    def _on_reply(self, reply, state, now_s: float) -> bool:
-        """Take the reply of one tick; return True if it raised a base fault."""
+    def _on_reply(self, reply, state, now_s: float):
+        """Take the reply of one tick: the odometry, and a base fault raised or cleared."""
         dt = 0.0 if self._last_read_s is None else now_s - self._last_read_s
         self._last_read_s = now_s
         self.odometry_time_s = now_s
@@ -367,20 +375,30 @@ class StellaB2Driver:
                     self._stop_sent_s = now_s
                 except LinkLost as err:
                     self._lost(now_s, str(err))
-            return True
+            return
         if self.gate.blocked('base') is not None:
             self._unblock('base', f'base fault cleared (was GSTATE {int(previous)}); '
                           f'waiting for a fresh command')
-        return False
 
     def _verify_stop(self, state, now_s: float):
-        """While stopped, a RUNNING state or turning wheels mean the stop was lost: resend."""
+        """While stopped, a RUNNING state or turning wheels mean the stop was lost: resend.
+
+        Under a base fault GSTATE shows the fault code, not RUNNING, so the wheels decide; a
+        stop confirmed during a fault is said (at the fault's level), one not confirmed is
+        an ERROR of its own (FAULT_STOP_UNCONFIRMED).
+        """
         if self._stop_sent_s is None or now_s - self._stop_sent_s < self.config.stop_confirm_s:
             return
         speed = max(abs(w) for w in self.wheel_radps)
         if state is not BaseState.RUNNING and speed <= self.config.stop_speed_tolerance_radps:
+            if state.is_fault and not self.status.stop_confirmed:
+                self._say(Cause.BASE_FAULT, f'stop confirmed during the base fault: wheels at '
+                          f'{speed:.2f} rad/s, GSTATE {int(state)} '
+                          f'({protocol.STATE_TEXT[state]})')
+            self.status.stop_confirmed = True
             self._stop_retries = 0
             return
+        self.status.stop_confirmed = False
         self._stop_retries += 1
         self.status.stop_resends += 1
         try:
@@ -395,6 +413,9 @@ class StellaB2Driver:
         if self._stop_retries > self.config.max_failures:
             self._say(Cause.STOP_FAILED, f'{what}: the base does not stop; use the '
                       f'hardware e-stop', force=True)
+        elif state.is_fault:
+            self._say(Cause.FAULT_STOP_UNCONFIRMED, f'{what}; the base reports a fault',
+                      force=True)
         else:
             self._say(Cause.STOP_UNCONFIRMED, what, force=True)
 
@@ -419,6 +440,12 @@ class StellaB2Driver:
         cause = self.gate.block_cause
         if not self.status.connected:
             return Cause.LINK_LOST, f'not connected: {self.gate.blocked_reason}'
+        if self._stop_retries:
+            unconfirmed = Cause.STOP_UNCONFIRMED if cause is not Cause.BASE_FAULT else \
+                Cause.FAULT_STOP_UNCONFIRMED
+            return unconfirmed, f'stop not confirmed ({self._stop_retries} sent again)'
+        if cause is Cause.BASE_FAULT and self.status.stop_confirmed:
+            return cause, f'blocked: {self.gate.blocked_reason}; stop confirmed'
         if cause is not None:
             return cause, f'blocked: {self.gate.blocked_reason}'
         target = self.gate.target
