@@ -276,7 +276,7 @@ def _render_spheres(depth, box, spheres, cam, ax, ay, ray_sq):
 
 def _draw_spheres(depth, ax, ay, ray_sq, sc, cq, near, ahead, r0, r1, c0, c1, drawn):
     # Ray (ax, ay, 1) * t meets sphere i where aq t^2 - 2 bq t + cq = 0; where it
-    # misses, the root is NaN and the depth keeps what was there. float64: in float32
+    # misses, the depth keeps what was there. float64: in float32
     # the silhouette moves by a pixel here and there. A sphere behind everything
     # already in its rectangle is skipped (and does not widen the box).
     for i in range(sc.shape[0]):
@@ -290,12 +290,18 @@ def _draw_spheres(depth, ax, ay, ray_sq, sc, cq, near, ahead, r0, r1, c0, c1, dr
             continue
         drawn[i] = True
         x, y, z = sc[i, 0], sc[i, 1], sc[i, 2]
+        hidden = near[i] - 1e-9  # nothing of the sphere is nearer (rounding aside)
         for r in range(r0[i], r1[i]):
             row = ay[r] * y + z
             for c in range(c0[i], c1[i]):
+                if depth[r, c] <= hidden:
+                    continue
                 bq = row + ax[c] * x
                 aq = ray_sq[r, c]
-                t = (bq - np.sqrt(bq * bq - aq * cq[i])) / aq
+                disc = bq * bq - aq * cq[i]
+                if not disc >= 0.0:
+                    continue  # the ray misses
+                t = (bq - np.sqrt(disc)) / aq
                 if t < depth[r, c]:
                     depth[r, c] = np.float32(t)
 
