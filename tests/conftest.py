@@ -74,17 +74,23 @@ def tiny_dataset(tmp_path_factory):
 
 @pytest.fixture(scope='session')
 def tiny_models(tiny_dataset, tmp_path_factory):
-    """Train a tiny VAE and HPPN for a few epochs on the tiny dataset."""
+    """Train a tiny VAE and HPPN for a few epochs on the tiny dataset.
+
+    No validation split (validation_share 0): both train on P00 and P01 to their epochs,
+    as the paper does (test_training_stops covers stopping on a validation split).
+    """
     from guide_hppn.train_hppn import TrainHppnConfig, train_hppn
     from guide_hppn.train_vae import TrainVaeConfig, train_vae
 
     out = tmp_path_factory.mktemp('tiny_models')
     vae_metrics = train_vae(TrainVaeConfig(
         [str(tiny_dataset)], str(out / 'vae.pt'), epochs=4, batch=32, held_out=['P02'],
-        model={'latent': 16, 'channels': 8, 'kl_weight': 1e-3}, show_progress=False))
+        validation_share=0.0, model={'latent': 16, 'channels': 8, 'kl_weight': 1e-3},
+        show_progress=False))
     hppn_metrics = train_hppn(TrainHppnConfig(
         [str(tiny_dataset)], str(out / 'vae.pt'), str(out / 'hppn.pt'), robot_epochs=40,
-        human_epochs=20, batch=64, held_out=['P02'], show_progress=False))
+        human_epochs=20, batch=64, held_out=['P02'], validation_share=0.0,
+        show_progress=False))
     return {'dir': out, 'vae': out / 'vae.pt', 'hppn': out / 'hppn.pt', 'data': tiny_dataset,
             'vae_metrics': vae_metrics, 'hppn_metrics': hppn_metrics}
 

@@ -44,13 +44,15 @@ def test_the_trainer_executables_run_from_the_command_line(tiny_models, tmp_path
                           str(tmp_path / 'v.pt'), '--epochs', '1', '--no-progress'],
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
-    assert 'train_vae:' in out.stdout
+    assert 'train_vae:' in out.stdout and 'stopped by epoch cap at epoch 1' in out.stdout
+    assert 'vae: step' in out.stdout, 'one log line per epoch when not on a terminal'
     out = subprocess.run([executable('guide_hppn', 'train_hppn'), '--data', data, '--vae',
                           str(tmp_path / 'v.pt'), '--out', str(tmp_path / 'h.pt'),
                           '--robot-epochs', '1', '--human-epochs', '1', '--no-progress'],
                          capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert load_raw(tmp_path / 'h.pt', 'hppn')['config']['train']['robot_epochs'] == 1
+    assert 'stopped: robot epoch cap at epoch 1' in out.stdout.splitlines()[-1]
 
 
 def test_numpy_and_torch_agree_on_the_trained_checkpoint(tiny_models):
@@ -71,7 +73,7 @@ def test_the_vae_trains_a_step_budget_at_any_number_of_frames(tiny_dataset, tmp_
         runs[len(held_out)] = train_vae(TrainVaeConfig(
             [], str(tmp_path / f'vae{len(held_out)}.pt'), steps=7, batch=16,
             held_out=held_out, model={'latent': 16, 'channels': 4, 'kl_weight': 1e-3},
-            show_progress=False), episodes=episodes)
+            validation_share=0.0, show_progress=False), episodes=episodes)
     assert runs[1]['frames'] == frames and runs[2]['frames'] < frames
     for m in runs.values():
         assert m['steps'] == 7

@@ -5,7 +5,7 @@ and guide_policy, guide_sim's user test, the HPPN node). Two kinds:
 - check_hppn, check_vae, check_pair read a checkpoint once, verify it, build its
   model and return both (a Checked, a Pair), so a caller hands them on rather than
   reading the file again; a fault is a CheckpointError naming the file.
-- the argument checks (check_counts, check_data, check_checkpoint,
+- the argument checks (check_counts, check_share, check_data, check_checkpoint,
   pair_argument, check_out_file) end a user error with parser.error: one
   `NAME: error: ...` line saying what is wrong and what to do, exit status 2, no
   traceback.
@@ -113,6 +113,13 @@ def check_counts(parser, args, at_least_one=(), non_negative=(), positive_floats
         value = getattr(args, name)
         if not (value > 0 and math.isfinite(value)):
             parser.error(f'--{name.replace("_", "-")} must be positive, not {value}')
+
+
+def check_share(parser, args, name):
+    """Refuse a share that is not in [0, 1)."""
+    value = getattr(args, name)
+    if not 0 <= value < 1:
+        parser.error(f'--{name.replace("_", "-")} must be 0 or more and below 1, not {value}')
 
 
 def check_data(parser, roots, participants=(), option='--held-out', need_others=True):

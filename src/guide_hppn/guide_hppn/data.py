@@ -36,6 +36,32 @@ def split_by_participant(episodes, held_out):
             [e for e in episodes if e.participant_id in held_out])
 
 
+VALIDATION_STREAM = 0x76616c
+"""Tag of the validation split's draw ('val'), beside the trainer's seed."""
+
+
+def validation_split(episodes, held_out, share: float, seed: int, given=()):
+    """Return the validation participants: `given`, else drawn from the training ones.
+
+    The training participants are those not held out; the draw takes round(share * n)
+    of them, at least one when share > 0 and at least two train, and always leaves one
+    to train on. It depends only on the seed and the sorted participant ids, never on
+    the held-out ones, which score the model and are never a validation participant.
+    """
+    held_out = set(held_out)
+    if given:
+        overlap = sorted(held_out & set(given))
+        if overlap:
+            raise ValueError(f'validation participants {", ".join(overlap)} are held out')
+        return sorted(given)
+    train = [p for p in participant_ids(episodes) if p not in held_out]
+    if share <= 0 or len(train) < 2:
+        return []
+    count = min(max(1, round(share * len(train))), len(train) - 1)
+    rng = np.random.default_rng([seed, VALIDATION_STREAM])
+    return sorted(str(p) for p in rng.permutation(train)[:count])
+
+
 def frames(episodes) -> np.ndarray:
     """All depth frames (N, 1, 60, 80) float16."""
     return np.concatenate([e.depth for e in episodes])[:, None]

@@ -18,24 +18,57 @@ Two ways to train the human part (`--training`):
   learning rate decays to zero (cosine) from 3e-4: at 1e-3 (this stage's first
   setting) it was stable on the demo's windows but lost what the teacher-forced
   stage had learnt on 4x as many.
+
+Each of the three stages (robot part, teacher-forced human part, closed-loop human
+part) stops when it is done (guide_hppn.training): its epochs are the cap (the paper's
+500 / 80 by default), and after every epoch its own loss is measured on the windows of
+a validation split of the training participants (`--validation`, or `--validation-share`
+of them drawn from the seed; never a `--held-out` one). After `--patience` epochs without
+a 0.1 % improvement the stage ends with its best epoch's weights and the next starts
+from them; the metrics' `stop` and the last line say what ended each (patience or epoch
+cap) and when. The closed-loop position error of the validation windows is recorded after
+every human epoch too (`validation_position_m`). A killed run resumes from
+`<out>.partial` (written after every epoch: the stage, the model, the optimiser and
+schedule, the random states, the histories, the best weights and the patience count)
+when rerun with the same settings (`--no-resume` starts over), and ends as an
+uninterrupted one does; `--teacher-forced-out` is written when the teacher-forced stage
+ends, so a run resumed after that does not write it again.
 """
 
 from dataclasses import asdict, dataclass, field
 import math
 import time
+from types import SimpleNamespace
 
 import torch
 from torch.nn import functional
 
 from guide_common import paper
 from guide_common.cli_config import ConfigArguments, Option
-from guide_hppn import checkpoint, checks
-from guide_hppn.data import load_episodes, make_windows, provenance, split_by_participant
+from guide_hppn import checkpoint, checks, training
+from guide_hppn.data import (
+    load_episodes,
+    make_windows,
+    provenance,
+    split_by_participant,
+    validation_split,
+)
 from guide_hppn.hppn import HPPN, HppnConfig
-from guide_hppn.training import DEVICES, batches, budget, device_of, progress, seed_everything
+from guide_hppn.training import (
+    DEVICES,
+    PATIENCE,
+    VALIDATION_SHARE,
+    budget,
+    device_of,
+    seed_everything,
+)
 from guide_hppn.vae import VAE, VaeConfig, encode_frames
 
 TRAININGS = ('closed_loop', 'teacher_forced')
+STAGES = ('robot', 'human', 'closed_loop')
+"""The stages in their order; each has its loss history, validation and stop in the metrics."""
+VALIDATION_CHUNK = 4096
+"""Windows per forward pass when a stage's validation loss is measured."""
 
 
 @dataclass
@@ -83,14 +116,24 @@ class TrainHppnConfig:
     held_out: list = field(default_factory=list)
     """Participants never trained on, e.g. P10 P11 (the evaluation's)."""
     validation: list = field(default_factory=list)
-    """Training participants set aside to score the closed-loop error after each epoch
-    (for choosing hyper-parameters; not trained on; empty: none)."""
+    """Training participants set aside as the validation split: each stage's patience is
+    judged on them and their closed-loop error is scored after each epoch (not trained
+    on; empty: drawn by validation_share)."""
+    validation_share: float = VALIDATION_SHARE
+    """Share of the training participants drawn from the seed as the validation split
+    when validation is empty (0: none; every stage runs to its cap)."""
+    patience: int = PATIENCE
+    """Epochs without improvement of a stage's validation loss that end the stage (0:
+    never; run the epochs and keep the last weights)."""
+    resume: bool = True
+    """Continue from OUT.partial when it holds a run of these settings."""
     teacher_forced_out: str = ''
     """Also write the model as it stands after the teacher-forced stage here: the same
     checkpoint `training='teacher_forced'` gives, for comparing the two from one run."""
     model: dict = field(default_factory=lambda: HppnConfig().as_dict())
     show_progress: bool = True
-    """Show progress bars over the epochs (on stderr)."""
+    """Show a progress bar on a terminal (else, and with --no-progress, a log line per
+    epoch)."""
 
 
 def latents_of(vae, episodes):
@@ -98,29 +141,16 @@ def latents_of(vae, episodes):
     return [encode_frames(vae, e.depth[:, None]) for e in episodes]
 
 
-def _fit(module_params, loss_fn, n, cfg, epochs, gen, desc, lr=None, cosine=False,
-         after_epoch=None):
-    opt = torch.optim.Adam(module_params, lr=cfg.lr if lr is None else lr)
+def _stage(name, module, loss, n, cfg, epochs, validation, lr=None, cosine=False):
+    """Return a training.Stage of one part: Adam, gradient norm clipped to 1, epochs the cap."""
+    opt = torch.optim.Adam(module.parameters(), lr=cfg.lr if lr is None else lr)
     _, steps = budget(n, cfg.batch, epochs)
     sched = (torch.optim.lr_scheduler.LambdaLR(
         opt, lambda k: 0.5 * (1.0 + math.cos(math.pi * min(k, steps) / steps)))
         if cosine else None)
-    history = []
-    for _ in progress(range(epochs), epochs, desc, cfg.show_progress):
-        total = 0.0
-        for idx in batches(n, cfg.batch, gen):
-            loss = loss_fn(idx)
-            opt.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(module_params, 1.0)
-            opt.step()
-            if sched is not None:
-                sched.step()
-            total += loss.item() * len(idx)
-        history.append(total / n)
-        if after_epoch is not None:
-            after_epoch()
-    return history
+    return training.Stage(f'hppn {name.replace("_", "-")}', module, opt, loss, n, cfg.batch,
+                          steps, training.STOP_EPOCHS, validation=validation,
+                          patience=cfg.patience, scheduler=sched, clip=1.0)
 
 
 class _Tensors:
@@ -181,11 +211,13 @@ def _validation_error(model, t, cfg):
         return float(torch.hypot(*(pred[:, :2] - truth[:, :2]).T).mean())
 
 
-def train_hppn(cfg: TrainHppnConfig, episodes=None, vae_ckpt=None) -> dict:
-    """Train both parts and save the checkpoint; return the metrics.
+def train_hppn(cfg: TrainHppnConfig, episodes=None, vae_ckpt=None, stop_after=None) -> dict:
+    """Train the three stages and save the checkpoint; return the metrics.
 
     episodes: already loaded (else read cfg.data); vae_ckpt: cfg.vae as
-    checkpoint.load_raw read it (else read here).
+    checkpoint.load_raw read it (else read here). stop_after: raise
+    training.Interrupted after that many epochs in all, the partial state written
+    (what a kill leaves; for tests of resuming).
     """
     if cfg.training not in TRAININGS:
         raise ValueError(f'training must be one of {TRAININGS}, not {cfg.training!r}')
@@ -198,35 +230,77 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None, vae_ckpt=None) -> dict:
     # Built after seeding, as it always was: its initialisation draws from torch's
     # generator before the HPPN's does, so a seed gives the weights it gave before.
     vae = checkpoint.build(vae_ckpt, 'vae', VAE, VaeConfig, cfg.vae, verified=True)
-    train_eps, _ = split_by_participant(episodes, list(cfg.held_out) + list(cfg.validation))
+    validation = validation_split(episodes, cfg.held_out, cfg.validation_share, cfg.seed,
+                                  cfg.validation)
+    train_eps, _ = split_by_participant(episodes, list(cfg.held_out) + validation)
     model, t = _normalised_model(cfg, train_eps, vae, device)
-    gen = torch.Generator().manual_seed(cfg.seed)
-    started = time.perf_counter()
-    val = _validation_windows(cfg, episodes, model, vae, device)
-    val_hist = []
-
-    def score():
-        if val is not None:
-            val_hist.append(_validation_error(model, val, cfg))
-
-    model.train()
-    metrics = _teacher_forced(model, t, cfg, gen, score)
-    data = provenance(episodes, train_eps, cfg.held_out, validation=sorted(cfg.validation),
+    val = _validation_sets(cfg, episodes, validation, model, vae, device)
+    data = provenance(episodes, train_eps, cfg.held_out, validation=validation,
                       vae=str(cfg.vae), vae_sha256=vae_ckpt['sha256'])
-    if cfg.teacher_forced_out:
+    state = _resumed(cfg, model, {**training.settings_of(cfg), 'data': data,
+                                  'windows': len(t)})
+    run = training.Run(torch.Generator().manual_seed(cfg.seed), state.partial,
+                       extra=lambda: {'model': model.state_dict(), 'stage': state.current,
+                                      'done': state.done, 'val_hist': state.val_hist},
+                       show_progress=cfg.show_progress, stop_after=stop_after)
+    model.train()
+    teacher_forced_now = 'human' not in state.done
+    _teacher_forced(model, t, val, cfg, run, state)
+    if cfg.teacher_forced_out and teacher_forced_now:
         _save(cfg.teacher_forced_out, model, _with(cfg, training='teacher_forced',
                                                    teacher_forced_out=''),
-              {**metrics, 'training': 'teacher_forced',
-               'seconds': time.perf_counter() - started,
-               **({'validation_position_m': list(val_hist)} if val is not None else {})},
-              data)
+              {**_metrics(cfg, state, len(t), validation), 'training': 'teacher_forced',
+               'seconds': time.perf_counter() - run.started}, data)
     if cfg.training == 'closed_loop' and cfg.closed_loop_epochs > 0:
-        metrics.update(_closed_loop(model, cfg, train_eps, vae, device, gen, score))
-    if val is not None:
-        metrics['validation_position_m'] = val_hist
-    metrics['seconds'] = time.perf_counter() - started
+        _closed_loop(model, cfg, train_eps, vae, device, val, run, state)
+    metrics = _metrics(cfg, state, len(t), validation)
+    metrics['seconds'] = time.perf_counter() - run.started
     _save(cfg.out, model, cfg, metrics, data)
+    state.partial.remove()
     return metrics
+
+
+def _resumed(cfg, model, settings):
+    """Return the run's progress: its Partial and what the run it resumes had done."""
+    partial = training.Partial(cfg.out, settings)
+    saved = partial.load() if cfg.resume else None
+    if saved is not None:
+        model.load_state_dict(saved['model'], strict=True)
+    return SimpleNamespace(partial=partial, saved=saved, current=None,
+                           done=dict(saved['done']) if saved else {},
+                           val_hist=list(saved['val_hist']) if saved else [])
+
+
+def _run_stage(name, build, run, state):
+    """Fit stage `name` (build() makes it) unless the resumed run had; return its result."""
+    if name not in state.done:
+        state.current = name
+        saved = state.saved
+        resume = saved['fit'] if saved is not None and saved['stage'] == name else None
+        state.done[name] = training.fit(build(), run, resume)
+    return state.done[name]
+
+
+def _metrics(cfg, state, windows, validation):
+    """Return the stages' metrics: loss histories, validation losses, what ended each."""
+    done = state.done
+    names = {'robot': 'robot_loss', 'human': 'human_loss', 'closed_loop': 'closed_loop_loss'}
+    m = {names[k]: done[k]['train_loss'] for k in STAGES if k in done}
+    m.update(windows=windows, training=cfg.training, validation=validation,
+             validation_loss={k: done[k]['validation_loss'] for k in STAGES if k in done},
+             stop={k: done[k]['stop'] for k in STAGES if k in done})
+    if 'closed_loop' in done:
+        m.update(closed_loop_windows=done['closed_loop']['windows'],
+                 closed_loop_window_steps=done['closed_loop']['window_steps'])
+    if validation:
+        m['validation_position_m'] = list(state.val_hist)
+    return m
+
+
+def describe_stops(stop: dict) -> str:
+    """Say what ended each stage: 'robot patience at epoch 23, best at epoch 13; ...'."""
+    return '; '.join(f'{k.replace("_", "-")} {training.describe_stop(v)}'
+                     for k, v in stop.items())
 
 
 def _normalised_model(cfg, train_eps, vae, device):
@@ -242,54 +316,96 @@ def _normalised_model(cfg, train_eps, vae, device):
     return model, _Tensors(model, w, device)
 
 
-def _validation_windows(cfg, episodes, model, vae, device):
-    """Return the validation participants' free-run windows (None without any)."""
-    if not cfg.validation:
+def _validation_sets(cfg, episodes, validation, model, vae, device):
+    """Return the validation participants' windows (None without any).
+
+    teacher (None when no episode is a window long) judges the robot and teacher-forced
+    stages; free (warm-up + horizon steps, or the longest episode's; None when that is
+    no longer than the warm-up) the closed-loop stage and the position error.
+    """
+    if not validation:
         return None
-    val_eps = [e for e in episodes if e.participant_id in set(cfg.validation)]
-    length = cfg.warmup + cfg.horizon
-    if max(e.steps for e in val_eps) < length:
-        length = max(e.steps for e in val_eps)
-    return _Tensors(model, make_windows(val_eps, latents_of(vae, val_eps), length, 4), device)
+    val_eps = [e for e in episodes if e.participant_id in set(validation)]
+    latents = latents_of(vae, val_eps)
+    longest = max(e.steps for e in val_eps)
+    teacher = (_Tensors(model, make_windows(val_eps, latents, cfg.window, cfg.stride), device)
+               if longest >= cfg.window else None)
+    length = min(cfg.warmup + cfg.horizon, longest)
+    free = (_Tensors(model, make_windows(val_eps, latents, length, 4), device)
+            if length > cfg.warmup else None)
+    return SimpleNamespace(teacher=teacher, free=free)
 
 
-def _teacher_forced(model, t, cfg, gen, score):
-    """Fit the robot part, then the human part teacher-forced; return their loss histories."""
-    def robot_loss(idx):
-        pred, _ = model.robot(t.a[idx])
-        return functional.mse_loss(pred, t.motion[idx])
+def _validated(loss_of_chunk, windows, cfg, score=None):
+    """Return a stage's validation: its mean loss over windows, and score() after it."""
+    if windows is None:
+        return None
 
-    def human_loss(idx):
-        r_in = t.r[idx]
-        if cfg.response_noise > 0:
-            r_in = r_in + cfg.response_noise * torch.randn_like(r_in)
-        pose, delta, _ = model.human(t.a[idx], r_in)
-        return functional.mse_loss(pose, t.pose[idx]) + functional.mse_loss(delta, t.delta[idx])
-
-    robot_hist = _fit(list(model.robot.parameters()), robot_loss, len(t), cfg,
-                      cfg.robot_epochs, gen, 'hppn robot epochs')
-    human_hist = _fit(list(model.human.parameters()), human_loss, len(t), cfg,
-                      cfg.human_epochs, gen, 'hppn human epochs', after_epoch=score)
-    return {'robot_loss': robot_hist, 'human_loss': human_hist, 'windows': len(t),
-            'training': cfg.training}
+    def validation():
+        value = training.validation_loss(loss_of_chunk, len(windows), VALIDATION_CHUNK,
+                                         cfg.seed)
+        if score is not None:
+            score()
+        return value
+    return validation
 
 
-def _closed_loop(model, cfg, train_eps, vae, device, gen, score):
-    """Fine-tune the human part on its own free runs; return the stage's metrics."""
+def _teacher_forced(model, t, val, cfg, run, state):
+    """Fit the robot part, then the human part teacher-forced (each to its stop)."""
+    def robot_loss(tensors, idx):
+        pred, _ = model.robot(tensors.a[idx])
+        return functional.mse_loss(pred, tensors.motion[idx])
+
+    def human_loss(tensors, idx, noise=0.0):
+        r_in = tensors.r[idx]
+        if noise > 0:
+            r_in = r_in + noise * torch.randn_like(r_in)
+        pose, delta, _ = model.human(tensors.a[idx], r_in)
+        return (functional.mse_loss(pose, tensors.pose[idx])
+                + functional.mse_loss(delta, tensors.delta[idx]))
+
+    teacher = val.teacher if val is not None else None
+    score = _scorer(model, val, cfg, state)
+    _run_stage('robot', lambda: _stage(
+        'robot', model.robot, lambda idx: robot_loss(t, idx), len(t), cfg, cfg.robot_epochs,
+        _validated(lambda s: robot_loss(teacher, s), teacher, cfg)), run, state)
+    _run_stage('human', lambda: _stage(
+        'human', model.human, lambda idx: human_loss(t, idx, cfg.response_noise), len(t), cfg,
+        cfg.human_epochs, _validated(lambda s: human_loss(teacher, s), teacher, cfg, score)),
+        run, state)
+
+
+def _scorer(model, val, cfg, state):
+    """Return score(): append the validation windows' free-run position error (or None)."""
+    if val is None or val.free is None:
+        return None
+    return lambda: state.val_hist.append(_validation_error(model, val.free, cfg))
+
+
+def _closed_loop(model, cfg, train_eps, vae, device, val, run, state):
+    """Fine-tune the human part on its own free runs (to its stop)."""
     longest = max(e.steps for e in train_eps)
     length = min(cfg.warmup + cfg.horizon, longest)
     if length <= cfg.warmup:
         raise ValueError(f'no training episode is longer than the {cfg.warmup}-step warm-up')
-    cl = _Tensors(model, make_windows(train_eps, latents_of(vae, train_eps), length,
-                                      cfg.closed_loop_stride), device)
-    run_cfg = cfg if length == cfg.warmup + cfg.horizon else _with(cfg, horizon=length
-                                                                   - cfg.warmup)
-    history = _fit(
-        list(model.human.parameters()), lambda idx: _closed_loop_loss(model, cl, idx, run_cfg),
-        len(cl), cfg, cfg.closed_loop_epochs, gen, 'hppn closed-loop epochs',
-        lr=cfg.closed_loop_lr, cosine=True, after_epoch=score)
-    return {'closed_loop_loss': history, 'closed_loop_windows': len(cl),
-            'closed_loop_window_steps': length}
+    free = val.free if val is not None else None
+    windows = []
+
+    def build():
+        cl = _Tensors(model, make_windows(train_eps, latents_of(vae, train_eps), length,
+                                          cfg.closed_loop_stride), device)
+        run_cfg = cfg if length == cfg.warmup + cfg.horizon else _with(
+            cfg, horizon=length - cfg.warmup)
+        windows.append(len(cl))
+        return _stage('closed_loop', model.human,
+                      lambda idx: _closed_loop_loss(model, cl, idx, run_cfg), len(cl), cfg,
+                      cfg.closed_loop_epochs, _validated(
+                          lambda s: _closed_loop_loss(model, free, s, cfg), free, cfg,
+                          _scorer(model, val, cfg, state)),
+                      lr=cfg.closed_loop_lr, cosine=True)
+    result = _run_stage('closed_loop', build, run, state)
+    if 'windows' not in result:
+        result.update(windows=windows[0], window_steps=length)
 
 
 def _save(path, model, cfg, metrics, data):
@@ -323,8 +439,13 @@ def main(argv=None):
     checks.check_counts(p, a, at_least_one=('robot_epochs', 'human_epochs', 'batch', 'stride',
                                             'horizon', 'closed_loop_stride'),
                         non_negative=('seed', 'closed_loop_epochs', 'warmup',
-                                      'response_weight'),
+                                      'response_weight', 'patience'),
                         positive_floats=('lr', 'closed_loop_lr'))
+    checks.check_share(p, a, 'validation_share')
+    overlap = sorted(set(a.validation) & set(a.held_out))
+    if overlap:
+        p.error(f'--validation {", ".join(overlap)}: held out; the validation split is drawn '
+                'from the training participants')
     checks.check_data(p, a.data, [*a.held_out, *a.validation])
     vae_ckpt = checks.check_checkpoint(p, '--vae', a.vae, 'vae')
     checks.check_out_file(p, a.out)
@@ -333,8 +454,8 @@ def main(argv=None):
           f'{m["closed_loop_loss"][-1]:.4f}' if 'closed_loop_loss' in m else '')
     print(f'train_hppn ({m["training"]}): {m["windows"]} windows; robot loss '
           f'{m["robot_loss"][0]:.4f} -> {m["robot_loss"][-1]:.4f}, human loss '
-          f'{m["human_loss"][0]:.4f} -> {m["human_loss"][-1]:.4f}{cl} in '
-          f'{m["seconds"]:.0f} s; wrote {a.out}')
+          f'{m["human_loss"][0]:.4f} -> {m["human_loss"][-1]:.4f}{cl}; stopped: '
+          f'{describe_stops(m["stop"])} in {m["seconds"]:.0f} s; wrote {a.out}')
 
 
 if __name__ == '__main__':
