@@ -8,7 +8,9 @@ machine, date and stage times). Each stage runs the installed executable a user 
 packages it runs, STAGE_CODE) matches the stamp in its folder is skipped, so a rerun does
 only what changed and what follows it. Sizes come from DEMO_* environment
 variables; DEMO_SCALE=paper uses the paper's (11 training participants x 140 episodes,
-VAE 200 epochs, HPPN 500 / 80 epochs, CMA-ES to convergence).
+VAE 200 epochs, HPPN 500 / 80 epochs, CMA-ES to convergence). The VAE and the HPPN stop
+when their validation loss does (those sizes are caps; their last log line says what
+ended them), and a stage killed mid-way resumes from its `<checkpoint>.partial` file.
 """
 
 import hashlib
@@ -24,15 +26,22 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 RUNS = ROOT / 'runs' / 'demo'
 BAGS = ROOT / 'bags' / 'demo'
 
-DEFAULT = {'participants': 12, 'episodes': 6, 'vae_steps': 1000, 'robot_epochs': 60,
-           'human_epochs': 30, 'generations': 100, 'patience': 25, 'baseline_epochs': 40,
-           'test_participants': 8, 'trials': 3, 'depth_step': 1}
-PAPER = {'participants': 13, 'episodes': 140, 'vae_steps': 200 * 2063, 'robot_epochs': 500,
-         'human_epochs': 80, 'generations': 400, 'patience': 40, 'baseline_epochs': 200,
-         'test_participants': 8, 'trials': 3, 'depth_step': 1}
-"""The VAE's budget is Adam steps (batch 64) at any data size: 1,000 is ~12 epochs of the
-default's 5.2K training frames, and the paper's 200 epochs of ~132K frames are 200 x 2,063.
-With 12 epochs on 4x the frames the latent carried the person's position worse."""
+DEFAULT = {'participants': 12, 'episodes': 6, 'vae_steps': 1000, 'vae_eval_every': 25,
+           'robot_epochs': 60, 'human_epochs': 30, 'generations': 100, 'patience': 25,
+           'baseline_epochs': 40, 'test_participants': 8, 'trials': 3, 'depth_step': 1}
+PAPER = {'participants': 13, 'episodes': 140, 'vae_steps': 200 * 2063, 'vae_eval_every': 0,
+         'robot_epochs': 500, 'human_epochs': 80, 'generations': 400, 'patience': 40,
+         'baseline_epochs': 200, 'test_participants': 8, 'trials': 3, 'depth_step': 1}
+"""The VAE's budget is Adam steps (batch 64) at any data size: 1,000 is ~13 epochs of the
+default's ~4.7K training frames, and the paper's 200 epochs of ~132K frames are 200 x 2,063.
+With 12 epochs on 4x the frames the latent carried the person's position worse.
+The VAE and the HPPN stop earlier when their validation loss (one training participant of
+ten, drawn by train_vae / train_hppn) stops improving: these budgets are caps. The HPPN is
+judged once an epoch; the VAE every vae_eval_every steps (0: once an epoch, the paper
+scale's), so at the default's ~74 steps an epoch the trainers' patience of 10 evaluations
+is 250 steps, not 10 of its ~13 epochs."""
+ZERO_OK = ('patience', 'vae_eval_every')
+"""Sizes that may be 0 (CMA-ES without patience; the VAE judged once an epoch)."""
 PAPER_NOTE = ('DEMO_SCALE=paper: 11 training + 2 evaluation participants x 140 episodes '
               '(~170K depth frames, ~19 GB of bags), VAE 200 epochs, HPPN 500 / 80 epochs, '
               'CMA-ES until the mean reward stops improving (the paper: 219 and 163 '
@@ -52,8 +61,9 @@ def sizes():
                 base[key] = int(env)
             except ValueError:
                 sys.exit(f'demo: error: DEMO_{key.upper()} must be an integer, not {env!r}')
-            if base[key] < 1 and key != 'patience':
-                sys.exit(f'demo: error: DEMO_{key.upper()} must be at least 1')
+            if base[key] < (0 if key in ZERO_OK else 1):
+                sys.exit(f'demo: error: DEMO_{key.upper()} must be at least '
+                         f'{0 if key in ZERO_OK else 1}')
     if base['participants'] < 3:
         sys.exit('demo: error: DEMO_PARTICIPANTS must be at least 3 (two are held out)')
     base['device'] = os.environ.get('DEMO_DEVICE', 'cpu')
@@ -213,8 +223,9 @@ def write_results(st, s, held_out, ut, results=ROOT / 'docs' / 'results'):
 def _announce(scale, s, held_out):
     n = s['participants']
     print(f'demo ({scale} scale): {n} simulated participants x {s["episodes"]} episodes '
-          f'(held out of all training: {" ".join(held_out)}), VAE {s["vae_steps"]} steps, '
-          f'HPPN {s["robot_epochs"]} / {s["human_epochs"]} epochs, CMA-ES up to '
+          f'(held out of all training: {" ".join(held_out)}), VAE up to {s["vae_steps"]} '
+          f'steps, HPPN up to {s["robot_epochs"]} / {s["human_epochs"]} epochs (each stops '
+          'when its validation loss does), CMA-ES up to '
           f'{s["generations"]} generations, user test on {s["test_participants"]} new '
           f'participants x 63 episodes.')
     if scale == 'paper':
@@ -256,17 +267,22 @@ def collect_stage(st, s, data, progress, seed=0):
 
 
 def model_stages(st, s, data, held_out, progress, seed=0):
-    """Train the VAE and the HPPN into st.runs, evaluate the HPPN; return their checkpoints."""
+    """Train the VAE and the HPPN into st.runs, evaluate the HPPN; return their checkpoints.
+
+    Both stop on their validation patience with these sizes as caps (the 'stop' in their
+    keys), and a killed one resumes from its .partial file when the stage reruns.
+    """
     runs = st.runs
     vae, hppn = runs / 'vae.pt', runs / 'hppn.pt'
-    st.run('vae', 'training the depth VAE', seeded({'steps': s['vae_steps'], 'held': held_out,
-                                                    'device': s['device']}, seed), ['collect'],
+    st.run('vae', 'training the depth VAE', seeded({
+        'steps': s['vae_steps'], 'eval_every': s['vae_eval_every'], 'stop': 'patience',
+        'held': held_out, 'device': s['device']}, seed), ['collect'],
            [[exe('guide_hppn', 'train_vae'), '--data', data, '--out', vae, '--steps',
-             s['vae_steps'], '--held-out', *held_out, '--device', s['device'], '--seed', seed,
-             *progress]], [vae])
+             s['vae_steps'], '--eval-every', s['vae_eval_every'], '--held-out', *held_out,
+             '--device', s['device'], '--seed', seed, *progress]], [vae])
     st.run('hppn', 'training the HPPN', seeded({'robot': s['robot_epochs'],
-                                                'human': s['human_epochs'], 'held': held_out,
-                                                'device': s['device']}, seed),
+                                                'human': s['human_epochs'], 'stop': 'patience',
+                                                'held': held_out, 'device': s['device']}, seed),
            ['collect', 'vae'],
            [[exe('guide_hppn', 'train_hppn'), '--data', data, '--vae', vae, '--out', hppn,
              '--robot-epochs', s['robot_epochs'], '--human-epochs', s['human_epochs'],

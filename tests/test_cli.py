@@ -452,6 +452,13 @@ def test_the_hppn_trainers_refuse_bad_data_and_counts(tiny_models, tmp_path):
                                                '--held-out', 'P99'], 'P99', 'P00')
     assert_refused('guide_hppn', 'train_vae', ['--data', data, '--out', tmp_path / 'v.pt',
                                                '--epochs', '-1'], '--epochs must be at least 1')
+    assert_refused('guide_hppn', 'train_vae', ['--data', data, '--out', tmp_path / 'v.pt',
+                                               '--validation-share', '1'],
+                   '--validation-share must be 0 or more and below 1')
+    assert_refused('guide_hppn', 'train_hppn', ['--data', data, '--vae', vae, '--out',
+                                                tmp_path / 'h.pt', '--held-out', 'P02',
+                                                '--validation', 'P02'],
+                   '--validation P02: held out')
 
 
 def test_evaluate_hppn_refuses_a_vae_for_an_hppn_and_unknown_participants(tiny_models,

@@ -52,3 +52,21 @@ def test_seed_0_keeps_the_demos_keys_and_a_stage_remembers_its_time(tmp_path):
     assert again.times['vae'] == {'seconds': first.times['vae']['seconds'], 'cached': True}
     assert (tmp_path / 'runs' / 'stamps' / 'vae.seconds').exists()
     assert demo.held_out_of({'participants': 12}) == ['P10', 'P11']
+
+
+def test_the_training_stages_are_keyed_on_their_stopping_rule():
+    demo = demo_module()
+    seen = {}
+
+    class Probe(demo.Stages):
+        def run(self, name, title, settings, inputs, commands, outputs):
+            seen[name] = (settings, [str(x) for x in commands[-1]])
+            return name
+
+    s = dict(demo.DEFAULT, device='cpu')
+    demo.model_stages(Probe(), s, demo.BAGS / 'sim', ['P10', 'P11'], [])
+    vae, hppn = seen['vae'], seen['hppn']
+    assert vae[0]['stop'] == hppn[0]['stop'] == 'patience'
+    assert vae[0]['eval_every'] == s['vae_eval_every'] > 0
+    assert vae[1][vae[1].index('--eval-every') + 1] == str(s['vae_eval_every'])
+    assert demo.PAPER['vae_eval_every'] == 0, 'the paper scale judges the VAE once an epoch'
