@@ -145,3 +145,23 @@ def test_an_interrupted_hppn_resumes_to_the_uninterrupted_result(tiny_models, tm
     assert all(s['reason'] in training.STOP_REASONS for s in whole['stop'].values())
     assert whole['validation'] == ['P00'] and len(whole['validation_position_m']) == 5
     assert all(math.isfinite(v) for v in whole['validation_loss']['human'])
+
+
+def test_an_interrupted_baseline_resumes_to_the_uninterrupted_result(tiny_models, tmp_path):
+    from guide_policy.train_baseline import TrainBaselineConfig, train_baseline
+
+    episodes, _ = load_episodes([str(tiny_models['data'])])
+
+    def run(name, stop_after=None):
+        cfg = TrainBaselineConfig([], str(tiny_models['vae']), str(tmp_path / name), epochs=3,
+                                  held_out=['P02'], hppn=str(tiny_models['hppn']),
+                                  show_progress=False)
+        return train_baseline(cfg, episodes=episodes, stop_after=stop_after)
+
+    run('whole.pt')
+    with pytest.raises(training.Interrupted):
+        run('cut.pt', stop_after=1)
+    run('cut.pt')
+    a, b = (checkpoint.load_raw(tmp_path / n, 'policy') for n in ('whole.pt', 'cut.pt'))
+    assert a['sha256'] == b['sha256'] and a['metrics'] == b['metrics']
+    assert not (tmp_path / 'cut.pt.partial').exists()

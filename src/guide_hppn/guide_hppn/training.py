@@ -191,7 +191,7 @@ def validation_loss(loss_of_chunk, n: int, chunk: int, seed: int) -> float:
     the same noise at every evaluation and training draws what it would have without it.
     """
     total = 0.0
-    with torch.no_grad(), torch.random.fork_rng(devices=[]):
+    with torch.no_grad(), torch.random.fork_rng(devices=range(torch.cuda.device_count())):
         torch.manual_seed(seed)
         for start in range(0, n, chunk):
             part = slice(start, min(start + chunk, n))
@@ -279,7 +279,8 @@ def fit(stage: Stage, run: Run, resume: dict | None = None) -> dict:
             hist['validation_step'].append(loop.step)
             if stopper.update(value, loop.step) and stopper.patience:
                 best = _copy_state(stage.module)
-        _report(stage, loop, hist, stopper, run, bar)
+        _report(stage, loop, hist, stopper, run, bar,
+                epoch_sum[0] / epoch_sum[1] if epoch_sum[1] else None)
         if stopper.stop:
             reason = STOP_PATIENCE
             if epoch_sum[1]:
@@ -373,9 +374,13 @@ def _bar(stage, loop, run):
                 file=sys.stderr, leave=False)
 
 
-def _report(stage, loop, hist, stopper, run, bar):
-    """Show the figures on the tqdm bar on a terminal, else say one log line."""
-    train = hist['train_loss'][-1] if hist['train_loss'] else float('nan')
+def _report(stage, loop, hist, stopper, run, bar, running=None):
+    """Show the figures on the tqdm bar on a terminal, else say one log line.
+
+    loss: the mean training loss of the epoch so far (running), or of the one just ended.
+    """
+    train = running if running is not None else (
+        hist['train_loss'][-1] if hist['train_loss'] else float('nan'))
     figures = {'loss': f'{train:.5f}'}
     if hist['validation_loss']:
         figures.update(validation=f'{hist["validation_loss"][-1]:.5f}',

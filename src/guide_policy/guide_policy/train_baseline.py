@@ -19,6 +19,10 @@ participants), so 30 is past the knee and no more. On CPU the loop runs on one
 torch thread: an 8-unit LSTM's matmuls are too small to share, and on two
 shared cores threads cost 4x (0.26 s an epoch at the demo's scale on one).
 
+Progress and resuming are the other trainers' (guide_hppn.training.fit): a bar on a
+terminal, else a line an epoch; after every epoch OUT.partial, from which a killed run
+rerun with the same settings goes on to the same checkpoint (--no-resume starts over).
+
 The checkpoint records the HPPN it is paired with (--hppn, its SHA-256): the
 baseline does not read the HPPN, but the controller runs one beside it and
 policy.load_policy refuses a mismatched pair.
@@ -35,9 +39,9 @@ from torch.nn import functional
 from guide_common import paper
 from guide_common.cli_config import ConfigArguments, Option
 from guide_common.geometry import relative_poses
-from guide_hppn import checkpoint, checks
+from guide_hppn import checkpoint, checks, training
 from guide_hppn.data import load_episodes, provenance, responses, split_by_participant
-from guide_hppn.training import DEVICES, batches, device_of, progress, seed_everything
+from guide_hppn.training import DEVICES, budget, device_of, seed_everything
 from guide_hppn.vae import VAE, VaeConfig, encode_frames
 from guide_policy import linear_policy
 from guide_policy.baseline import Baseline, BaselineConfig, wheels_of_raw
@@ -69,7 +73,11 @@ class TrainBaselineConfig:
     device: str = 'cpu'
     """Torch device."""
     show_progress: bool = True
-    """Show a progress bar over the epochs (on stderr, when that is a terminal)."""
+    """Show a progress bar on a terminal (else, and with --no-progress, a log line per
+    epoch)."""
+    resume: bool = True
+    """Continue from OUT.partial (written after every epoch) when it holds a run of these
+    settings."""
     hppn: str = ''
     """HPPN checkpoint (train_hppn) the policy is paired with, trained with the VAE
     (required; only its SHA-256 is used, and recorded)."""
@@ -166,11 +174,12 @@ def latents_of(vae, episodes):
 
 
 def train_baseline(cfg: TrainBaselineConfig, episodes=None, hppn_ckpt=None,
-                   vae_ckpt=None) -> dict:
+                   vae_ckpt=None, stop_after=None) -> dict:
     """Train the baseline, save the checkpoint to cfg.out; return the metrics.
 
     hppn_ckpt, vae_ckpt: cfg.hppn and cfg.vae as checkpoint.load_raw read them (main
-    hands on check_pair's); read here when None.
+    hands on check_pair's); read here when None. stop_after: raise
+    training.Interrupted after that many epochs, OUT.partial written (for tests).
     """
     if not cfg.hppn:
         raise ValueError('hppn: the HPPN checkpoint the baseline is paired with is required')
@@ -196,7 +205,12 @@ def train_baseline(cfg: TrainBaselineConfig, episodes=None, hppn_ckpt=None,
     model.norm_input.fit(np.concatenate([w['action'], w['response'], w['movement']], -1))
     model.to(device)
     t = _tensors(w, device)
-    history = _fit(model, t, cfg)
+    data = provenance(episodes, train_eps, cfg.held_out, vae=str(cfg.vae),
+                      vae_sha256=vae_ckpt['sha256'], hppn=str(cfg.hppn),
+                      hppn_sha256=hppn_ckpt['sha256'])
+    partial = training.Partial(cfg.out, {**training.settings_of(cfg), 'data': data,
+                                         'windows': len(w['action']), 'lead': lead})
+    history = _fit(model, t, cfg, partial, stop_after)
     model.eval()
     rmse, hold = _rmse(model, t)
     metrics = {'loss': history, 'windows': len(w['action']), 'lead_steps': lead,
@@ -206,39 +220,36 @@ def train_baseline(cfg: TrainBaselineConfig, episodes=None, hppn_ckpt=None,
     metrics.update(_held_out_rmse(model, vae, held_eps, cfg.window, lead, device))
     metrics['seconds'] = time.perf_counter() - started
     model.cpu()
-    data = provenance(episodes, train_eps, cfg.held_out, vae=str(cfg.vae),
-                      vae_sha256=vae_ckpt['sha256'], hppn=str(cfg.hppn),
-                      hppn_sha256=hppn_ckpt['sha256'])
     checkpoint.save(cfg.out, 'policy', model,
                     {'model': {'type': 'baseline', **model.config.as_dict()},
                      'train': asdict(cfg)}, metrics, data)
+    partial.remove()
     return metrics
 
 
-def _fit(model, t, cfg):
-    """Adam over the windows t for cfg.epochs, on one torch thread on CPU; the epoch losses."""
+def _fit(model, t, cfg, partial=None, stop_after=None):
+    """Adam over the windows t for cfg.epochs, on one torch thread on CPU; the epoch losses.
+
+    The trainers' loop (guide_hppn.training.fit): a progress bar on a terminal, else a
+    line an epoch, and resumable from partial (a training.Partial). No validation split:
+    the epochs are chosen past the knee (the module docstring), so they are the stop.
+    """
     n = len(t['action'])
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    gen = torch.Generator().manual_seed(cfg.seed)
-    history = []
+    _, steps = budget(n, cfg.batch, cfg.epochs)
+    stage = training.Stage('baseline', model, opt, lambda idx: _loss(model, t, idx), n,
+                           cfg.batch, steps, training.STOP_EPOCHS, patience=0, clip=1.0)
+    run = training.Run(torch.Generator().manual_seed(cfg.seed), partial,
+                       show_progress=cfg.show_progress, stop_after=stop_after)
+    saved = partial.load() if partial is not None and cfg.resume else None
     threads = torch.get_num_threads()
     if next(model.parameters()).device.type == 'cpu':
         torch.set_num_threads(1)
     try:
         model.train()
-        for _ in progress(range(cfg.epochs), cfg.epochs, 'baseline epochs', cfg.show_progress):
-            total = 0.0
-            for idx in batches(n, cfg.batch, gen):
-                loss = _loss(model, t, idx)
-                opt.zero_grad()
-                loss.backward()
-                torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-                opt.step()
-                total += loss.item() * len(idx)
-            history.append(total / n)
+        return training.fit(stage, run, saved['fit'] if saved else None)['train_loss']
     finally:
         torch.set_num_threads(threads)
-    return history
 
 
 def _speed_p80_mps(episodes):
