@@ -104,14 +104,19 @@ def test_the_vae_stops_on_its_validation_patience_and_keeps_its_best(tiny_datase
     assert raw['data']['held_out'] == ['P02'] and not (tmp_path / 'v.pt.partial').exists()
 
 
-def test_an_interrupted_vae_resumes_to_the_uninterrupted_result(tiny_dataset, tmp_path):
+def test_an_interrupted_vae_resumes_to_the_uninterrupted_result(tiny_dataset, tmp_path,
+                                                                 capsys):
     episodes, _ = load_episodes([str(tiny_dataset)])
     settings = {'steps': 12, 'eval_every': 3, 'patience': 2}
     whole = _vae(episodes, tmp_path / 'whole.pt', **settings)
     with pytest.raises(training.Interrupted):
         _vae(episodes, tmp_path / 'cut.pt', stop_after=2, **settings)  # at step 6 of 12
     assert (tmp_path / 'cut.pt.partial').exists()
+    with pytest.raises(training.Interrupted):  # resumed at step 6, cut again at step 9
+        _vae(episodes, tmp_path / 'cut.pt', stop_after=3, **settings)
+    assert 'after 2 evaluations' in capsys.readouterr().out
     resumed = _vae(episodes, tmp_path / 'cut.pt', **settings)
+    assert 'after 3 evaluations' in capsys.readouterr().out
     assert not (tmp_path / 'cut.pt.partial').exists()
     a, b = (checkpoint.load_raw(tmp_path / f'{n}.pt', 'vae') for n in ('whole', 'cut'))
     assert a['sha256'] == b['sha256'] and a['metrics'] == b['metrics']

@@ -242,7 +242,8 @@ def train_hppn(cfg: TrainHppnConfig, episodes=None, vae_ckpt=None, stop_after=No
     run = training.Run(torch.Generator().manual_seed(cfg.seed), state.partial,
                        extra=lambda: {'model': model.state_dict(), 'stage': state.current,
                                       'done': state.done, 'val_hist': state.val_hist},
-                       show_progress=cfg.show_progress, stop_after=stop_after)
+                       show_progress=cfg.show_progress, stop_after=stop_after,
+                       evaluations=training.evaluations_of(state.saved))
     model.train()
     teacher_forced_now = 'human' not in state.done
     _teacher_forced(model, t, val, cfg, run, state)

@@ -105,7 +105,8 @@ def train_vae(cfg: TrainVaeConfig, episodes=None, stop_after=None) -> dict:
                                          'frames': len(x_train)})
     saved = partial.load() if cfg.resume else None
     run = training.Run(torch.Generator().manual_seed(cfg.seed), partial,
-                       show_progress=cfg.show_progress, stop_after=stop_after)
+                       show_progress=cfg.show_progress, stop_after=stop_after,
+                       evaluations=training.evaluations_of(saved))
     _, steps = budget(len(x_train), cfg.batch, cfg.epochs, cfg.steps or None)
     stage = training.Stage(
         'vae', model, torch.optim.Adam(model.parameters(), lr=cfg.lr),

@@ -240,7 +240,13 @@ class Run:
     stop_after: int | None = None
     """Raise Interrupted after this many evaluations in all (tests of resuming)."""
     evaluations: int = 0
+    """Evaluations saved so far, in all stages (a resumed run starts at its state's)."""
     started: float = field(default_factory=time.perf_counter)
+
+
+def evaluations_of(saved: dict | None) -> int:
+    """Return the evaluations a saved state had done (0 without one), for Run."""
+    return saved['evaluations'] if saved is not None else 0
 
 
 class Interrupted(RuntimeError):

@@ -239,9 +239,10 @@ def _fit(model, t, cfg, partial=None, stop_after=None):
     _, steps = budget(n, cfg.batch, cfg.epochs)
     stage = training.Stage('baseline', model, opt, lambda idx: _loss(model, t, idx), n,
                            cfg.batch, steps, training.STOP_EPOCHS, patience=0, clip=1.0)
-    run = training.Run(torch.Generator().manual_seed(cfg.seed), partial,
-                       show_progress=cfg.show_progress, stop_after=stop_after)
     saved = partial.load() if partial is not None and cfg.resume else None
+    run = training.Run(torch.Generator().manual_seed(cfg.seed), partial,
+                       show_progress=cfg.show_progress, stop_after=stop_after,
+                       evaluations=training.evaluations_of(saved))
     threads = torch.get_num_threads()
     if next(model.parameters()).device.type == 'cpu':
         torch.set_num_threads(1)
