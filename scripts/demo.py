@@ -79,17 +79,24 @@ STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
               'baseline': LEARN + ('guide_policy',),
               'user_test': WORLD + ('guide_hppn', 'guide_policy', 'guide_eval')}
 """The packages whose code each stage runs: a change to their sources reruns the stage."""
+NOT_RUN = ('guide_eval/guide_eval/results_page.py', 'guide_eval/guide_eval/reproduce.py')
+"""Modules of those packages no stage runs (the pages and the reproduction's bookkeeping
+run after the stages): a change to them reruns nothing."""
 
 
-def code_digest(packages, root=ROOT):
-    """SHA-256 (16 hex) of the packages' sources: Python, YAML and interfaces, not tests."""
+def code_digest(packages, root=ROOT, skip=NOT_RUN):
+    """SHA-256 (16 hex) of the packages' sources: Python, YAML and interfaces, not tests.
+
+    skip: paths under src/ left out.
+    """
     h = hashlib.sha256()
     for package in packages:
         top = pathlib.Path(root) / 'src' / package
         for f in sorted(top.rglob('*')):
             rel = f.relative_to(top)
             if f.is_file() and f.suffix in ('.py', '.yaml', '.msg') and \
-                    not {'test', '__pycache__'} & set(rel.parts):
+                    not {'test', '__pycache__'} & set(rel.parts) and \
+                    f'{package}/{rel.as_posix()}' not in skip:
                 h.update(str(rel).encode() + b'\0' + f.read_bytes())
     return h.hexdigest()[:16]
 
@@ -216,8 +223,10 @@ def write_results(st, s, held_out, ut, results=ROOT / 'docs' / 'results'):
     """Write docs/results/demo.md (header: commit, machine, date, stage times; then body)."""
     from guide_eval import results_page
 
+    stops = results_page.training_stops(RUNS / 'vae.pt', RUNS / 'hppn.pt')
     return results_page.write_demo(results, eval_dir=RUNS / 'eval', user_test_dir=ut,
-                                   sizes=s, held_out=held_out, times=st.times, root=ROOT)
+                                   sizes=s, held_out=held_out, times=st.times, root=ROOT,
+                                   stops=stops)
 
 
 def _announce(scale, s, held_out):

@@ -27,6 +27,19 @@ def test_a_source_change_changes_the_key_of_the_stages_that_run_it(tmp_path):
     (pkg / 'guide_hppn' / 'hppn.py').write_text('HIDDEN = 32\n')
     assert demo.code_digest(['guide_hppn'], tmp_path) != before
     assert demo.code_digest(['guide_sim'], tmp_path) == demo.code_digest([], tmp_path)
+    skip = ('guide_hppn/guide_hppn/pages.py',)
+    (pkg / 'guide_hppn' / 'pages.py').write_text('TITLE = 1\n')
+    before, skipped = demo.code_digest(['guide_hppn'], tmp_path), \
+        demo.code_digest(['guide_hppn'], tmp_path, skip=skip)
+    (pkg / 'guide_hppn' / 'pages.py').write_text('TITLE = 2\n')
+    assert demo.code_digest(['guide_hppn'], tmp_path, skip=skip) == skipped
+    assert demo.code_digest(['guide_hppn'], tmp_path) != before, 'only skipped modules skip'
+
+
+def test_the_pages_and_the_bookkeeping_rerun_no_stage():
+    demo = demo_module()
+    for path in demo.NOT_RUN:
+        assert (ROOT / 'src' / path).is_file(), path
 
 
 def test_every_stage_names_the_packages_it_runs():

@@ -126,3 +126,13 @@ def test_the_user_tests_own_finding_lines_are_headlines():
     assert len(found) == 2
     assert found[0].startswith('- frechet_g_only_below_baseline: holds: G Only below')
     assert found[1].startswith('- frechet_g_only_below_baseline: does not hold: ')
+
+
+def test_the_demo_page_says_what_ended_each_training(tiny_models):
+    from guide_hppn.training import STOP_REASONS
+
+    text = results_page.training_stops(tiny_models['vae'], tiny_models['hppn'])
+    assert text.startswith('What ended the trainings: the VAE ')
+    for stage in ('robot', 'human'):
+        assert f'{stage} ' in text.split('the HPPN ', 1)[1]
+    assert any(reason in text for reason in STOP_REASONS)

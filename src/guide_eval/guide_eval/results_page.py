@@ -115,30 +115,45 @@ def copy_figures(src, dst):
     return names
 
 
-def demo_body(hppn_eval_md, user_test_md, sizes, held_out, figures='demo'):
+def training_stops(vae_path, hppn_path) -> str:
+    """Say what ended the VAE's and the HPPN's trainings and what they validated on."""
+    from guide_hppn import checkpoint
+    from guide_hppn.train_hppn import describe_stops
+    from guide_hppn.training import describe_stop
+
+    vae = checkpoint.load_raw(vae_path, 'vae')
+    hppn = checkpoint.load_raw(hppn_path, 'hppn')
+    validation = sorted(hppn.get('data', {}).get('validation') or [])
+    on = f' (validation participants {", ".join(validation)})' if validation else ''
+    return (f'What ended the trainings{on}: the VAE {describe_stop(vae["metrics"]["stop"])}; '
+            f'the HPPN {describe_stops(hppn["metrics"]["stop"])}.')
+
+
+def demo_body(hppn_eval_md, user_test_md, sizes, held_out, figures='demo', stops=''):
     """Return the demo page's body from the HPPN evaluation and the user test's report.md."""
     intro = (f'{sizes["participants"] - 2} training participants x {sizes["episodes"]} '
-             f'episodes (VAE {sizes["vae_steps"]} steps, HPPN {sizes["robot_epochs"]} / '
-             f'{sizes["human_epochs"]} epochs, CMA-ES up to {sizes["generations"]} '
+             f'episodes (caps: VAE {sizes["vae_steps"]} steps, HPPN {sizes["robot_epochs"]} / '
+             f'{sizes["human_epochs"]} epochs; CMA-ES up to {sizes["generations"]} '
              f'generations, patience {sizes["patience"]}); the HPPN is evaluated on '
              f'{" and ".join(held_out)}, never seen in training; the user test runs on '
              f'{sizes["test_participants"]} more participants of the development population '
              f'x {sizes["trials"]} trials. One run: which findings hold moves between runs, '
-             'see reproduce.md for many.')
+             'see reproduce.md for many.' + (f'\n\n{stops}' if stops else ''))
     hppn = relink(hppn_eval_md.strip(), f'{figures}/eval')
     user = demote(relink(without_seconds(user_test_md.strip()), f'{figures}/user_test'))
     return (f'{intro}\n\n## The HPPN on held-out participants\n\n{hppn}\n\n'
             f'![HPPN paths]({figures}/eval/hppn_paths.png)\n\n{user}\n')
 
 
-def write_demo(results, eval_dir, user_test_dir, sizes, held_out, times, root):
+def write_demo(results, eval_dir, user_test_dir, sizes, held_out, times, root, stops=''):
     """Write results/demo.md and its figures (results/demo/eval, results/demo/user_test)."""
     results = pathlib.Path(results)
     figures = results / 'demo'
     copy_figures(eval_dir, figures / 'eval')
     copy_figures(user_test_dir, figures / 'user_test')
     body = demo_body((pathlib.Path(eval_dir) / 'hppn_eval.md').read_text(),
-                     (pathlib.Path(user_test_dir) / 'report.md').read_text(), sizes, held_out)
+                     (pathlib.Path(user_test_dir) / 'report.md').read_text(), sizes, held_out,
+                     stops=stops)
     header = header_block(root, times, [('sizes', ', '.join(f'{k} {v}' for k, v in
                                                              sizes.items()))])
     path = results / 'demo.md'
