@@ -33,13 +33,17 @@ of the reproduction ('- holds in k of N runs: ...')."""
 
 
 def commit(root):
-    """Return the commit of the work tree at root (git rev-parse HEAD; '+ changes' if dirty)."""
+    """Return the commit of the work tree at root (git rev-parse HEAD; '+ changes' if dirty).
+
+    The results pages and figures being written (docs/results) do not count as changes.
+    """
     def git(*args):
         return subprocess.run(['git', *args], cwd=root, capture_output=True, text=True)
     head = git('rev-parse', 'HEAD')
     if head.returncode != 0:
         return 'unknown (not a git work tree)'
-    dirty = git('status', '--porcelain', '--untracked-files=no').stdout.strip()
+    dirty = git('status', '--porcelain', '--untracked-files=no', '--', '.',
+                ':(exclude)docs/results').stdout.strip()
     return head.stdout.strip() + (' + uncommitted changes' if dirty else '')
 
 
