@@ -198,20 +198,17 @@ class FrameId(Rule):
 
 class ExistingFile(Rule):
     text = 'an existing file'
+    exists = staticmethod(os.path.isfile)
 
     def convert(self, value):
-        if not isinstance(value, str) or not value or not os.path.isfile(value):
+        if not isinstance(value, str) or not value or not self.exists(value):
             raise Refused
         return value
 
 
-class ExistingFolder(Rule):
+class ExistingFolder(ExistingFile):
     text = 'an existing folder'
-
-    def convert(self, value):
-        if not isinstance(value, str) or not value or not os.path.isdir(value):
-            raise Refused
-        return value
+    exists = staticmethod(os.path.isdir)
 
 
 class NewPath(Rule):

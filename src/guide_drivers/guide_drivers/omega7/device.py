@@ -126,8 +126,12 @@ class HandleDynamics:
         return p, v
 
 
-def _render(p, v, stiffness, damping, spring_max, out):
-    # Spring2D.rendered_force into out; returns whether it saturated.
+def render_spring(p, v, stiffness, damping, spring_max, out):
+    """Write the spring's force -k p - d v (N), saturated at spring_max, into out.
+
+    Returns whether it saturated; a non-finite force renders zero (saturated). The law of
+    Spring2D.rendered_force and of run_spring's compiled loop.
+    """
     for i in range(3):
         out[i] = -stiffness[i] * p[i] - damping * v[i]
     if not (np.isfinite(out[0]) and np.isfinite(out[1]) and np.isfinite(out[2])):
@@ -141,7 +145,7 @@ def _render(p, v, stiffness, damping, spring_max, out):
     return False
 
 
-_render = compiled(_render)
+render_spring = compiled(render_spring)
 
 
 def _command(force, device_max, device_force):
@@ -162,7 +166,7 @@ def _spring_periods(p, v, device_force, force, hand, a, b, workspace, stiffness,
     # force (the last period's rendered force) are updated in place. Returns whether
     # the last rendering saturated.
     for _ in range(periods):
-        _render(p, v, stiffness, damping, spring_max, force)
+        render_spring(p, v, stiffness, damping, spring_max, force)
         _command(force, device_max, device_force)
         for i in range(3):
             f = device_force[i] + hand[i]
@@ -172,7 +176,7 @@ def _spring_periods(p, v, device_force, force, hand, a, b, workspace, stiffness,
                 x = min(max(x, -workspace), workspace)
                 u = 0.0
             p[i], v[i] = x, u
-    saturated = _render(p, v, stiffness, damping, spring_max, force)
+    saturated = render_spring(p, v, stiffness, damping, spring_max, force)
     _command(force, device_max, device_force)
     return saturated
 
@@ -272,7 +276,7 @@ class SimulatedOmega7(HapticDevice):
         """
         periods = max(1, round(duration_s / period_s))
         a, b = self.dynamics.free_motion(period_s)
-        stiffness = np.array([spring.k_npm, spring.k_npm, spring.k_z_npm], dtype=float)
+        stiffness = spring.stiffness_npm
         with self._lock:
             p, v, device_force = self._p.copy(), self._v.copy(), np.zeros(3)
             force = np.zeros(3)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from guide_common import paper
-from guide_drivers.omega7.device import MAX_FORCE_N
+from guide_drivers.omega7.device import MAX_FORCE_N, render_spring
 
 
 @dataclass(frozen=True)
@@ -25,16 +25,21 @@ class Spring2D:
     max_force_n: float = MAX_FORCE_N
 
     def rendered_force(self, position_m, velocity_mps=(0.0, 0.0, 0.0)):
-        """Force (x, y, z) the device renders on the handle, N; and whether it saturated."""
-        p = np.asarray(position_m, dtype=float)
-        v = np.asarray(velocity_mps, dtype=float)
-        force = -np.array([self.k_npm, self.k_npm, self.k_z_npm]) * p - self.damping_nspm * v
-        if not np.all(np.isfinite(force)):
-            return np.zeros(3), True
-        norm = float(np.linalg.norm(force))
-        if norm > self.max_force_n:
-            return force * (self.max_force_n / norm), True
-        return force, False
+        """Force (x, y, z) the device renders on the handle, N; and whether it saturated.
+
+        Non-finite inputs render no force (and count as saturated). The law is
+        device.render_spring, which the simulated handle's compiled loop runs too.
+        """
+        force = np.zeros(3)
+        saturated = render_spring(np.asarray(position_m, dtype=float),
+                                  np.asarray(velocity_mps, dtype=float), self.stiffness_npm,
+                                  float(self.damping_nspm), float(self.max_force_n), force)
+        return force, bool(saturated)
+
+    @property
+    def stiffness_npm(self) -> np.ndarray:
+        """Stiffness per axis (x, y, z), N/m."""
+        return np.array([self.k_npm, self.k_npm, self.k_z_npm], dtype=float)
 
     def user_force(self, position_m):
         """Return the user's push (x, y) as the spring measures it: k * displacement, N."""
