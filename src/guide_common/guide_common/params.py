@@ -198,17 +198,20 @@ class FrameId(Rule):
 
 class ExistingFile(Rule):
     text = 'an existing file'
-    exists = staticmethod(os.path.isfile)
 
     def convert(self, value):
-        if not isinstance(value, str) or not value or not self.exists(value):
+        if not isinstance(value, str) or not value or not os.path.isfile(value):
             raise Refused
         return value
 
 
-class ExistingFolder(ExistingFile):
+class ExistingFolder(Rule):
     text = 'an existing folder'
-    exists = staticmethod(os.path.isdir)
+
+    def convert(self, value):
+        if not isinstance(value, str) or not value or not os.path.isdir(value):
+            raise Refused
+        return value
 
 
 class NewPath(Rule):
