@@ -16,3 +16,4 @@ random_guidance:
     episode_min_s: 15.0            # shortest episode, s
     episode_max_s: 30.0            # longest episode, s
     step_s: 0.25                   # control period, s
+    sensor_timeout_s: 1.5          # silence of a watched stream (force, depth, mocap, odom) or between own ticks that aborts the episode, s

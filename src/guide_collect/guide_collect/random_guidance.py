@@ -5,7 +5,7 @@ Left and right speeds uniform in 2.5-5 rad/s, each pair held 4-20 steps
 collector draw the same sequence from the same seed.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -85,3 +85,64 @@ def session_ticks(rng: np.random.Generator, episodes: int,
         for _ in range(rest_steps):
             yield Tick(STOP_COMMAND, None, episode, -1, len(actions))
     yield Tick(STOP_COMMAND, None, episodes - 1, -1, 0, done=True)
+
+
+@dataclass
+class SensorWatch:
+    """Which of a session's streams have gone silent, and whether the guidance itself stalled.
+
+    A recorded episode is only worth keeping while every stream it is read from keeps
+    coming: a stalled camera or a dead driver (no odom) would leave steps of held,
+    stale data in the bag. The node stops and aborts the episode when `silent` names
+    anything, or when its own ticks were further apart than timeout_s (the process was
+    frozen, so its commands stopped and the driver's watchdog stopped the base). Times
+    are monotonic seconds.
+    """
+
+    topics: tuple
+    timeout_s: float
+    last_s: dict = field(default_factory=dict)
+    last_tick_s: float | None = None
+
+    def __post_init__(self):
+        if not self.timeout_s > 0.0:
+            raise ValueError(f'timeout_s must be positive, not {self.timeout_s}')
+
+    def seen(self, topic: str, now_s: float):
+        self.last_s[topic] = now_s
+
+    def silent(self, now_s: float) -> dict:
+        """Return {topic: seconds silent} of the streams past the timeout (inf: never seen)."""
+        out = {}
+        for topic in self.topics:
+            age = now_s - self.last_s[topic] if topic in self.last_s else float('inf')
+            if age > self.timeout_s:
+                out[topic] = age
+        return out
+
+    def tick(self, now_s: float) -> float:
+        """Record a tick; return the gap since the previous one, s (0 for the first)."""
+        gap = 0.0 if self.last_tick_s is None else now_s - self.last_tick_s
+        self.last_tick_s = now_s
+        return gap
+
+    def fault(self, now_s: float, gap_s: float) -> str | None:
+        """Return why the episode in progress must end, or None while everything comes."""
+        if gap_s > self.timeout_s:
+            return f'random guidance stalled for {gap_s:.2f} s (no commands were sent)'
+        silent = self.silent(now_s)
+        if silent:
+            return 'no ' + ', '.join(f'{t} for {age:.2f} s' for t, age in silent.items())
+        return None
+
+
+def abort_ticks(ticks, episode: int):
+    """Consume the rest of an episode's ticks up to and with its STOP; return that STOP.
+
+    The episode's actions stay drawn, so the episodes after it are the ones the seed
+    gives (the offline collector's), whether or not one was aborted.
+    """
+    for tick in ticks:
+        if tick.episode != episode or tick.event == 'stop' or tick.done:
+            return tick
+    return None

@@ -12,16 +12,26 @@ the depth image, both motion-capture poses); then settle_s more. On a loaded
 machine a node can take seconds to start or to discover the others, and a fixed
 delay let the first episode start before the participant's mocap existed (the
 reader then skips it: "/mocap/robot has no message before START").
+
+During the session it keeps watching those streams and odom (the driver's): when
+one is silent for sensor_timeout_s, or its own ticks came further apart than that
+(the process was frozen, its commands stopped), it commands a stop and ends the
+episode with ABORT and the cause (the reader skips it), says so on /diagnostics
+at ERROR, and holds the next START until every stream comes again.
 """
 
 import sys
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.task import Future
 
 from guide_collect.random_guidance import (
+    STOP_COMMAND,
     GuidanceConfig,
+    SensorWatch,
+    abort_ticks,
     participant_id,
     session_rng,
     session_ticks,
@@ -32,6 +42,8 @@ from guide_msgs.msg import EpisodeEvent, WheelCommand
 
 SENSOR_TOPICS = tuple(t for t in bag_layout.REQUIRED if t != bag_layout.WHEEL_CMD)
 """The streams an episode's first step samples as their last message before START."""
+WATCHED_TOPICS = SENSOR_TOPICS + (bag_layout.ODOM,)
+"""The streams whose silence during an episode aborts it (odom: the driver is alive)."""
 
 
 P = params.Param
@@ -63,6 +75,8 @@ PARAMETERS = (
     P('episode_max_s', paper.COLLECT_EPISODE_MAX_S, 'longest episode, s (the dataset reader '
       'drops longer ones)', params.positive(EPISODE_LIMIT_S, 's')),
     P('step_s', paper.STEP_S, 'control period, s', params.positive(10.0, 's')),
+    P('sensor_timeout_s', 1.5, 'silence of a watched stream (or between own ticks) that '
+      'aborts the episode in progress, s', params.positive(60.0, 's')),
 )
 """Every parameter with its default and the values allowed (guide_common.params)."""
 
@@ -94,20 +108,44 @@ class RandomGuidanceNode(Node):
                                     int(round(self.rest_s / self.config.step_s)))
         self.cmd_pub = self.create_publisher(WheelCommand, 'wheel_cmd', ros_util.COMMAND_QOS)
         self.event_pub = self.create_publisher(EpisodeEvent, 'episode', ros_util.COMMAND_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.done = Future()
         self._episode = -1
+        self._active = False
+        self._pending = None
+        self._held = None
+        self.aborted = 0
+        self._status = (ros_util.OK, 'waiting for the session')
         self._started = time.monotonic()
         self._ready_at = None
         self._last_missing = None
         self._seen = set()
-        self._waits = []
-        for topic in SENSOR_TOPICS:
-            # Raw: the bytes are never deserialised; dropped once the session is ready.
+        self.watch = SensorWatch(WATCHED_TOPICS, p.sensor_timeout_s)
+        for topic in WATCHED_TOPICS:
+            # Raw: the bytes are never deserialised, only their arrival counts.
             qos = ros_util.SENSOR_QOS if topic == bag_layout.DEPTH else ros_util.COMMAND_QOS
-            self._waits.append(self.create_subscription(
+            self.create_subscription(
                 ros_util.message_class(bag_layout.TOPICS[topic]), topic.lstrip('/'),
-                lambda _data, topic=topic: self._seen.add(topic), qos, raw=True))
+                lambda _data, topic=topic: self._on_stream(topic), qos, raw=True)
         self.create_timer(self.config.step_s, self._tick)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _on_stream(self, topic):
+        self._seen.add(topic)
+        self.watch.seen(topic, time.monotonic())
+
+    def _publish_diagnostics(self):
+        level, message = self._status
+        self.diag_pub.publish(ros_util.diagnostic(self, 'session', level, message, {
+            'episode': self._episode, 'aborted': self.aborted,
+            'sensor_timeout_s': self.watch.timeout_s}))
+
+    def _say(self, level, message):
+        """Set the session's status; a change is published at once."""
+        changed = (level, message) != self._status
+        self._status = (level, message)
+        if changed:
+            self._publish_diagnostics()
 
     def _missing(self):
         """Return what the first START still waits for, one phrase each."""
@@ -128,9 +166,6 @@ class RandomGuidanceNode(Node):
         missing = self._missing()
         if not missing:
             self._ready_at = time.monotonic()
-            for sub in self._waits:  # not from their own callbacks
-                self.destroy_subscription(sub)
-            self._waits = []
             self.get_logger().info(f'session ready after '
                                    f'{self._ready_at - self._started:.1f} s; starting in '
                                    f'{self.settle_s:.1f} s')
@@ -151,18 +186,51 @@ class RandomGuidanceNode(Node):
         msg.header.frame_id = 'base_link'
         self.cmd_pub.publish(msg)
 
-    def _event(self, kind):
+    def _event(self, kind, reason=''):
         msg = EpisodeEvent(event=kind, episode_id=self._episode,
-                           participant_id=self.participant_id)
+                           participant_id=self.participant_id, reason=reason)
         msg.header.stamp = self.get_clock().now().to_msg()
         self.event_pub.publish(msg)
+
+    def _abort(self, cause):
+        """Stop, end the episode in progress with ABORT and its cause, and say so."""
+        self._command(*STOP_COMMAND)
+        abort_ticks(self._ticks, self._episode)
+        self._event(EpisodeEvent.ABORT, cause)
+        self._active = False
+        self.aborted += 1
+        self.get_logger().error(f'episode {self._episode} aborted: {cause}; stopped')
+        self._say(ros_util.ERROR, f'episode {self._episode} aborted: {cause}')
+
+    def _hold(self, tick, silent):
+        """Keep the robot stopped before a START while a watched stream is silent."""
+        self._pending = tick
+        self._command(*STOP_COMMAND)
+        cause = ', '.join(silent)
+        if cause != self._held:
+            self._held = cause
+            self.get_logger().warning(f'episode {tick.episode} held: no {cause}')
+            self._say(ros_util.WARN, f'episode {tick.episode} held: no {cause}')
 
     def _tick(self):
         if self.done.done():
             return
+        now = time.monotonic()
+        gap = self.watch.tick(now)
         if self._episode < 0 and not self._ready():
             return
-        tick = next(self._ticks)
+        if self._active:
+            cause = self.watch.fault(now, gap)
+            if cause is not None:
+                self._abort(cause)
+                return
+        tick, self._pending = self._pending or next(self._ticks), None
+        if tick.event == 'start':
+            silent = self.watch.silent(now)
+            if silent:
+                self._hold(tick, silent)
+                return
+            self._held = None
         if tick.done:
             self._command(*tick.command)
             self.get_logger().info(f'session done: {self.episodes} episodes')
@@ -171,10 +239,13 @@ class RandomGuidanceNode(Node):
         self._episode = tick.episode
         if tick.event == 'start':
             self._event(EpisodeEvent.START)
+            self._active = True
             self.get_logger().info(f'episode {self._episode} start: {tick.steps} steps')
+            self._say(ros_util.OK, f'episode {self._episode}')
         self._command(*tick.command)
         if tick.event == 'stop':
             self._event(EpisodeEvent.STOP)
+            self._active = False
             self.get_logger().info(f'episode {self._episode} stop')
 
     def shutdown(self):

@@ -91,12 +91,14 @@ def wait_until_recording(deadline_s, log=print, recorder='bag_recorder',
         rclpy.try_shutdown(context=context)
 
 
-def run_session(out, seed=0, participant_index=0, episodes=2, storage='mcap',
-                episode_min_s=15.0, episode_max_s=30.0, rest_s=2.0, log=print,
-                ready_timeout_s=120.0):
+def session_nodes(out, seed=0, participant_index=0, storage='mcap', driver=None):
+    """Return (package, executable, parameters) of a session's nodes before its guidance.
+
+    driver: the B2 driver's parameters (default: its simulated controller in-process).
+    """
     traits = participant_traits(seed, participant_index)
-    nodes = [
-        ('guide_drivers', 'stella_b2_driver', {'backend': 'sim'}),
+    return [
+        ('guide_drivers', 'stella_b2_driver', driver or {'backend': 'sim'}),
         ('guide_drivers', 'omega7_spring', {'backend': 'sim', 'haptic_rate_hz': 500.0,
                                             'publish_rate_hz': 20.0, 'fast_rate_hz': 0.0}),
         ('guide_drivers', 'xtion_depth', {'backend': 'sim', 'seed': seed,
@@ -105,6 +107,19 @@ def run_session(out, seed=0, participant_index=0, episodes=2, storage='mcap',
         ('guide_sim', 'participant', {'seed': seed, 'participant_index': participant_index}),
         ('guide_collect', 'bag_recorder', {'path': out, 'storage': storage}),
     ]
+
+
+def guidance_params(seed, participant_index, episodes, episode_min_s, episode_max_s, rest_s):
+    """random_guidance's parameters in a session (the recorder and participant take episode)."""
+    return {'seed': seed, 'participant_index': participant_index, 'episodes': episodes,
+            'episode_min_s': episode_min_s, 'episode_max_s': episode_max_s,
+            'rest_s': rest_s, 'episode_subscribers': len(EPISODE_SUBSCRIBERS)}
+
+
+def run_session(out, seed=0, participant_index=0, episodes=2, storage='mcap',
+                episode_min_s=15.0, episode_max_s=30.0, rest_s=2.0, log=print,
+                ready_timeout_s=120.0):
+    nodes = session_nodes(out, seed, participant_index, storage)
     procs = []
     try:
         for package, name, params in nodes:
@@ -113,10 +128,9 @@ def run_session(out, seed=0, participant_index=0, episodes=2, storage='mcap',
         if not wait_until_recording(ready_timeout_s, log,
                                     alive=lambda: all(p.poll() is None for _, p in procs)):
             return 1
-        guidance = subprocess.Popen([executable('guide_collect', 'random_guidance'), *ros_args({
-            'seed': seed, 'participant_index': participant_index, 'episodes': episodes,
-            'episode_min_s': episode_min_s, 'episode_max_s': episode_max_s,
-            'rest_s': rest_s, 'episode_subscribers': 2})])
+        guidance = subprocess.Popen([executable('guide_collect', 'random_guidance'), *ros_args(
+            guidance_params(seed, participant_index, episodes, episode_min_s, episode_max_s,
+                            rest_s))])
         code = guidance.wait()
         log(f'live_session: random_guidance exited with {code}')
         return code
