@@ -23,6 +23,7 @@ NODES = {
     ('guide_collect', 'bag_recorder_node'): 'bag_recorder',
     ('guide_hppn', 'hppn_node'): 'hppn_node',
     ('guide_policy', 'policy_controller_node'): 'policy_controller',
+    ('guide_policy', 'guidance_view_node'): 'guidance_view',
 }
 
 

@@ -40,6 +40,10 @@ CASES = {
     'random_guidance': ('guide_collect', {'wheel_max_radps': 8.0, 'episodes': 2.5},
                         ['episodes must be an integer in [1, 1000000] (got 2.5)',
                          'wheel_max_radps must be a finite number in (0, 5] rad/s (got 8.0)']),
+    'guidance_view': ('guide_policy', {'frame_id': '/hppn episode', 'force_scale_m_per_n': -1.0},
+                      ["frame_id must be a frame id (not empty, no spaces, no leading '/') "
+                       "(got '/hppn episode')",
+                       'force_scale_m_per_n must be a finite number in (0, 1] m/N (got -1.0)']),
     'participant': ('guide_sim', {'rate_hz': 0.0},
                     ['rate_hz must be a finite number in [1, 1000] Hz (got 0.0)']),
     'virtual_human': ('guide_sim', {'depth_output': 'video', 'start_relative_pose': [0.0, 1.0]},

@@ -27,6 +27,7 @@ setup(
             'policy_controller = guide_policy.policy_controller_node:main',
             'send_goal = guide_policy.send_goal:main',
             'train_baseline = guide_policy.train_baseline:main',
+            'guidance_view = guide_policy.guidance_view_node:main',
         ],
     },
 )

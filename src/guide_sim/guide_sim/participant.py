@@ -23,11 +23,11 @@ import math
 import numpy as np
 
 from guide_collect.random_guidance import participant_id
-from guide_common import streams
+from guide_common import robot_description, streams
 from guide_common.geometry import Pose2D, points_in_frame, wrap_angle
 from guide_drivers.xtion.depth_render import Body, Scene, figure_scene
 
-HANDLE_MOUNT_X_M = -0.25
+HANDLE_MOUNT_X_M = robot_description.HANDLE_MOUNT_XYZ_M[0]
 """Where the handle's rest point sits on the robot (robot frame x), m."""
 ARM_SWING_RAD = math.radians(50.0)
 """How far the arm swings freely from its usual angle toward the handle, rad."""

@@ -22,7 +22,7 @@ import statistics
 
 import numpy as np
 
-from guide_common import paper
+from guide_common import paper, robot_description
 from guide_common.compiled import compiled
 
 
@@ -31,9 +31,9 @@ class CameraModel:
     width_px: int = paper.DEPTH_WIDTH_PX
     height_px: int = paper.DEPTH_HEIGHT_PX
     hfov_rad: float = math.radians(58.0)
-    x_m: float = 0.0
+    x_m: float = robot_description.CAMERA_XYZ_M[0]
     """Camera position along the robot's x (on the mast over the base centre), m."""
-    z_m: float = 1.15
+    z_m: float = robot_description.CAMERA_XYZ_M[2]
     """Camera height above the floor, m."""
     min_range_m: float = 0.4
     max_range_m: float = 4.5
@@ -97,7 +97,8 @@ ARM_SPHERES = 9
 
 
 def figure_scene(person_x_m: float, person_y_m: float, person_theta_rad: float,
-                 body: Body = Body(), handle_xy_m=(-0.25, 0.0), handle_z_m: float = 0.85,
+                 body: Body = Body(), handle_xy_m=robot_description.HANDLE_MOUNT_XYZ_M[:2],
+                 handle_z_m: float = robot_description.HANDLE_MOUNT_XYZ_M[2],
                  hand_side: float = 1.0, sway_m: float = 0.0) -> Scene:
     """Build the scene of a standing person at a pose in the robot frame.
 
@@ -337,7 +338,8 @@ def render_scene(scene: Scene, cam: CameraModel = CameraModel(),
 
 def render_depth(person_x_m: float, person_y_m: float, person_theta_rad: float,
                  cam: CameraModel = CameraModel(), body: Body = Body(),
-                 handle_xy_m=(-0.25, 0.0), handle_z_m: float = 0.85, hand_side: float = 1.0,
+                 handle_xy_m=robot_description.HANDLE_MOUNT_XYZ_M[:2],
+                 handle_z_m: float = robot_description.HANDLE_MOUNT_XYZ_M[2], hand_side: float = 1.0,
                  sway_m: float = 0.0,
                  noise: SensorNoise | None = SensorNoise(), rng=None, step: int = 1):
     """Render a uint16 depth image (mm) of a person at a pose in the robot frame.
