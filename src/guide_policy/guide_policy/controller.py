@@ -210,6 +210,7 @@ class ControllerCore:
         self.episode_id = -1
         self.goal = None
         self.goal_frame = ''
+        self.placed_goal = None
         self.latest = None
         self.new_state = False
         self.last_published_s = -math.inf
@@ -327,6 +328,7 @@ class ControllerCore:
         goal = self.goal
         if self.goal_frame != EPISODE_FRAME:
             goal = goal_paths.place(goal, goal_start_pose(person))
+        self.placed_goal = goal
         self.guide.reset(goal_paths.uniform_goal(goal[None]))
         self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
         zero = State(state.stamp_s, 0, np.zeros(paper.HIDDEN_SIZE), person, np.zeros(3),

@@ -19,6 +19,7 @@ turning stale. On shutdown the last command is a stop.
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
 from rclpy.node import Node
@@ -26,7 +27,7 @@ from rclpy.node import Node
 from guide_common import paper, params, ros_util
 from guide_hppn import checkpoint
 from guide_msgs.msg import EpisodeEvent, HppnState, HumanResponse, WheelCommand
-from guide_policy.controller import ABORT, ControllerCore, State
+from guide_policy.controller import ABORT, EPISODE_FRAME, START, ControllerCore, State
 from guide_policy.policy import load_policy
 
 LEVELS = {0: ros_util.OK, 1: ros_util.WARN, 2: ros_util.ERROR}
@@ -90,6 +91,7 @@ class PolicyController(Node):
         self.cmd_pub = self.create_publisher(WheelCommand, 'wheel_cmd', ros_util.COMMAND_QOS)
         self.event_pub = self.create_publisher(EpisodeEvent, 'episode', ros_util.COMMAND_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.goal_pub = self.create_publisher(Path, 'guidance/goal', ros_util.LATCHED_QOS)
         self.create_subscription(HppnState, 'hppn/state', self._on_state, ros_util.COMMAND_QOS)
         self.create_subscription(HumanResponse, 'hppn/response', self._on_response,
                                  ros_util.COMMAND_QOS)
@@ -145,6 +147,17 @@ class PolicyController(Node):
         else:
             self._apply(self.core.update(now))
 
+    def _publish_goal(self, stamp):
+        """Publish the goal as placed at START, in the HPPN's episode frame (for the viewers)."""
+        path = Path()
+        path.header.stamp, path.header.frame_id = stamp, EPISODE_FRAME
+        for x, y in self.core.placed_goal:
+            pose = PoseStamped(header=path.header)
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            pose.pose.orientation.w = 1.0
+            path.poses.append(pose)
+        self.goal_pub.publish(path)
+
     def _apply(self, decision):
         stamp = self.get_clock().now().to_msg()
         for event in decision.events:
@@ -156,6 +169,8 @@ class PolicyController(Node):
             name = {0: 'START', 1: 'STOP', 2: 'ABORT'}[event.kind]
             self.get_logger().info(f'episode {event.episode_id} {name}'
                                    + (f': {event.reason}' if event.reason else ''))
+            if event.kind == START:
+                self._publish_goal(stamp)
             if event.kind == ABORT:
                 self.counts['aborts'] += 1
             elif event.kind == 0 and not event.reason:

@@ -72,6 +72,9 @@ def test_a_goal_starts_at_the_persons_position_heading_the_robots_way():
     assert goal[0] == pytest.approx([-0.7, 0.1])
     # Straight ahead along the robot's x, not turned by the estimate's 0.3 rad.
     assert goal[-1] == pytest.approx([-0.7 + 4.0, 0.1], abs=0.06)
+    # The goal as placed is what the viewers are sent (guidance/goal, episode frame).
+    assert core.placed_goal[0] == pytest.approx([-0.7, 0.1])
+    assert core.placed_goal[-1] == pytest.approx([-0.7 + 4.0, 0.1])
     # A state from before the reset is not acted on; one after it is.
     assert core.on_state(state(10.1, step=51), 10.1).command is None
     after = core.on_state(state(10.2, step=1), 10.2)

@@ -339,8 +339,8 @@ def render_scene(scene: Scene, cam: CameraModel = CameraModel(),
 def render_depth(person_x_m: float, person_y_m: float, person_theta_rad: float,
                  cam: CameraModel = CameraModel(), body: Body = Body(),
                  handle_xy_m=robot_description.HANDLE_MOUNT_XYZ_M[:2],
-                 handle_z_m: float = robot_description.HANDLE_MOUNT_XYZ_M[2], hand_side: float = 1.0,
-                 sway_m: float = 0.0,
+                 handle_z_m: float = robot_description.HANDLE_MOUNT_XYZ_M[2],
+                 hand_side: float = 1.0, sway_m: float = 0.0,
                  noise: SensorNoise | None = SensorNoise(), rng=None, step: int = 1):
     """Render a uint16 depth image (mm) of a person at a pose in the robot frame.
 
