@@ -10,6 +10,11 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>guide_common</exec_depend>
   <exec_depend>guide_drivers</exec_depend>
   <exec_depend>guide_collect</exec_depend>
   <exec_depend>guide_hppn</exec_depend>

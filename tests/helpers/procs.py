@@ -12,6 +12,8 @@ import sys
 import threading
 import time
 
+from guide_bringup.middleware import middleware_env
+
 REPO = pathlib.Path(__file__).resolve().parents[2]
 INSTALL = REPO / 'install'
 DEFAULT_DEADLINE_S = 60.0
@@ -97,9 +99,10 @@ class Launcher:
         self.procs = []
 
     def env(self, extra=None):
+        """Return the robot's middleware environment (guide_bringup.middleware) in this domain."""
         env = dict(os.environ)
+        env.update(middleware_env())
         env['ROS_DOMAIN_ID'] = str(self.domain_id)
-        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         env['PYTHONUNBUFFERED'] = '1'
         env['RCUTILS_COLORIZED_OUTPUT'] = '0'
         env['ROS_LOG_DIR'] = str(self.tmp_path / 'ros_log')
