@@ -92,3 +92,63 @@ def test_each_world_executable_is_started_from_one_launch_file():
     for executable, owner in WORLD_EXECUTABLES.items():
         starting = [n for n, text in sources.items() if f"executable='{executable}'" in text]
         assert starting == [owner], (executable, starting)
+
+
+ROBOT_NODES = {'stella_b2_driver', 'omega7_spring', 'xtion_depth', 'bag_recorder',
+               'random_guidance', 'hppn_node', 'policy_controller', 'send_goal'}
+"""Every node guide_bringup's files start with sim:=none (send_goal with a goal)."""
+
+
+def _robot_nodes(name, **values):
+    description = launch_stand_in.load(LAUNCH / name)
+    values = dict(launch_stand_in.defaults(description), **values)
+    if 'goal' in values:
+        values['goal'] = 'straight'
+    return launch_stand_in.resolve(description, values)
+
+
+@pytest.mark.parametrize('name', FILES)
+@pytest.mark.parametrize('sim', ['none', 'participant', 'hppn'])
+def test_every_node_runs_in_the_middleware_environment(stand_in, name, sim):
+    """LOCALHOST discovery, the installed Fast DDS profile, no DDS security by default."""
+    nodes = _robot_nodes(name, sim=sim)
+    assert nodes
+    for node in nodes:
+        env = node.environment
+        assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST', node.kwargs['name']
+        assert env['ROS_STATIC_PEERS'] == '' and env['ROS_SECURITY_ENABLE'] == 'false'
+        assert env['RMW_IMPLEMENTATION'] == 'rmw_fastrtps_cpp'
+        profile = pathlib.Path(env['FASTRTPS_DEFAULT_PROFILES_FILE'])
+        assert profile.is_file() and str(INSTALL) in str(profile)
+        assert '<segment_size>16777216</segment_size>' in profile.read_text()
+        assert not node.kwargs.get('ros_arguments')
+
+
+@pytest.mark.parametrize('name', FILES)
+def test_subnet_discovery_and_static_peers_reach_every_node(stand_in, name):
+    nodes = _robot_nodes(name, discovery_range='SUBNET', static_peers='192.168.1.20, mocap.lab')
+    for node in nodes:
+        assert node.environment['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'
+        assert node.environment['ROS_STATIC_PEERS'] == '192.168.1.20;mocap.lab'
+
+
+def test_a_keystore_enforces_security_and_puts_each_node_in_its_enclave(stand_in, tmp_path):
+    from guide_bringup import keystore
+
+    started = {}
+    for name in INCLUDING:
+        for node in _robot_nodes(name, sim='none', keystore=str(tmp_path)):
+            started[node.kwargs['name']] = node
+            assert node.environment['ROS_SECURITY_ENABLE'] == 'true'
+            assert node.environment['ROS_SECURITY_STRATEGY'] == 'Enforce'
+            assert node.environment['ROS_SECURITY_KEYSTORE'] == str(tmp_path)
+            assert node.kwargs['ros_arguments'] == ['--enclave',
+                                                    f'/guide/{node.kwargs["name"]}']
+    assert set(started) == ROBOT_NODES
+    assert ROBOT_NODES <= set(keystore.PUBLISHES)   # make_keystore writes each one's enclave
+
+
+@pytest.mark.parametrize('sim', ['participant', 'hppn'])
+def test_a_keystore_is_refused_with_a_simulated_world(stand_in, tmp_path, sim):
+    with pytest.raises(ValueError, match='sim:=none'):
+        _robot_nodes('world.launch.py', sim=sim, keystore=str(tmp_path))

@@ -15,6 +15,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>guide_common</exec_depend>
+  <exec_depend>openssl</exec_depend>  <!-- make_keystore runs the openssl command -->
   <exec_depend>guide_drivers</exec_depend>
   <exec_depend>guide_collect</exec_depend>
   <exec_depend>guide_hppn</exec_depend>

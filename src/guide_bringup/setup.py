@@ -29,6 +29,7 @@ setup(
     entry_points={
         'console_scripts': [
             'depth_probe = guide_bringup.depth_probe:main',
+            'make_keystore = guide_bringup.keystore:main',
         ],
     },
 )

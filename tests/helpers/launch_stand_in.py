@@ -5,6 +5,8 @@ workspace's launch files import; load(path) runs a file's generate_launch_descri
 resolve(description, values) returns the nodes it starts for those argument values, as
 `ros2 launch` would: each OpaqueFunction is called with them, and each included launch file is
 loaded and resolved in turn with the arguments the include hands it over its own defaults.
+Each node's `environment` is what the SetEnvironmentVariable actions before it set, the
+including file's first (an included file starts from its includer's environment).
 """
 
 import importlib.util
@@ -34,8 +36,12 @@ class PythonLaunchDescriptionSource(Recorded):
     pass
 
 
-class Node(Recorded):
+class SetEnvironmentVariable(Recorded):
     pass
+
+
+class Node(Recorded):
+    environment = None
 
 
 class LaunchDescription(Recorded):
@@ -50,6 +56,7 @@ def install(monkeypatch):
     actions.DeclareLaunchArgument = DeclareLaunchArgument
     actions.IncludeLaunchDescription = IncludeLaunchDescription
     actions.OpaqueFunction = OpaqueFunction
+    actions.SetEnvironmentVariable = SetEnvironmentVariable
     sources = types.ModuleType('launch.launch_description_sources')
     sources.PythonLaunchDescriptionSource = PythonLaunchDescriptionSource
     launch.actions, launch.launch_description_sources = actions, sources
@@ -86,26 +93,30 @@ def defaults(description):
     return {e.args[0]: e.kwargs['default_value'] for e in declared(description)}
 
 
-def resolve(description, values):
+def resolve(description, values, environment=None):
     """Return the Nodes the description starts with these argument values, includes resolved.
 
     An included file must declare every argument handed to it, and a value must be one of
     its choices; an argument a launch file reads but never declares raises KeyError.
     """
     values = dict(defaults(description), **values)
+    environment = dict(environment or {})
     nodes = []
     for entity in description.args[0]:
         found = entity.kwargs['function'](Context(values)) \
             if isinstance(entity, OpaqueFunction) else [entity]
         for action in found:
-            if isinstance(action, IncludeLaunchDescription):
-                nodes += _include(action)
+            if isinstance(action, SetEnvironmentVariable):
+                environment[action.args[0]] = action.args[1]
+            elif isinstance(action, IncludeLaunchDescription):
+                nodes += _include(action, environment)
             elif isinstance(action, Node):
+                action.environment = dict(environment)
                 nodes.append(action)
     return nodes
 
 
-def _include(action):
+def _include(action, environment):
     included = load(action.args[0].args[0])
     given = dict(action.kwargs.get('launch_arguments', []))
     arguments = {e.args[0]: e for e in declared(included)}
@@ -113,4 +124,4 @@ def _include(action):
     for name, value in given.items():
         choices = arguments[name].kwargs.get('choices')
         assert choices is None or value in choices, (name, value, choices)
-    return resolve(included, given)
+    return resolve(included, given, environment)

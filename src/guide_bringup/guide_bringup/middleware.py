@@ -47,3 +47,46 @@ def middleware_env(discovery_range='LOCALHOST', peers='', profile=True):
 def without_profile(environ):
     """Return environ without the Fast DDS profile variables (Fast DDS runs its defaults)."""
     return {k: v for k, v in environ.items() if k not in PROFILE_VARIABLES}
+
+
+ENCLAVE_PREFIX = '/guide/'
+LAUNCH_ARGUMENTS = [
+    ('discovery_range', 'LOCALHOST', "ROS_AUTOMATIC_DISCOVERY_RANGE: 'LOCALHOST' (this laptop's "
+     "processes only) or 'SUBNET' (multicast discovery on the lab network)",
+     list(DISCOVERY_RANGES)),
+    ('static_peers', '', "ROS_STATIC_PEERS: hosts to discover beyond the range, ';'-separated "
+     "(the lab's motion-capture bridge machine)", None),
+    ('keystore', '', "SROS2 keystore (README, robot section): '' runs without DDS security; a "
+     'path enforces it, each node in its enclave /guide/<node> (sim:=none only)', None),
+]
+"""The middleware's launch arguments, declared by each of guide_bringup's launch files."""
+
+
+def enclave(node_name):
+    """Return the SROS2 enclave of a node: /guide/<node name>."""
+    return ENCLAVE_PREFIX + node_name
+
+
+def launch_env(args):
+    """Return the environment a launch file sets from its resolved launch arguments.
+
+    The discovery range and peers, the Fast DDS profile, and DDS security: with a keystore,
+    ROS_SECURITY_ENABLE=true and ROS_SECURITY_STRATEGY=Enforce (a node whose enclave has no
+    valid files does not start); without one ROS_SECURITY_ENABLE=false, so a variable left in
+    the operator's shell cannot half-enable it.
+    """
+    env = middleware_env(args['discovery_range'], args['static_peers'])
+    keystore = args['keystore']
+    if keystore and args.get('sim', 'none') != 'none':
+        raise ValueError('keystore:= secures the robot (sim:=none); the simulated world runs '
+                         "nodes outside the keystore's enclaves")
+    env['ROS_SECURITY_ENABLE'] = 'true' if keystore else 'false'
+    if keystore:
+        env.update({'ROS_SECURITY_KEYSTORE': os.path.abspath(keystore),
+                    'ROS_SECURITY_STRATEGY': 'Enforce'})
+    return env
+
+
+def enclave_arguments(args, node_name):
+    """Return the node's --ros-args for its enclave when the launch runs with a keystore."""
+    return ['--enclave', enclave(node_name)] if args['keystore'] else []

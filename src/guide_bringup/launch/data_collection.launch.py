@@ -11,9 +11,16 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
+from launch.actions import (
+    DeclareLaunchArgument,
+    IncludeLaunchDescription,
+    OpaqueFunction,
+    SetEnvironmentVariable,
+)
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch_ros.actions import Node
+
+from guide_bringup import middleware
 
 ARGUMENTS = [
     ('sim', 'none', "'none': the robot's devices (and the lab's mocap bridge); "
@@ -27,10 +34,11 @@ ARGUMENTS = [
     ('seed', '0', 'session seed (random guidance, the simulated world)', None),
     ('hppn', 'runs/hppn.pt', 'HPPN checkpoint of the virtual human (sim:=hppn)', None),
     ('vae', 'runs/vae.pt', "the HPPN's VAE, decodes its depth (sim:=hppn)", None),
-]
+] + middleware.LAUNCH_ARGUMENTS
 
 
-WORLD_ARGUMENTS = ('sim', 'seed', 'participant_index', 'hppn', 'vae')
+WORLD_ARGUMENTS = ('sim', 'seed', 'participant_index', 'hppn', 'vae', 'discovery_range',
+                   'static_peers', 'keystore')
 """What world.launch.py (the devices or the simulated world) is given of this file's arguments."""
 
 
@@ -47,12 +55,15 @@ def _world(args):
 
 def _nodes(context):
     args = context.launch_configurations
-    return [_world(args)] + [
+    env = [SetEnvironmentVariable(k, v) for k, v in middleware.launch_env(args).items()]
+    return env + [_world(args)] + [
         Node(package='guide_collect', executable='bag_recorder', name='bag_recorder',
-             output='screen', parameters=[_config('guide_collect', 'bag_recorder'),
-                                          {'path': args['bag'], 'storage': args['storage']}]),
+             output='screen', ros_arguments=middleware.enclave_arguments(args, 'bag_recorder'),
+             parameters=[_config('guide_collect', 'bag_recorder'),
+                         {'path': args['bag'], 'storage': args['storage']}]),
         Node(package='guide_collect', executable='random_guidance', name='random_guidance',
-             output='screen', parameters=[
+             output='screen',
+             ros_arguments=middleware.enclave_arguments(args, 'random_guidance'), parameters=[
                  _config('guide_collect', 'random_guidance'),
                  {'seed': int(args['seed']), 'participant_index': int(args['participant_index']),
                   'participant_id': args['participant_id'],

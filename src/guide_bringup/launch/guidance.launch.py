@@ -12,9 +12,16 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
+from launch.actions import (
+    DeclareLaunchArgument,
+    IncludeLaunchDescription,
+    OpaqueFunction,
+    SetEnvironmentVariable,
+)
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch_ros.actions import Node
+
+from guide_bringup import middleware
 
 ARGUMENTS = [
     ('sim', 'none', "'none': the robot's devices; 'participant': simulated devices and a "
@@ -30,10 +37,11 @@ ARGUMENTS = [
     ('seed', '0', 'population and noise seed of the simulated world', None),
     ('virtual_depth', 'image', "sim:=hppn depth: 'image' (decoded depth images, as the "
      "camera) or 'latent' (the predicted latent, exact)", ['image', 'latent']),
-]
+] + middleware.LAUNCH_ARGUMENTS
 
 
-WORLD_ARGUMENTS = ('sim', 'seed', 'participant_index', 'hppn', 'vae', 'virtual_depth')
+WORLD_ARGUMENTS = ('sim', 'seed', 'participant_index', 'hppn', 'vae', 'virtual_depth',
+                   'discovery_range', 'static_peers', 'keystore')
 """What world.launch.py (the devices or the simulated world) is given of this file's arguments."""
 
 
@@ -51,20 +59,24 @@ def _world(args):
 def _nodes(context):
     args = context.launch_configurations
     latent = args['sim'] == 'hppn' and args['virtual_depth'] == 'latent'
-    nodes = [_world(args)] + [
+    env = [SetEnvironmentVariable(k, v) for k, v in middleware.launch_env(args).items()]
+    nodes = env + [_world(args)] + [
         Node(package='guide_hppn', executable='hppn_node', name='hppn_node', output='screen',
+             ros_arguments=middleware.enclave_arguments(args, 'hppn_node'),
              parameters=[_config('guide_hppn', 'hppn_node'),
                          {'hppn_checkpoint': args['hppn'], 'vae_checkpoint': args['vae'],
                           'depth_latent_topic': 'sim/depth_latent' if latent else ''}]),
         Node(package='guide_policy', executable='policy_controller', name='policy_controller',
-             output='screen', parameters=[
+             output='screen',
+             ros_arguments=middleware.enclave_arguments(args, 'policy_controller'), parameters=[
                  _config('guide_policy', 'policy_controller'),
                  {'policy_checkpoint': args['policy'], 'hppn_checkpoint': args['hppn'],
                   'goal_path_id': args['goal']}]),
     ]
     if args['goal']:
         nodes.append(Node(package='guide_policy', executable='send_goal', name='send_goal',
-                          output='screen', arguments=[args['goal']]))
+                          output='screen', arguments=[args['goal']],
+                          ros_arguments=middleware.enclave_arguments(args, 'send_goal')))
     return nodes
 
 

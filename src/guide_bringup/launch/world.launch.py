@@ -12,9 +12,16 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, IncludeLaunchDescription, OpaqueFunction
+from launch.actions import (
+    DeclareLaunchArgument,
+    IncludeLaunchDescription,
+    OpaqueFunction,
+    SetEnvironmentVariable,
+)
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch_ros.actions import Node
+
+from guide_bringup import middleware
 
 ARGUMENTS = [
     ('sim', 'none', "'none': the robot's devices; 'participant': simulated devices and a "
@@ -27,7 +34,7 @@ ARGUMENTS = [
     ('virtual_depth', '', "sim:=hppn depth: 'image' (decoded depth images, as the camera), "
      "'latent' (the predicted latent, exact) or '' (sim_world.launch.py's default)",
      ['', 'image', 'latent']),
-]
+] + middleware.LAUNCH_ARGUMENTS
 SIM_WORLD_ARGUMENTS = ('sim', 'seed', 'participant_index', 'hppn', 'vae', 'virtual_depth')
 """What guide_sim's sim_world.launch.py is given of this file's arguments (unless empty)."""
 
@@ -43,26 +50,30 @@ def _sim_world(args):
         (name, args[name]) for name in SIM_WORLD_ARGUMENTS if args[name]])
 
 
-def _drivers(sim, seed):
+def _drivers(args):
+    sim = args['sim']
     backend = {} if sim == 'none' else {'backend': 'sim'}
-    xtion = dict(backend, seed=int(seed)) if backend else {}
+    xtion = dict(backend, seed=int(args['seed'])) if backend else {}
     return [
         Node(package='guide_drivers', executable='stella_b2_driver', name='stella_b2_driver',
-             output='screen',
+             output='screen', ros_arguments=middleware.enclave_arguments(args, 'stella_b2_driver'),
              parameters=[_config('guide_drivers', 'stella_b2_driver'), backend]),
         Node(package='guide_drivers', executable='omega7_spring', name='omega7_spring',
-             output='screen', parameters=[_config('guide_drivers', 'omega7_spring'), backend]),
+             output='screen', ros_arguments=middleware.enclave_arguments(args, 'omega7_spring'),
+             parameters=[_config('guide_drivers', 'omega7_spring'), backend]),
         Node(package='guide_drivers', executable='xtion_depth', name='xtion_depth',
-             output='screen', parameters=[_config('guide_drivers', 'xtion_depth'), xtion]),
+             output='screen', ros_arguments=middleware.enclave_arguments(args, 'xtion_depth'),
+             parameters=[_config('guide_drivers', 'xtion_depth'), xtion]),
     ]
 
 
 def _nodes(context):
     args = context.launch_configurations
     sim = args['sim']
+    env = [SetEnvironmentVariable(k, v) for k, v in middleware.launch_env(args).items()]
     if sim == 'hppn':
-        return [_sim_world(args)]
-    return _drivers(sim, args['seed']) + ([_sim_world(args)] if sim == 'participant' else [])
+        return env + [_sim_world(args)]
+    return env + _drivers(args) + ([_sim_world(args)] if sim == 'participant' else [])
 
 
 def generate_launch_description():
