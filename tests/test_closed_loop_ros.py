@@ -187,7 +187,10 @@ def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher
     # the simulated Xtion in its 320 x 240 mode (the VAE sees the same 60 x 80 grid). A
     # 640 x 480 16UC1 image is 614 KB, more than Fast DDS's default 512 KB shared-memory
     # segment; sent best effort, about a third of them were lost at a load of 10 on 2 cores
-    # (none at 320 x 240), and the HPPN stepped on stale depth.
+    # (none at 320 x 240), and the HPPN stepped on stale depth. The Launcher now runs every
+    # process with guide_bringup's Fast DDS profile (16 MB segment), which carries 640 x 480
+    # under load (tests/test_depth_dds.py); this test was not rerun at 640 x 480 and keeps
+    # 320 x 240 for the CPU it saves.
     depth_px = {'width_px': 320, 'height_px': 240}
     for pkg, name, params in [
             ('guide_drivers', 'stella_b2_driver', {'backend': 'sim'}),

@@ -3,7 +3,7 @@
 <package format="3">
   <name>guide_bringup</name>
   <version>0.1.0</version>
-  <description>Launch files of the guide: data collection (drivers, mocap topics, random guidance, recording) and guidance (drivers, hppn_node, policy_controller), each with sim:=none|participant|hppn: sim:=participant runs the drivers on their simulated devices, and both simulated worlds include guide_sim's sim_world.launch.py.</description>
+  <description>Launch files of the guide: data collection (drivers, mocap topics, random guidance, recording) and guidance (drivers, hppn_node, policy_controller), each with sim:=none|participant|hppn: sim:=participant runs the drivers on their simulated devices, and both simulated worlds include guide_sim's sim_world.launch.py. Every node runs in guide_bringup.middleware's environment (LOCALHOST discovery, the Fast DDS profile in config/, SROS2 with keystore:=); depth_probe checks the depth stream, make_keystore writes the SROS2 keystore.</description>
   <maintainer email="guide-dev@guide-robotics.org">guide developers</maintainer>
   <license>Apache-2.0</license>
 
