@@ -32,6 +32,7 @@ NODE_SOURCES = {
     'hppn_node': 'guide_hppn/guide_hppn/hppn_node.py',
     'policy_controller': 'guide_policy/guide_policy/policy_controller_node.py',
     'send_goal': 'guide_policy/guide_policy/send_goal.py',
+    'guidance_view': 'guide_policy/guide_policy/guidance_view_node.py',
 }
 """Each of the guide's nodes and its source; mocap_bridge is the lab's, not ours."""
 ENCLAVE_FILES = ('cert.pem', 'key.pem', 'governance.p7s', 'permissions.p7s',

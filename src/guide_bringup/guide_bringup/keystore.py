@@ -30,10 +30,11 @@ PUBLISHES = {
                       '/diagnostics'),
     'xtion_depth': ('camera/depth/image_raw', 'camera/depth/camera_info',
                     'camera/depth/image_raw/compressedDepth', '/diagnostics'),
-    'random_guidance': ('wheel_cmd', 'episode'),
+    'random_guidance': ('wheel_cmd', 'episode', '/diagnostics'),
     'bag_recorder': ('/diagnostics',),
     'hppn_node': ('hppn/state', 'hppn/response', 'hppn/predicted_path', '/diagnostics'),
-    'policy_controller': ('wheel_cmd', 'episode', '/diagnostics'),
+    'policy_controller': ('wheel_cmd', 'episode', '/diagnostics', 'guidance/goal'),
+    'guidance_view': ('view/robot', 'view/person', 'view/markers'),
     'send_goal': ('goal_path',),
     'mocap_bridge': ('mocap/robot', 'mocap/human'),
 }

@@ -5,7 +5,9 @@ hppn:=runs/hppn.pt vae:=runs/vae.pt goal:=curve1` on the robot laptop; add
 `sim:=participant` (simulated devices and a simulated person) or `sim:=hppn`
 (the HPPN virtual human plays the robot and the person) to run without the
 robot. With goal:= empty the controller waits for a goal on goal_path
-(`ros2 run guide_policy send_goal curve1`).
+(`ros2 run guide_policy send_goal curve1`). view:=true adds guidance_view, what
+the RViz configuration and the Foxglove layout of guide_bringup show
+(`rviz2 -d $(ros2 pkg prefix guide_bringup)/share/guide_bringup/rviz/guidance.rviz`).
 """
 
 import os
@@ -37,6 +39,8 @@ ARGUMENTS = [
     ('seed', '0', 'population and noise seed of the simulated world', None),
     ('virtual_depth', 'image', "sim:=hppn depth: 'image' (decoded depth images, as the "
      "camera) or 'latent' (the predicted latent, exact)", ['image', 'latent']),
+    ('view', 'false', "'true': also guidance_view (poses and markers for RViz and Foxglove)",
+     ['true', 'false']),
 ] + middleware.LAUNCH_ARGUMENTS
 
 
@@ -73,6 +77,11 @@ def _nodes(context):
                  {'policy_checkpoint': args['policy'], 'hppn_checkpoint': args['hppn'],
                   'goal_path_id': args['goal']}]),
     ]
+    if args['view'] == 'true':
+        nodes.append(Node(package='guide_policy', executable='guidance_view',
+                          name='guidance_view', output='screen',
+                          ros_arguments=middleware.enclave_arguments(args, 'guidance_view'),
+                          parameters=[_config('guide_policy', 'guidance_view')]))
     if args['goal']:
         nodes.append(Node(package='guide_policy', executable='send_goal', name='send_goal',
                           output='screen', arguments=[args['goal']],
