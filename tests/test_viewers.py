@@ -46,7 +46,7 @@ def rviz_topics(config):
 def foxglove_topics(layout):
     """Topics of the 3D panel, plots (the message path's topic), image, raw and diagnostics."""
     found = []
-    for key, panel in layout['configById'].items():
+    for panel in layout['configById'].values():
         found += list(panel.get('topics', {}))
         found += [p['value'].split('.')[0] for p in panel.get('paths', [])]
         found += [panel[k] for k in ('topicPath', 'topicToRender') if k in panel]
