@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 ENV := source scripts/env.sh
 
-.PHONY: setup demo test lint unit bench mutation reproduce clean
+.PHONY: setup demo test lint unit bench mutation reproduce soak clean
 
 setup:
 	@bash scripts/setup.sh
@@ -25,6 +25,10 @@ lint: setup
 
 bench: setup
 	@$(ENV) && for b in bench/bench_*.py; do python $$b || exit 1; done
+
+# The live session with injected faults, 20 minutes; writes docs/results/soak.md (SOAK_ARGS: more).
+soak: setup
+	@$(ENV) && python scripts/soak.py --minutes 20 $(SOAK_ARGS)
 
 # Mutation testing of the safety-critical and numerical cores (not part of `make test`):
 # mutmut, pinned in requirements-mutation.txt, goes into .venv; mutation.toml lists the modules,
