@@ -22,7 +22,7 @@ from helpers.procs import REPO, executable
 
 NODES = {'stella_b2_driver', 'omega7_spring', 'xtion_depth', 'sim_b2_controller', 'hppn_node',
          'policy_controller', 'participant', 'random_guidance', 'bag_recorder',
-         'virtual_human'}
+         'virtual_human', 'guidance_view'}
 """Entry points that are ROS nodes (parameters via --ros-args, not argparse options)."""
 
 

@@ -161,15 +161,20 @@ def _listen(args):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+    parser = argparse.ArgumentParser(
+        prog='depth_probe', description=__doc__.split('\n\n')[0], formatter_class=fmt,
+        epilog='example: ros2 run guide_bringup depth_probe listen --window-s 30')
     sub = parser.add_subparsers(dest='mode', required=True)
-    listen = sub.add_parser('listen', help='count frames against the camera; one JSON line')
-    listen.add_argument('--window-s', type=float, default=30.0)
+    listen = sub.add_parser('listen', help='count frames against the camera; one JSON line',
+                            formatter_class=fmt)
+    listen.add_argument('--window-s', type=float, default=30.0,
+                        help='how long to count, s')
     listen.add_argument('--camera', default='xtion_depth', help='node name of the camera')
-    send = sub.add_parser('send', help='publish a camera stand-in')
-    send.add_argument('--rate-hz', type=float, default=4.0)
-    send.add_argument('--width', type=int, default=640)
-    send.add_argument('--height', type=int, default=480)
+    send = sub.add_parser('send', help='publish a camera stand-in', formatter_class=fmt)
+    send.add_argument('--rate-hz', type=float, default=4.0, help='frames per second')
+    send.add_argument('--width', type=int, default=640, help='image width, px')
+    send.add_argument('--height', type=int, default=480, help='image height, px')
     send.add_argument('--png-bytes', type=int, default=115_000,
                       help='size of the compressed copy (a rendered frame: about 113 KB)')
     args, ros_args = parser.parse_known_args(sys.argv[1:] if argv is None else argv)

@@ -174,10 +174,13 @@ def make_keystore(root, nodes=None):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(
+        prog='make_keystore', description=__doc__.split('\n\n')[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog='example: ros2 run guide_bringup make_keystore ~/guide_keystore')
     parser.add_argument('keystore', help='keystore folder (created, or completed)')
     parser.add_argument('--node', action='append', choices=sorted(PUBLISHES),
-                        help="only these nodes' enclaves (default: all)")
+                        help="only these nodes' enclaves (default: all of them)")
     args = parser.parse_args(argv)
     for node, folder in make_keystore(args.keystore, args.node).items():
         print(f'{enclave(node)}: {folder}')
