@@ -6,6 +6,13 @@ the CDR bytes as received, with the receive time as log time; the same topics
 SIGINT, SIGTERM or an error, so nothing recorded is lost: a stop signal never
 cuts a write in half (ros_util.deferred_stop), and signals during the shutdown
 are ignored (ros_util.spin_node), so the close always runs to its end.
+
+A SIGKILL (or OOM, or power loss) cannot be caught: the bag is written
+crash-safe instead (bag_writer.RECORDER_FLUSH). Every /episode event is on disk
+before the next message is taken, and nothing waits in memory for more than
+FLUSH_TICK_S after RECORDER_FLUSH.period_s (1.5 s), so a kill loses at most the
+episode in progress, and of it at most its last 1.5 s; guide_common.dataset reads
+the episodes before it back whole.
 """
 
 import sys
@@ -14,7 +21,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 
 from guide_common import bag_layout, params, ros_util
-from guide_common.bag_writer import SessionWriter
+from guide_common.bag_writer import RECORDER_FLUSH, SessionWriter
 
 PARAMETERS = (
     params.Param('path', 'bags/session', 'bag folder to create (must not exist)',
@@ -22,6 +29,8 @@ PARAMETERS = (
     params.Param('storage', 'mcap', "'mcap' or 'sqlite3'", params.OneOf('mcap', 'sqlite3')),
 )
 """Every parameter with its default and the values allowed (guide_common.params)."""
+FLUSH_TICK_S = 0.5
+"""How often a quiet bag is checked for data older than RECORDER_FLUSH.period_s, s."""
 
 
 class BagRecorderNode(Node):
@@ -31,7 +40,7 @@ class BagRecorderNode(Node):
         path, storage = p.path, p.storage
         self._closed = False
         self.counts = dict.fromkeys(bag_layout.TOPICS, 0)
-        self.writer = SessionWriter(path, storage).open()
+        self.writer = SessionWriter(path, storage, flush=RECORDER_FLUSH).open()
         try:
             for topic, msgtype in bag_layout.TOPICS.items():
                 qos = ros_util.SENSOR_QOS if topic == bag_layout.DEPTH else \
@@ -41,14 +50,23 @@ class BagRecorderNode(Node):
             self.path = path
             self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
             self.create_timer(1.0, self._publish_diagnostics)
+            self.create_timer(FLUSH_TICK_S, self._flush_if_due)
         except BaseException:
             self.writer.close()  # spin_node has no node to shut down: close the bag here
             raise
         self.get_logger().info(f'recording {len(bag_layout.TOPICS)} topics to {path} '
                                f'({storage})')
 
+    def _flush_if_due(self):
+        """Flush a quiet bag too: writes check the period only when a message comes."""
+        if self._closed:
+            return
+        with ros_util.deferred_stop():
+            self.writer.flush_if_due(self.get_clock().now().nanoseconds)
+
     def _publish_diagnostics(self):
         values = {'path': self.path, 'messages': self.writer.messages,
+                  'flushed_messages': self.writer.flushed_messages,
                   'bytes': self.writer.bytes, **self.counts}
         self.diag_pub.publish(ros_util.diagnostic(self, 'bag', ros_util.OK, 'recording',
                                                   values))

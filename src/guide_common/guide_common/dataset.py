@@ -25,8 +25,17 @@ Report with a reason naming the bag, topic and time, when it has:
   (or differing inside the episode);
 - no STOP: a START follows it, the bag ends, or it runs longer than
   ReadLimits.max_episode_s (its buffers are released as soon as it does).
+
+A bag whose recorder was killed (an MCAP without its footer and summary, maybe
+without metadata.yaml) is not an error: guide_common.bag_recovery streams it up
+to the first record the file does not hold whole. Its episodes with a STOP are
+read as from any bag, the one in progress is skipped as 'truncated: the
+recorder stopped mid-episode', and the Report lists the bag as recovered,
+saying where and why it ended. Messages then come in file order, not merged by
+log time (the same for a recorder's bag).
 """
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 import json
 import math
@@ -39,6 +48,7 @@ from rosbags.rosbag2 import Reader
 
 from guide_common import bag_layout as layout
 from guide_common import paper
+from guide_common.bag_recovery import Recovery, recoverable_mcap
 from guide_common.command import CommandRefused, judge_command
 from guide_common.depth_codec import COMPRESSED_DEPTH_FORMAT, DepthCodecError, decode_png
 from guide_common.geometry import Pose2D, yaw_of_quaternion
@@ -119,13 +129,19 @@ class Report:
     steps: int = 0
     skipped: list = field(default_factory=list)
     """(bag, episode_id, reason) of every episode left out."""
+    recovered: list = field(default_factory=list)
+    """(bag, what was read) of every bag read by the recovery read (bag_recovery)."""
 
     def skip(self, bag, episode_id, reason):
         self.skipped.append((str(bag), episode_id, reason))
 
+    def recover(self, bag, what):
+        self.recovered.append((str(bag), what))
+
     def summary(self):
         lines = [f'{self.episodes} episodes ({self.steps} steps) read, '
                  f'{len(self.skipped)} skipped']
+        lines += [f'  recovered {bag}: {what}' for bag, what in self.recovered]
         lines += [f'  skipped {bag} episode {ep}: {why}' for bag, ep, why in self.skipped]
         return '\n'.join(lines)
 
@@ -318,20 +334,42 @@ def read_bag(path, depth_transform=None, report: Report | None = None,
     wanted = set(layout.TOPICS)
     if depth_transform is False:
         wanted.discard(layout.DEPTH)
+    scan = _BagScan(path, report, limits, depth_transform, participants)
     try:
         reader = Reader(path)
         reader.open()
     except Exception as err:
-        raise DatasetError(f'{path}: cannot open the bag ({type(err).__name__}: {err})') from err
+        recovery = _recovery(path, err)
+        yield from scan.episodes(recovery.records(wanted), ended=lambda: _cut_reason(recovery))
+        report.recover(path, _recovered_text(recovery))
+        return
     try:
         missing = [t for t in (layout.EPISODE, layout.WHEEL_CMD) if t not in reader.topics]
         if missing:
             raise DatasetError(f'{path}: not a guide session bag: no {", ".join(missing)}')
         conns = [c for c in reader.connections if c.topic in wanted]
-        scan = _BagScan(path, report, limits, depth_transform, participants)
         yield from scan.episodes(reader.messages(connections=conns))
     finally:
         reader.close()
+
+
+def _recovery(path, err) -> Recovery:
+    """Return the recovery read of a bag rosbags cannot open; DatasetError if it is none."""
+    mcap = recoverable_mcap(path)
+    if mcap is None:
+        raise DatasetError(f'{path}: cannot open the bag ({type(err).__name__}: {err})') from err
+    return Recovery(mcap)
+
+
+def _cut_reason(recovery: Recovery):
+    if recovery.complete:
+        return 'the episode never stopped (recording cut short?)'
+    return f'truncated: the recorder stopped mid-episode ({recovery.end})'
+
+
+def _recovered_text(recovery: Recovery):
+    last = f' up to {_stamp_text(recovery.last_ns)}' if recovery.last_ns is not None else ''
+    return f'{recovery.messages} messages{last}; {recovery.end}'
 
 
 class _BagScan:
@@ -346,8 +384,12 @@ class _BagScan:
         self.passed_over = None  # START time of another participant's episode, passed over
         self.latest = {}
 
-    def episodes(self, messages):
-        """Yield the good episodes of (connection, time, raw) messages; report the rest."""
+    def episodes(self, messages, ended=lambda: 'the episode never stopped (recording cut '
+                 'short?)'):
+        """Yield the good episodes of (connection, time, raw) messages; report the rest.
+
+        ended: why the messages ended, for the episode they end inside.
+        """
         path, t_ns = self.path, None
         try:
             for conn, t_ns, raw in messages:
@@ -362,8 +404,7 @@ class _BagScan:
                                f'({type(err).__name__}: {err})') from err
         if self.buf is not None:
             self.report.skip(path, self.buf.episode_id, f'{path}: {layout.EPISODE} after '
-                             f'START at {_stamp_text(self.buf.start_ns)}: the episode never '
-                             'stopped (recording cut short?)')
+                             f'START at {_stamp_text(self.buf.start_ns)}: {ended()}')
 
     def _message(self, conn, t_ns, raw):
         """Take one message; return the episode it completes, if any."""
@@ -427,12 +468,19 @@ class _BagScan:
         return episode
 
 
+def _is_bag(folder):
+    """Tell a bag: metadata.yaml, or one .mcap without it (a killed recorder's bag)."""
+    return (folder / 'metadata.yaml').exists() or len(list(folder.glob('*.mcap'))) == 1
+
+
 def find_bags(root):
-    """Every rosbag2 bag (a folder holding metadata.yaml) at or below root, sorted."""
+    """Every rosbag2 bag (_is_bag) at or below root, sorted."""
     root = pathlib.Path(root)
-    if (root / 'metadata.yaml').exists():
+    if _is_bag(root):
         return [root]
-    return sorted(p.parent for p in root.rglob('metadata.yaml'))
+    folders = {p.parent for p in root.rglob('metadata.yaml')} | \
+        {p.parent for p in root.rglob('*.mcap')}
+    return sorted(f for f in folders if _is_bag(f))
 
 
 def collected_participant(bag, _listed=None):
@@ -463,14 +511,32 @@ def bag_participants(bag, _listed=None) -> set:
     named = collected_participant(bag, _listed)
     if named is not None:
         return {named}
+    store = layout.typestore()
     try:
-        with Reader(pathlib.Path(bag)) as reader:
-            conns = [c for c in reader.connections if c.topic == layout.EPISODE]
-            store = layout.typestore()
+        with _episode_events(pathlib.Path(bag)) as events:
             return {store.deserialize_cdr(raw, conn.msgtype).participant_id
-                    for conn, _, raw in reader.messages(connections=conns)}
+                    for conn, _, raw in events}
     except Exception as err:
         raise DatasetError(f'{bag}: cannot read the bag ({type(err).__name__}: {err})') from err
+
+
+@contextmanager
+def _episode_events(bag):
+    """Yield the /episode messages of bag: by rosbags' Reader, or the recovery read."""
+    try:
+        reader = Reader(bag)
+        reader.open()
+    except Exception:
+        mcap = recoverable_mcap(bag)
+        if mcap is None:
+            raise
+        yield Recovery(mcap).records({layout.EPISODE})
+        return
+    try:
+        yield reader.messages(connections=[c for c in reader.connections
+                                           if c.topic == layout.EPISODE])
+    finally:
+        reader.close()
 
 
 def dataset_participants(roots) -> dict:

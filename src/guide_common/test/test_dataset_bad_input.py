@@ -366,15 +366,19 @@ def test_a_bag_without_episodes_is_not_a_session(tmp_path):
         list(read_bag(bag.write(tmp_path / 'b', topics)))
 
 
-def test_a_truncated_bag_cannot_be_opened(tmp_path):
+def test_a_truncated_bag_is_read_up_to_its_cut_and_reported(tmp_path):
+    """Without a flush policy the whole episode is one chunk: nothing of it is whole."""
     bag = Bag()
     bag.episode(T0, steps=8)
     path = bag.write(tmp_path / 'b')
     (mcap,) = path.glob('*.mcap')
     data = mcap.read_bytes()
     mcap.write_bytes(data[:len(data) // 2])
-    with pytest.raises(Exception, match=f'^{path}: cannot open the bag '):
-        list(read_bag(path))
+    episodes, report = read_episodes(path)
+    assert episodes == [] and report.skipped == []
+    ((bag_name, what),) = report.recovered
+    assert bag_name == str(path) and what.startswith('0 messages; the MCAP ends without its '
+                                                      'summary, inside a record'), what
 
 
 # --- depth ---------------------------------------------------------------------------

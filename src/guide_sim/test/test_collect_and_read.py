@@ -140,15 +140,21 @@ def test_collect_writes_a_dataset_with_its_participants(tmp_path):
     assert 'episodes/s' in summary.line()
 
 
-def test_truncated_bag_raises_an_error_naming_it(session, tmp_path):
+def test_a_truncated_bag_is_read_up_to_its_cut_and_reported(session, tmp_path):
     path, _ = session
     broken = tmp_path / 'truncated'
     shutil.copytree(path, broken)
     (mcap,) = broken.glob('*.mcap')
     data = mcap.read_bytes()
     mcap.write_bytes(data[:len(data) // 2])
-    with pytest.raises(DatasetError, match='truncated'):
-        list(read_dataset(broken))
+    report = Report()
+    whole = {e.episode_id: e for e in read_dataset(path, show_progress=False)}
+    for e in read_dataset(broken, report=report, show_progress=False):
+        assert np.array_equal(e.action, whole[e.episode_id].action)
+    ((bag, what),) = report.recovered
+    assert bag == str(broken) and 'the MCAP ends without its summary' in what, what
+    assert all('truncated: the recorder stopped mid-episode' in why
+               for _, _, why in report.skipped), report.summary()
 
 
 def test_corrupted_bag_raises_an_error_naming_it(session, tmp_path):
