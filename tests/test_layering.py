@@ -40,7 +40,7 @@ ROSDEP = {'numpy': 'python3-numpy', 'cv2': 'python3-opencv', 'torch': 'python3-t
           'diagnostic_msgs': 'diagnostic_msgs', 'geometry_msgs': 'geometry_msgs',
           'nav_msgs': 'nav_msgs', 'sensor_msgs': 'sensor_msgs', 'std_msgs': 'std_msgs',
           'rcl_interfaces': 'rcl_interfaces', 'ament_index_python': 'ament_index_python'}
-NO_ROSDEP_KEY = {'rosbags', 'cma', 'numba'}
+NO_ROSDEP_KEY = {'rosbags', 'cma', 'numba', 'mcap'}
 """PyPI packages installed from PyPI, not by rosdep: package.xml names them in a comment."""
 
 

@@ -17,7 +17,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- rosbags (bag writer and reader) has no rosdep key: it is installed from PyPI,
        pinned in requirements.txt (the README's robot install says how). So is numba
-       (compiled: the simulator's compiled loops), at the pin the tests ran with. -->
+       (compiled: the simulator's compiled loops), at the pin the tests ran with, and
+       mcap (the recovery read of a killed recorder's MCAP, guide_common.bag_recovery). -->
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -19,7 +19,7 @@ import struct
 from mcap.exceptions import McapError, RecordLengthLimitExceeded
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import StreamReader
-from ruamel.yaml import YAML
+import yaml
 
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 
@@ -58,7 +58,7 @@ def storage_file(bag) -> pathlib.Path | None:
         found = sorted(bag.glob('*.mcap')) if bag.is_dir() else []
         return found[0] if len(found) == 1 else None
     try:
-        names = YAML(typ='safe').load(meta.read_text())['rosbag2_bagfile_information'][
+        names = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information'][
             'relative_file_paths']
     except Exception:  # not a metadata.yaml rosbag2 writes
         return None

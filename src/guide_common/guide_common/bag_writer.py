@@ -26,13 +26,12 @@ flushed before the next message is taken. guide_common.dataset reads such a bag 
 """
 
 from dataclasses import dataclass
-from io import StringIO
 import math
 import os
 import pathlib
 
 from rosbags.rosbag2 import StoragePlugin, Writer
-from ruamel.yaml import YAML
+import yaml
 
 from guide_common import bag_layout
 
@@ -96,11 +95,7 @@ def _metadata_yaml(writer: Writer, storage_file: pathlib.Path) -> str:
         'custom_data': None,
         'ros_distro': 'rosbags',
     }
-    yaml = YAML(typ='safe')
-    yaml.default_flow_style = False
-    text = StringIO()
-    yaml.dump({'rosbag2_bagfile_information': info}, text)
-    return text.getvalue()
+    return yaml.safe_dump({'rosbag2_bagfile_information': info}, default_flow_style=False)
 
 
 def _write_atomically(path: pathlib.Path, text: str):
