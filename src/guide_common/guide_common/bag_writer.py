@@ -4,9 +4,10 @@ Crash safety (a recorder killed by SIGKILL, OOM or power loss). rosbags' MCAP
 writer keeps the open chunk in memory and writes it out only when it passes
 1 MiB (a fixed size, no knob) or at close; the summary, the footer and
 metadata.yaml are written only at close, and nothing is flushed or fsynced. A
-killed writer so leaves an MCAP without its footer, with up to a chunk (about
-1 MiB: minutes of the slower streams) of data never written, in a folder with no
-metadata.yaml, which rosbags' Reader refuses. With a FlushPolicy the writer:
+killed writer so leaves an MCAP without its footer, with up to a chunk (1 MiB)
+of data never written, in a folder with no metadata.yaml, which rosbags' Reader
+refuses (its sqlite3 writer commits only at close: a kill loses everything).
+With a FlushPolicy the writer:
 
 - writes the MCAP header and metadata.yaml at open, so the folder is a bag from
   the first second, and metadata.yaml again at every flush, with the counts then
@@ -21,8 +22,8 @@ What a kill loses is the data after the last flush: at most the episode in
 progress, and of it at most its last period_s + the gap to the next write or
 flush_if_due call (the bag recorder calls it every 0.5 s: at most 1.5 s). Every
 episode whose STOP was written is whole on disk, because the STOP itself is
-flushed before the next message is taken. guide_common.dataset reads such a bag back
-(bag_recovery streams the MCAP without its summary).
+flushed before the next message is taken. guide_common.dataset reads such a bag
+back (bag_recovery streams the MCAP without its summary).
 """
 
 from dataclasses import dataclass

@@ -64,6 +64,9 @@ DEPTH_SHAPES = ((paper.DEPTH_HEIGHT_PX, paper.DEPTH_WIDTH_PX),
 """Accepted (height, width) of recorded depth: the camera's 640 x 480, and the 80 x 60 that the
 offline collector renders with depth_step=8 (bags/sample, the tests' datasets)."""
 
+NEVER_STOPPED = 'the episode never stopped (recording cut short?)'
+"""Why an episode whose bag ends inside it is skipped (a bag read whole)."""
+
 _DEPTH_HEADER = struct.Struct('<iff')
 _DEPTH_HEADER_PNG = 1
 _PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
@@ -363,7 +366,7 @@ def _recovery(path, err) -> Recovery:
 
 def _cut_reason(recovery: Recovery):
     if recovery.complete:
-        return 'the episode never stopped (recording cut short?)'
+        return NEVER_STOPPED
     return f'truncated: the recorder stopped mid-episode ({recovery.end})'
 
 
@@ -384,8 +387,7 @@ class _BagScan:
         self.passed_over = None  # START time of another participant's episode, passed over
         self.latest = {}
 
-    def episodes(self, messages, ended=lambda: 'the episode never stopped (recording cut '
-                 'short?)'):
+    def episodes(self, messages, ended=lambda: NEVER_STOPPED):
         """Yield the good episodes of (connection, time, raw) messages; report the rest.
 
         ended: why the messages ended, for the episode they end inside.

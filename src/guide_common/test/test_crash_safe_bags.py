@@ -21,7 +21,7 @@ from rosbags.rosbag2 import Reader
 from guide_common import bag_layout as layout
 from guide_common.bag_recovery import Recovery, recoverable_mcap
 from guide_common.bag_writer import RECORDER_FLUSH, FlushPolicy, SessionWriter, flush_due
-from guide_common.dataset import Report, read_bag
+from guide_common.dataset import Report, bag_participants, dataset_participants, read_bag
 from guide_common.depth_codec import encode_png
 from guide_common.geometry import Pose2D
 from guide_common.messages import MessageFactory
@@ -172,6 +172,8 @@ def test_a_killed_writer_leaves_the_episodes_before_the_kill_whole(tmp_path):
             pass
     assert second[:len(expected)] == expected, 'the mcap library reads the same records'
     assert len(second) < len(expected) + len(in_progress)
+    assert bag_participants(bag) == {'P00'}
+    assert dataset_participants(tmp_path) == {'P00': [bag]}
 
 
 def test_a_killed_sqlite3_writer_keeps_what_it_committed(tmp_path):
