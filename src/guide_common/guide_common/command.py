@@ -140,6 +140,16 @@ def judge_command(left_radps, right_radps, stop_degree, limits: CommandLimits = 
     return Verdict(left, right, clamped=(left, right) != (left_radps, right_radps))
 
 
+def stamp_age_s(now_ns: int, sec: int, nanosec: int) -> float:
+    """How long ago a header stamp (sec, nanosec) was, s, by a receiver's clock at now_ns.
+
+    Plain integer arithmetic on the message's fields: any int32 sec (a negative one
+    too, which rclpy's Time refuses with a ValueError) and any uint32 nanosec give an
+    age, so a sender's broken clock is a stale command, never an exception.
+    """
+    return (int(now_ns) - (int(sec) * 1_000_000_000 + int(nanosec))) * 1e-9
+
+
 def executed_action(left_radps, right_radps, stop_degree,
                     limits: CommandLimits = LIMITS) -> np.ndarray:
     """(left, right) the base executes for a command, rad/s: zeros for a refusal or a stop.

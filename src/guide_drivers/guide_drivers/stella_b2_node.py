@@ -21,7 +21,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.time import Time
 from std_msgs.msg import Bool
 
 from guide_common import command, paper, params, ros_util
@@ -168,9 +167,9 @@ class StellaB2Node(Node):
             self._publish_diagnostics(level, text, cause)
 
     def _on_command(self, msg: WheelCommand):
-        now = self.get_clock().now()
-        stamp = Time.from_msg(msg.header.stamp, clock_type=now.clock_type)
-        age_s = (now - stamp).nanoseconds * 1e-9
+        stamp = msg.header.stamp
+        age_s = command.stamp_age_s(self.get_clock().now().nanoseconds, stamp.sec,
+                                    stamp.nanosec)
         self.driver.command(msg.left_wheel_radps, msg.right_wheel_radps, msg.stop_degree,
                             time.monotonic(), age_s)
 
