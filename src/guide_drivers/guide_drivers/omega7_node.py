@@ -112,7 +112,9 @@ class Omega7Node(Node):
 
     def _on_hand(self, msg: WrenchStamped):
         f = msg.wrench.force
-        self.device.set_hand([f.x, f.y, f.z], self._hand_gripped)
+        refusal = self.device.set_hand([f.x, f.y, f.z], self._hand_gripped)
+        if refusal:
+            self.get_logger().warning(refusal, throttle_duration_sec=1.0)
 
     def _on_grip(self, msg: Bool):
         self._hand_gripped = bool(msg.data)

@@ -25,6 +25,9 @@ from guide_common.compiled import compiled
 
 MAX_FORCE_N = 12.0
 """Largest force the Omega.7 renders, N (the device's continuous rating)."""
+MAX_HAND_FORCE_N = 1000.0
+"""Largest push a simulated hand may give, N: far beyond a person's; a larger or
+non-finite one can only be a fault upstream, and would overflow the handle's dynamics."""
 
 
 class HapticDeviceError(RuntimeError):
@@ -238,12 +241,23 @@ class SimulatedOmega7(HapticDevice):
             self._p, self._v = self.dynamics.advance(
                 self._p, self._v, self._device_force + self.hand_force_n, dt)
 
-    def set_hand(self, force_n, gripped: bool = True):
-        """Set what the simulated hand does: its force on the handle (N), whether it holds it."""
+    def set_hand(self, force_n, gripped: bool = True) -> str:
+        """Set what the simulated hand does: its force on the handle (N), whether it holds it.
+
+        Returns '' or why the force was refused: a non-finite force, or one beyond
+        MAX_HAND_FORCE_N, is taken as no push (one NaN once left the handle's position
+        NaN for good, and every later handle/force with it).
+        """
+        force = np.asarray(force_n, dtype=float).reshape(3)
+        refusal = ''
+        if not np.all(np.isfinite(force)) or float(np.linalg.norm(force)) > MAX_HAND_FORCE_N:
+            refusal = (f'refused hand force {force.tolist()} N (non-finite or beyond '
+                       f'{MAX_HAND_FORCE_N:g} N): taken as no push')
+            force = np.zeros(3)
         with self._lock:
-            self.hand_force_n = np.asarray(force_n, dtype=float).reshape(3) if gripped \
-                else np.zeros(3)
+            self.hand_force_n = force if gripped else np.zeros(3)
             self.gripped = gripped
+        return refusal
 
     def position_m(self):
         with self._lock:
