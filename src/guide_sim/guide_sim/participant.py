@@ -24,7 +24,7 @@ import numpy as np
 
 from guide_collect.random_guidance import participant_id
 from guide_common import streams
-from guide_common.geometry import Pose2D, points_in_frame, wrap_angle
+from guide_common.geometry import Pose2D, points_in_frame, wrap_angle, yaw_of_quaternion
 from guide_drivers.xtion.depth_render import Body, Scene, figure_scene
 
 HANDLE_MOUNT_X_M = -0.25
@@ -125,6 +125,25 @@ def episode_rng(seed: int, participant_index: int, episode_id: int) -> np.random
 def depth_body(traits: Traits) -> Body:
     """Return the figure the depth camera sees of this person (shoulders from the traits), m."""
     return Body(half_width_m=traits.torso_half_width_m)
+
+
+class BadOdometry(ValueError):
+    """An odom message the person cannot follow; the message says why."""
+
+
+def robot_pose(x_m, y_m, orientation) -> Pose2D:
+    """Return the robot's pose in one odom message (orientation: x, y, z, w), or raise.
+
+    A non-finite pose is refused: the person's pose is built on the robot's at every
+    reset and step, so one NaN would make the person, and every force and pose they
+    publish after it, NaN for good.
+    """
+    pose = Pose2D(float(x_m), float(y_m), yaw_of_quaternion(orientation))
+    if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.theta_rad)):
+        q = orientation
+        raise BadOdometry(f'non-finite odom pose (x {x_m}, y {y_m}, orientation '
+                          f'{q.x}, {q.y}, {q.z}, {q.w})')
+    return pose
 
 
 def series_stiffness(arm_npm: float, handle_npm: float) -> float:

@@ -18,9 +18,15 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from guide_common import bag_layout, paper, params, ros_util
-from guide_common.geometry import Pose2D, yaw_of_quaternion
+from guide_common.geometry import Pose2D
 from guide_msgs.msg import EpisodeEvent
-from guide_sim.participant import Participant, episode_rng, participant_traits
+from guide_sim.participant import (
+    BadOdometry,
+    Participant,
+    episode_rng,
+    participant_traits,
+    robot_pose,
+)
 
 
 def _pose_msg(stamp, frame_id, pose: Pose2D) -> PoseStamped:
@@ -74,9 +80,15 @@ class ParticipantNode(Node):
                                f'reaction {self.traits.reaction_delay_s:.2f} s')
 
     def _on_odom(self, msg: Odometry):
+        pose = msg.pose.pose
+        try:
+            robot = robot_pose(pose.position.x, pose.position.y, pose.orientation)
+        except BadOdometry as err:
+            self.get_logger().warning(f'{err}: ignored, the person follows the last good '
+                                      'pose', throttle_duration_sec=1.0)
+            return
         first = self.robot is None
-        self.robot = Pose2D(msg.pose.pose.position.x, msg.pose.pose.position.y,
-                            yaw_of_quaternion(msg.pose.pose.orientation))
+        self.robot = robot
         if first:
             self.person.reset(self.robot)
 
