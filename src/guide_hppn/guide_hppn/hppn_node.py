@@ -41,9 +41,8 @@ from sensor_msgs.msg import Image
 import torch
 
 from guide_common import paper, params, ros_util
-from guide_common.command import CommandRefused, judge_command
 from guide_hppn.checks import check_pair
-from guide_hppn.live import BadInput, LiveHppn, depth_image
+from guide_hppn.live import BadInput, LiveHppn, depth_image, depth_latent, hand_force, wheel_action
 from guide_msgs.msg import EpisodeEvent, HppnState, HumanResponse, WheelCommand
 
 
@@ -145,21 +144,19 @@ class HppnNode(Node):
                                throttle_duration_sec=1.0)
 
     def _on_cmd(self, msg: WheelCommand):
-        try:
-            action = judge_command(msg.left_wheel_radps, msg.right_wheel_radps,
-                                   msg.stop_degree).action
-        except CommandRefused as err:
-            # The driver stops the base on a refused command: the action is zero.
-            self._refuse('command', f'{err}; taken as a stop')
-            action = np.zeros(2)
+        action, refusal = wheel_action(msg.left_wheel_radps, msg.right_wheel_radps,
+                                       msg.stop_degree)
+        if refusal:
+            self._refuse('command', refusal)
         self.action, self.action_t = action, time.monotonic()
 
     def _on_force(self, msg: WrenchStamped):
-        f = (msg.wrench.force.x, msg.wrench.force.y)
-        if all(math.isfinite(v) for v in f):
-            self.force, self.force_t = np.array(f), time.monotonic()
-        else:
-            self._refuse('force', f'non-finite force {f}')
+        try:
+            self.force = hand_force(msg.wrench.force.x, msg.wrench.force.y)
+        except BadInput as err:
+            self._refuse('force', str(err))
+            return
+        self.force_t = time.monotonic()
 
     def _on_depth(self, msg: Image):
         try:
@@ -173,10 +170,11 @@ class HppnNode(Node):
         self.depth_refused_t = None
 
     def _on_latent(self, msg: HumanResponse):
-        latent = np.asarray(msg.depth_latent, dtype=np.float64)
-        if latent.shape != (self.core.latent_size,) or not np.all(np.isfinite(latent)):
+        try:
+            latent = depth_latent(msg.depth_latent, self.core.latent_size)
+        except BadInput as err:
             self.depth_refused_t = time.monotonic()
-            self._refuse('depth', f'depth latent of {latent.size} values or non-finite')
+            self._refuse('depth', str(err))
             return
         self.depth, self.depth_t = latent, time.monotonic()
         self.depth_refused_t = None

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from guide_common import paper
+from guide_common.command import CommandRefused, judge_command
 from guide_common.geometry import compose_poses
 from guide_hppn.depth_preprocess import downsample
 from guide_hppn.hppn_numpy import NumpyHppn
@@ -47,6 +48,34 @@ def depth_image(height, width, encoding, is_bigendian, step, data,
     if len(data) != height * step:
         raise BadInput(f'{len(data)} data bytes, expected {height} x {step} = {height * step}')
     return np.frombuffer(bytes(data), dtype='<u2').reshape(height, width).copy()
+
+
+def wheel_action(left_radps, right_radps, stop_degree):
+    """Return (action (2,), refusal) of a wheel command: what the base executes, and why not.
+
+    The driver stops the base on a command it refuses, so a refused one is a zero
+    action with its reason; refusal is '' for an accepted command.
+    """
+    try:
+        return judge_command(left_radps, right_radps, stop_degree).action, ''
+    except CommandRefused as err:
+        return np.zeros(2), f'{err}; taken as a stop'
+
+
+def hand_force(x_n, y_n) -> np.ndarray:
+    """Return the handle force (2,), N, of a WrenchStamped's x and y, or raise BadInput."""
+    force = np.array([x_n, y_n], dtype=np.float64)
+    if not np.all(np.isfinite(force)):
+        raise BadInput(f'non-finite force ({x_n}, {y_n})')
+    return force
+
+
+def depth_latent(values, size: int) -> np.ndarray:
+    """Return a depth latent (size,) given in place of an image, or raise BadInput."""
+    latent = np.asarray(values, dtype=np.float64).reshape(-1)
+    if latent.shape != (size,) or not np.all(np.isfinite(latent)):
+        raise BadInput(f'depth latent of {latent.size} values or non-finite')
+    return latent
 
 
 @dataclass(frozen=True)
