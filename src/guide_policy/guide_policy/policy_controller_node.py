@@ -38,6 +38,25 @@ def _stamp_s(stamp):
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
+def state_of(msg: HppnState, resp: HumanResponse | None) -> State:
+    """Return the core's State of an hppn/state and the hppn/response taken with it (or None)."""
+    response = None
+    if resp is not None:
+        response = np.concatenate([[resp.force_x_n, resp.force_y_n],
+                                   np.asarray(resp.depth_latent, dtype=np.float64)])
+    return State(_stamp_s(msg.header.stamp), int(msg.step),
+                 np.asarray(msg.hidden, dtype=np.float64),
+                 np.array([msg.human_x_m, msg.human_y_m, msg.human_theta_rad]),
+                 np.array([msg.robot_x_m, msg.robot_y_m, msg.robot_theta_rad]),
+                 bool(msg.depth_stale), bool(msg.force_stale), response)
+
+
+def goal_xy(msg: Path) -> np.ndarray:
+    """Return the (N, 2) points of a goal_path, m (the core checks them)."""
+    return np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses],
+                    dtype=np.float64).reshape(-1, 2)
+
+
 P = params.Param
 PARAMETERS = (
     P('policy_checkpoint', 'runs/policy_g_only/policy.pt', 'policy checkpoint (train_policy '
@@ -103,8 +122,7 @@ class PolicyController(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_goal(self, msg: Path):
-        xy = np.array([[p.pose.position.x, p.pose.position.y] for p in msg.poses],
-                      dtype=np.float64).reshape(-1, 2)
+        xy = goal_xy(msg)
         self.get_logger().info(f'goal of {len(xy)} points in frame {msg.header.frame_id!r}')
         decision = self.core.set_goal(xy, msg.header.frame_id, self._now())
         if decision.message.startswith('refused goal'):
@@ -123,17 +141,7 @@ class PolicyController(Node):
 
     def _act_pending(self):
         msg, self.pending = self.pending, None
-        resp = self.response
-        response = None
-        if resp is not None:
-            response = np.concatenate([[resp.force_x_n, resp.force_y_n],
-                                       np.asarray(resp.depth_latent, dtype=np.float64)])
-        state = State(_stamp_s(msg.header.stamp), int(msg.step),
-                      np.asarray(msg.hidden, dtype=np.float64),
-                      np.array([msg.human_x_m, msg.human_y_m, msg.human_theta_rad]),
-                      np.array([msg.robot_x_m, msg.robot_y_m, msg.robot_theta_rad]),
-                      bool(msg.depth_stale), bool(msg.force_stale), response)
-        self._apply(self.core.on_state(state, self._now()))
+        self._apply(self.core.on_state(state_of(msg, self.response), self._now()))
 
     def _tick(self):
         now = self._now()
