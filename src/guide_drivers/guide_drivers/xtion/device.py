@@ -6,6 +6,7 @@ renders the person at the pose a simulation publishes, with the sensor's
 noise and holes.
 """
 
+import math
 import threading
 
 import numpy as np
@@ -41,10 +42,19 @@ class SimulatedXtion(DepthDevice):
     def open(self):
         pass
 
-    def set_person(self, x_m, y_m, theta_rad):
-        """Where the person stands in the robot frame (None: nobody in view)."""
+    def set_person(self, x_m, y_m, theta_rad) -> str:
+        """Where the person stands in the robot frame (None: nobody in view).
+
+        Returns '' or why the pose was refused: a non-finite one shows nobody (the
+        renderer would draw a NaN body as nothing, warning all the while).
+        """
+        refusal = ''
+        if x_m is not None and not all(math.isfinite(v) for v in (x_m, y_m, theta_rad)):
+            refusal = f'refused person pose ({x_m}, {y_m}, {theta_rad}): non-finite; nobody shown'
+            x_m = None
         with self._lock:
             self._pose = None if x_m is None else (x_m, y_m, theta_rad)
+        return refusal
 
     def read_mm(self):
         with self._lock:
