@@ -110,7 +110,9 @@ class XtionNode(Node):
 
     def _on_person(self, msg: PoseStamped):
         p = msg.pose.position
-        self.device.set_person(p.x, p.y, yaw_of_quaternion(msg.pose.orientation))
+        refusal = self.device.set_person(p.x, p.y, yaw_of_quaternion(msg.pose.orientation))
+        if refusal:
+            self.get_logger().warning(refusal, throttle_duration_sec=1.0)
 
     def _publish(self):
         now = self.get_clock().now()
