@@ -19,7 +19,8 @@ arrays. One episode runs like this:
    action mapping, clipped to the command contract's max_wheel_radps.
 4. The episode ends with STOP when the policy's stop degree exceeds 0.5, when
    the person's progress reaches the goal's end, or at max_steps commands;
-   with ABORT on a state older than stale_steps steps, on any non-finite value
+   with ABORT on a state older than stale_steps steps (or stamped ahead of this
+   clock by more than the command contract's stamp tolerance), on any non-finite value
    (state, response, action), on a state whose depth or force input was stale
    (stop_on_stale_input), or when hppn_node does not confirm the reset. After
    an ABORT only a new goal moves the robot again.
@@ -45,7 +46,7 @@ import math
 import numpy as np
 
 from guide_common import paper
-from guide_common.command import MAX_WHEEL_RADPS
+from guide_common.command import MAX_WHEEL_RADPS, STAMP_TOLERANCE_S
 from guide_common.geometry import compose_poses
 from guide_policy import goal_paths, linear_policy
 from guide_policy.policy import Observation
@@ -278,8 +279,7 @@ class ControllerCore:
                 return self._hold(now_s, 'waiting for hppn_node to reset')
         if self.phase == 'guiding':
             if not self._recent(state, now_s):
-                return self._end(ABORT, WARN, f'hppn/state older than {self.stale_s:.2f} s',
-                                 now_s)
+                return self._end(ABORT, WARN, self._staleness(state, now_s), now_s)
             if not fresh:
                 return self._hold(now_s, 'guiding')
             return self._act(state, now_s)
@@ -301,7 +301,16 @@ class ControllerCore:
         return self._recent(self.latest, now_s)
 
     def _recent(self, state, now_s):
-        return state is not None and now_s - state.stamp_s <= self.stale_s
+        # A state stamped ahead of this clock would stay "recent" for as long as the clock
+        # is behind, and the robot would drive on the last command with no state arriving.
+        return state is not None and -STAMP_TOLERANCE_S <= now_s - state.stamp_s <= \
+            self.stale_s
+
+    def _staleness(self, state, now_s):
+        ahead_s = state.stamp_s - now_s
+        if ahead_s > STAMP_TOLERANCE_S:
+            return f'hppn/state stamped {ahead_s:.2f} s ahead of this clock'
+        return f'hppn/state older than {self.stale_s:.2f} s'
 
     def _stale_inputs(self, state):
         """Name the stale inputs a state was stepped on, when they stop us ('': none)."""
