@@ -118,6 +118,12 @@ HOLD_STEPS = 1.4
 """A state this many steps late gets the last command repeated (the driver's watchdog: 2)."""
 
 
+MAX_GOAL_LENGTH_M = 100.0
+"""Longest goal taken, m: ten times what an episode can drive (EPISODE_CAP_STEPS at the
+fastest wheels, about 9.4 m). A longer one is in the wrong units or a fault, and its
+resampling at GOAL_SPACING_M would take memory without bound (1e6 m: 5e7 points)."""
+
+
 class GoalError(ValueError):
     """A goal path refused; the message says why."""
 
@@ -132,8 +138,11 @@ def goal_from_path(xy, frame_id):
         raise GoalError(f'a goal needs at least 2 points, got {len(xy)}')
     if not np.all(np.isfinite(xy)):
         raise GoalError('non-finite goal point')
-    if goal_paths.goal_length(xy[None])[0] < 2 * goal_paths.GOAL_SPACING_M:
+    length = goal_paths.goal_length(xy[None])[0]
+    if length < 2 * goal_paths.GOAL_SPACING_M:
         raise GoalError('goal shorter than 4 cm')
+    if not length <= MAX_GOAL_LENGTH_M:
+        raise GoalError(f'goal {length:.3g} m long; at most {MAX_GOAL_LENGTH_M:g} m')
     return xy
 
 
