@@ -54,7 +54,8 @@ def float32_arrays(draw, size):
     """
     rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
     scale = draw(st.sampled_from((0.0, 1.0, 1e3, 3e38)))
-    values = (rng.standard_normal(size) * scale).astype(np.float32)
+    with np.errstate(over='ignore'):
+        values = (rng.standard_normal(size) * scale).astype(np.float32)
     for _ in range(draw(st.integers(0, 3))):
         values[draw(st.integers(0, size - 1))] = draw(float32s())
     return values
@@ -96,8 +97,9 @@ def headers(now_s=None):
 def wheel_commands(wheels=None, stop=None, now_s=None):
     from guide_msgs.msg import WheelCommand
 
-    wheels = wheels or floats(-30.0, 30.0)
-    stop = stop or st.one_of(floats(-2.0, 2.0), st.sampled_from((0.0, 0.5, 0.50001, 1.0)))
+    wheels = floats(-30.0, 30.0) if wheels is None else wheels
+    if stop is None:
+        stop = st.one_of(floats(-2.0, 2.0), st.sampled_from((0.0, 0.5, 0.50001, 1.0)))
     return st.builds(WheelCommand, header=headers(now_s), left_wheel_radps=wheels,
                      right_wheel_radps=wheels, stop_degree=stop)
 
@@ -105,7 +107,7 @@ def wheel_commands(wheels=None, stop=None, now_s=None):
 def vector3s(values=None):
     from geometry_msgs.msg import Vector3
 
-    values = values or floats(-100.0, 100.0)
+    values = floats(-100.0, 100.0) if values is None else values
     return st.builds(Vector3, x=values, y=values, z=values)
 
 
@@ -128,7 +130,7 @@ def quaternions():
 def poses(values=None):
     from geometry_msgs.msg import Point, Pose
 
-    values = values or floats(-10.0, 10.0)
+    values = floats(-10.0, 10.0) if values is None else values
     return st.builds(Pose, position=st.builds(Point, x=values, y=values, z=values),
                      orientation=quaternions())
 
@@ -161,7 +163,7 @@ def episode_events(now_s=None):
 def hppn_states(now_s=None, values=None):
     from guide_msgs.msg import HppnState
 
-    values = values or floats(-10.0, 10.0)
+    values = floats(-10.0, 10.0) if values is None else values
     return st.builds(HppnState, header=headers(now_s), step=st.integers(*UINT32),
                      hidden=float32_arrays(144), human_x_m=values, human_y_m=values,
                      human_theta_rad=values, robot_x_m=values, robot_y_m=values,
@@ -172,7 +174,7 @@ def hppn_states(now_s=None, values=None):
 def human_responses(now_s=None, values=None):
     from guide_msgs.msg import HumanResponse
 
-    values = values or floats(-50.0, 50.0)
+    values = floats(-50.0, 50.0) if values is None else values
     return st.builds(HumanResponse, header=headers(now_s), force_x_n=values,
                      force_y_n=values, depth_latent=float32_arrays(16),
                      depth_stale=st.booleans(), force_stale=st.booleans())
@@ -183,7 +185,7 @@ def paths(max_points=300, values=None):
     from geometry_msgs.msg import Point, Pose, PoseStamped
     from nav_msgs.msg import Path
 
-    values = values or floats(-10.0, 10.0)
+    values = floats(-10.0, 10.0) if values is None else values
     point = st.builds(lambda x, y: PoseStamped(pose=Pose(position=Point(x=x, y=y))),
                       values, values)
     return st.builds(Path, header=headers(), poses=st.lists(point, max_size=max_points))
