@@ -127,6 +127,10 @@ def depth_body(traits: Traits) -> Body:
     return Body(half_width_m=traits.torso_half_width_m)
 
 
+MAX_ODOM_M = 1e6
+"""Farthest odom position a person follows, m: no session drives 1000 km on odometry."""
+
+
 class BadOdometry(ValueError):
     """An odom message the person cannot follow; the message says why."""
 
@@ -134,15 +138,19 @@ class BadOdometry(ValueError):
 def robot_pose(x_m, y_m, orientation) -> Pose2D:
     """Return the robot's pose in one odom message (orientation: x, y, z, w), or raise.
 
-    A non-finite pose is refused: the person's pose is built on the robot's at every
-    reset and step, so one NaN would make the person, and every force and pose they
-    publish after it, NaN for good.
+    A non-finite position or quaternion (one of infs still has a finite yaw) is
+    refused: the person's pose is built on the robot's at every reset and step, so
+    one NaN would make the person, and every force and pose they publish after it,
+    NaN for good. So is a position beyond MAX_ODOM_M (at 1.8e308 m the person's
+    arithmetic overflowed: the hand force came out NaN).
     """
     pose = Pose2D(float(x_m), float(y_m), yaw_of_quaternion(orientation))
-    if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.theta_rad)):
-        q = orientation
+    q = orientation
+    if not all(math.isfinite(v) for v in (x_m, y_m, q.x, q.y, q.z, q.w, pose.theta_rad)):
         raise BadOdometry(f'non-finite odom pose (x {x_m}, y {y_m}, orientation '
                           f'{q.x}, {q.y}, {q.z}, {q.w})')
+    if max(abs(pose.x_m), abs(pose.y_m)) > MAX_ODOM_M:
+        raise BadOdometry(f'odom pose (x {x_m:.3g}, y {y_m:.3g}) beyond {MAX_ODOM_M:g} m')
     return pose
 
 
