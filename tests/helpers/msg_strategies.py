@@ -20,9 +20,11 @@ SETTINGS = {'deadline': None, 'derandomize': True, 'database': None,
 loaded machine; each test adds its own max_examples."""
 
 
-def fuzz(max_examples):
+def fuzz(max_examples, *also_suppress):
     """Return the settings of one property test: SETTINGS with its example budget."""
-    return settings(max_examples=max_examples, **SETTINGS)
+    options = dict(SETTINGS)
+    options['suppress_health_check'] = [*SETTINGS['suppress_health_check'], *also_suppress]
+    return settings(max_examples=max_examples, **options)
 
 
 SPECIAL = (math.nan, -math.nan, math.inf, -math.inf, 0.0, -0.0, sys.float_info.max,

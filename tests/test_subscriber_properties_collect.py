@@ -1,0 +1,69 @@
+"""Property tests of the data-collection subscribers (issue 28).
+
+random_guidance subscribes the sensor topics raw, only to know that each has spoken;
+bag_recorder writes every message's CDR bytes as received, through
+guide_common.bag_writer.SessionWriter (both files have another owner now: driven here
+as they are, not edited). Any bytes, of any length, at any log time: no exception
+escapes, and what was received is what the bag holds, at its log time.
+"""
+
+import pathlib
+import tempfile
+
+from hypothesis import HealthCheck, given
+from hypothesis import strategies as st
+import pytest
+import rclpy
+from rosbags.rosbag2 import Reader
+
+from guide_collect.random_guidance_node import SENSOR_TOPICS, RandomGuidanceNode
+from guide_common import bag_layout
+from guide_common.bag_writer import SessionWriter
+from helpers.msg_strategies import fuzz
+
+PAYLOADS = st.one_of(st.binary(max_size=64), st.sampled_from((b'', b'\0' * 4, b'\xff' * 3)),
+                     st.integers(0, 2_000_000).map(lambda n: bytes(range(256)) * (n // 256)))
+"""Raw messages: empty, short, garbage and up to 2 MB (a depth image is 600 kB)."""
+
+
+@pytest.fixture
+def guidance_node(domain_id):
+    rclpy.init(domain_id=domain_id)
+    node = RandomGuidanceNode()
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+@fuzz(30, HealthCheck.function_scoped_fixture)  # one node for every example
+@given(st.lists(st.tuples(st.sampled_from(SENSOR_TOPICS), PAYLOADS), max_size=8))
+def test_random_guidance_marks_a_sensor_topic_seen_on_any_bytes(guidance_node, msgs):
+    """A raw message of any content counts as the topic's first message, and nothing else."""
+    subscriptions = dict(zip(SENSOR_TOPICS, guidance_node._waits))
+    guidance_node._seen.clear()
+    for topic, data in msgs:
+        subscriptions[topic].callback(data)
+    assert guidance_node._seen == {topic for topic, _ in msgs}
+    silent = [t for t in SENSOR_TOPICS if t not in guidance_node._seen]
+    missing = '; '.join(guidance_node._missing())
+    assert all(t in missing for t in silent) and (silent or 'first message' not in missing)
+
+
+@fuzz(15)
+@given(st.sampled_from(('mcap', 'sqlite3')),
+       st.lists(st.tuples(st.sampled_from(sorted(bag_layout.TOPICS)), PAYLOADS,
+                          st.sampled_from((0, 1, 1, 10 ** 18, 2 ** 63 - 1, 5))), max_size=6))
+def test_bag_recorder_writes_any_bytes_at_any_log_time_and_reads_back_the_same(storage, msgs):
+    """What bag_recorder's callback writes (bytes, stamp from its clock) comes back as sent.
+
+    Duplicated, out-of-order, zero and far stamps included; the bag is closed cleanly.
+    """
+    with tempfile.TemporaryDirectory() as folder:
+        path = pathlib.Path(folder) / 'bag'
+        with SessionWriter(path, storage) as writer:
+            for topic, data, stamp_ns in msgs:
+                writer.write(topic, stamp_ns, data)
+        assert writer.messages == len(msgs)
+        with Reader(path) as reader:
+            back = [(c.topic, t, bytes(d)) for c, t, d in reader.messages()]
+    assert sorted(back) == sorted((topic, stamp_ns, data) for topic, data, stamp_ns in msgs)
