@@ -19,6 +19,7 @@ import pytest
 import torch
 
 from guide_common.command import MAX_WHEEL_RADPS, CommandRefused, judge_command
+from guide_hppn.hppn_node import _LatentFed
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.live import (
     DEPTH_SHAPE,
@@ -30,13 +31,14 @@ from guide_hppn.live import (
     wheel_action,
 )
 from guide_hppn.vae import VAE, VaeConfig
-from guide_msgs.msg import HppnState, WheelCommand
+from guide_msgs.msg import EpisodeEvent, HppnState, WheelCommand
 from guide_policy import goal_paths, linear_policy
 from guide_policy.controller import ABORT, ERROR, START, STOP_COMMAND, WARN, ControllerCore
 from guide_policy.policy import LinearGuide
 from guide_policy.policy_controller_node import goal_xy, state_of
 from helpers.hppn_models import random_hppn, save_hppn
 from helpers.msg_strategies import (
+    episode_events,
     finite,
     floats,
     fuzz,
@@ -69,9 +71,13 @@ class HppnInputs:
         self.action = self.force = self.depth = None
         self.ages = {'action': math.inf, 'force': math.inf, 'depth': math.inf}
 
-    def take(self, msg):
+    def take(self, msg, core):
         """Run one message through the node's check; return the refusal ('' if taken)."""
         refusal = ''
+        if isinstance(msg, EpisodeEvent):
+            if msg.event == EpisodeEvent.START:
+                core.reset()
+            return refusal
         if hasattr(msg, 'left_wheel_radps'):
             self.action, refusal = wheel_action(msg.left_wheel_radps, msg.right_wheel_radps,
                                                 msg.stop_degree)
@@ -106,14 +112,14 @@ def hppn_published(core):
 
 
 HPPN_INPUTS = st.one_of(wheel_commands(), wrenches(floats(-1e4, 1e4)), images(),
-                        st.just('step'))
+                        episode_events(), st.just('step'))
 
 
 @fuzz(40)
 @given(st.lists(HPPN_INPUTS, min_size=1, max_size=8))
 def test_hppn_node_refuses_bad_inputs_with_a_reason_and_never_publishes_a_non_finite_state(
         hppn_parts, msgs):
-    """wheel_cmd, handle/force, camera/depth/image_raw: refused exactly as the contract says.
+    """wheel_cmd, handle/force, camera/depth/image_raw, episode: refused as the checks say.
 
     A refused command is a zero action; a refused image is never fresh; every state
     an ok step publishes is finite; after it all, good inputs step fresh and ok.
@@ -126,7 +132,9 @@ def test_hppn_node_refuses_bad_inputs_with_a_reason_and_never_publishes_a_non_fi
             if result.ok:
                 assert finite(*hppn_published(core))
             continue
-        refusal = inputs.take(msg)
+        refusal = inputs.take(msg, core)
+        if isinstance(msg, EpisodeEvent):
+            continue
         if hasattr(msg, 'left_wheel_radps'):
             try:
                 expected = judge_command(msg.left_wheel_radps, msg.right_wheel_radps,
@@ -140,7 +148,7 @@ def test_hppn_node_refuses_bad_inputs_with_a_reason_and_never_publishes_a_non_fi
         else:
             assert bool(refusal) == (not expect_image_ok(msg))
     for good in (WheelCommand(left_wheel_radps=3.0, right_wheel_radps=3.5), good_image()):
-        assert inputs.take(good) == ''
+        assert inputs.take(good, core) == ''
     inputs.force, inputs.ages['force'] = np.array([-2.0, 0.5]), 0.0
     result = inputs.step(core)
     assert result.ok and not (result.depth_stale or result.force_stale or result.action_stale)
@@ -148,19 +156,28 @@ def test_hppn_node_refuses_bad_inputs_with_a_reason_and_never_publishes_a_non_fi
 
 
 @fuzz(40)
-@given(st.lists(st.one_of(human_responses(), st.just('reset')), min_size=1, max_size=6))
-def test_hppn_node_takes_a_depth_latent_only_when_it_is_16_finite_values(hppn_parts, msgs):
-    """The depth-latent topic (sim/depth_latent): a non-finite latent is refused, never fed."""
-    size = hppn_parts[0].config.latent
+@given(st.lists(human_responses(), min_size=1, max_size=6))
+def test_hppn_node_steps_on_a_depth_latent_only_when_it_is_16_finite_values(hppn_parts, msgs):
+    """The depth-latent topic (sim/depth_latent): a non-finite latent is refused, never fed.
+
+    The step after it is depth_stale; what an ok step publishes is finite; a good
+    latent afterwards is fresh again.
+    """
+    core = _LatentFed(*hppn_parts)
+    size = core.latent_size
+    latent = None
     for msg in msgs:
-        if msg == 'reset':
-            continue
         try:
-            latent = depth_latent(msg.depth_latent, size)
+            latent, age = depth_latent(msg.depth_latent, size), 0.0
         except BadInput as err:
             assert not finite(msg.depth_latent) and 'non-finite' in str(err)
-        else:
-            assert latent.shape == (size,) and finite(latent)
+            age = math.inf
+        result = core.step(np.array([3.0, 3.5]), np.zeros(2), latent, age, 0.0, 0.0)
+        assert result.depth_stale == (age != 0.0)
+        if result.ok:
+            assert finite(*hppn_published(core))
+    result = core.step(np.array([3.0, 3.5]), np.zeros(2), np.full(size, 0.1), 0.0, 0.0, 0.0)
+    assert result.ok and not result.depth_stale and finite(*hppn_published(core))
     with pytest.raises(BadInput):
         depth_latent(np.zeros(size + 1), size)
 
