@@ -19,7 +19,7 @@ LIMIT_CONSTANTS = ('MAX_WHEEL', 'REJECT_WHEEL')
 CALLERS = {
     'src/guide_drivers/guide_drivers/stella_b2/safety.py': 'judge_command',
     'src/guide_common/guide_common/dataset.py': 'judge_command',
-    'src/guide_hppn/guide_hppn/hppn_node.py': 'judge_command',
+    'src/guide_hppn/guide_hppn/live.py': 'judge_command',
     'src/guide_sim/guide_sim/virtual_human_node.py': 'executed_action',
 }
 """Who executes, simulates or reads back a command, and the contract function it calls."""
