@@ -24,7 +24,7 @@ import numpy as np
 
 from guide_collect.random_guidance import participant_id
 from guide_common import robot_description, streams
-from guide_common.geometry import Pose2D, points_in_frame, wrap_angle
+from guide_common.geometry import Pose2D, points_in_frame, wrap_angle, yaw_of_quaternion
 from guide_drivers.xtion.depth_render import Body, Scene, figure_scene
 
 HANDLE_MOUNT_X_M = robot_description.HANDLE_MOUNT_XYZ_M[0]
@@ -125,6 +125,33 @@ def episode_rng(seed: int, participant_index: int, episode_id: int) -> np.random
 def depth_body(traits: Traits) -> Body:
     """Return the figure the depth camera sees of this person (shoulders from the traits), m."""
     return Body(half_width_m=traits.torso_half_width_m)
+
+
+MAX_ODOM_M = 1e6
+"""Farthest odom position a person follows, m: no session drives 1000 km on odometry."""
+
+
+class BadOdometry(ValueError):
+    """An odom message the person cannot follow; the message says why."""
+
+
+def robot_pose(x_m, y_m, orientation) -> Pose2D:
+    """Return the robot's pose in one odom message (orientation: x, y, z, w), or raise.
+
+    A non-finite position or quaternion (one of infs still has a finite yaw) is
+    refused: the person's pose is built on the robot's at every reset and step, so
+    one NaN would make the person, and every force and pose they publish after it,
+    NaN for good. So is a position beyond MAX_ODOM_M (at 1.8e308 m the person's
+    arithmetic overflowed: the hand force came out NaN).
+    """
+    pose = Pose2D(float(x_m), float(y_m), yaw_of_quaternion(orientation))
+    q = orientation
+    if not all(math.isfinite(v) for v in (x_m, y_m, q.x, q.y, q.z, q.w, pose.theta_rad)):
+        raise BadOdometry(f'non-finite odom pose (x {x_m}, y {y_m}, orientation '
+                          f'{q.x}, {q.y}, {q.z}, {q.w})')
+    if max(abs(pose.x_m), abs(pose.y_m)) > MAX_ODOM_M:
+        raise BadOdometry(f'odom pose (x {x_m:.3g}, y {y_m:.3g}) beyond {MAX_ODOM_M:g} m')
+    return pose
 
 
 def series_stiffness(arm_npm: float, handle_npm: float) -> float:
