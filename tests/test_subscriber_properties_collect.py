@@ -1,6 +1,6 @@
 """Property tests of the data-collection subscribers (issue 28).
 
-random_guidance subscribes the sensor topics raw, only to know that each has spoken;
+random_guidance subscribes the sensor topics and odom raw, only to know when each spoke;
 bag_recorder writes every message's CDR bytes as received, through
 guide_common.bag_writer.SessionWriter (both files have another owner now: driven here
 as they are, not edited). Any bytes, of any length, at any log time: no exception
@@ -9,6 +9,7 @@ escapes, and what was received is what the bag holds, at its log time.
 
 import pathlib
 import tempfile
+import time
 
 from hypothesis import HealthCheck, given
 from hypothesis import strategies as st
@@ -16,7 +17,7 @@ import pytest
 import rclpy
 from rosbags.rosbag2 import Reader
 
-from guide_collect.random_guidance_node import SENSOR_TOPICS, RandomGuidanceNode
+from guide_collect.random_guidance_node import SENSOR_TOPICS, WATCHED_TOPICS, RandomGuidanceNode
 from guide_common import bag_layout
 from guide_common.bag_writer import SessionWriter
 from helpers.msg_strategies import fuzz
@@ -36,14 +37,19 @@ def guidance_node(domain_id):
 
 
 @fuzz(30, HealthCheck.function_scoped_fixture)  # one node for every example
-@given(st.lists(st.tuples(st.sampled_from(SENSOR_TOPICS), PAYLOADS), max_size=8))
-def test_random_guidance_marks_a_sensor_topic_seen_on_any_bytes(guidance_node, msgs):
-    """A raw message of any content counts as the topic's first message, and nothing else."""
-    subscriptions = dict(zip(SENSOR_TOPICS, guidance_node._waits))
+@given(st.lists(st.tuples(st.sampled_from(WATCHED_TOPICS), PAYLOADS), max_size=8))
+def test_random_guidance_marks_a_stream_seen_on_any_bytes(guidance_node, msgs):
+    """A raw message of any content is its stream's arrival, and nothing else."""
     guidance_node._seen.clear()
+    guidance_node.watch.last_s.clear()
+    before = time.monotonic()
     for topic, data in msgs:
-        subscriptions[topic].callback(data)
-    assert guidance_node._seen == {topic for topic, _ in msgs}
+        guidance_node.streams[topic].callback(data)
+    sent = {topic for topic, _ in msgs}
+    assert guidance_node._seen == sent
+    assert set(guidance_node.watch.last_s) == sent
+    assert all(t >= before for t in guidance_node.watch.last_s.values())
+    assert set(guidance_node.watch.silent(time.monotonic())) == set(WATCHED_TOPICS) - sent
     silent = [t for t in SENSOR_TOPICS if t not in guidance_node._seen]
     missing = '; '.join(guidance_node._missing())
     assert all(t in missing for t in silent) and (silent or 'first message' not in missing)

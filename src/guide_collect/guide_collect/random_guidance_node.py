@@ -121,10 +121,11 @@ class RandomGuidanceNode(Node):
         self._last_missing = None
         self._seen = set()
         self.watch = SensorWatch(WATCHED_TOPICS, p.sensor_timeout_s)
+        self.streams = {}
         for topic in WATCHED_TOPICS:
             # Raw: the bytes are never deserialised, only their arrival counts.
             qos = ros_util.SENSOR_QOS if topic == bag_layout.DEPTH else ros_util.COMMAND_QOS
-            self.create_subscription(
+            self.streams[topic] = self.create_subscription(
                 ros_util.message_class(bag_layout.TOPICS[topic]), topic.lstrip('/'),
                 lambda _data, topic=topic: self._on_stream(topic), qos, raw=True)
         self.create_timer(self.config.step_s, self._tick)
