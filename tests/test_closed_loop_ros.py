@@ -159,7 +159,9 @@ def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, close
     probe.wait_message('hppn/state', deadline_s=30.0)
     sender = launcher.run_node('guide_policy', 'send_goal', args=['curve1', '--timeout-s', '60'])
     result = _metrics(sender)
-    assert sender.popen.wait(30) == 0, sender.text()
+    code = sender.popen.wait(30)
+    assert result['event'] == 'STOP' and code == 0, (
+        f'{result}, send_goal exit {code}\n{_logs(sender, controller, hppn, world)}')
     offline, offline_steps = offline_frechet(models, 'curve1')
     ratio = result['frechet_m'] / offline
     print(f'closed loop curve1: live Fréchet {result["frechet_m"]:.3f} m in '
