@@ -73,3 +73,31 @@ def test_bag_recorder_writes_any_bytes_at_any_log_time_and_reads_back_the_same(s
         with Reader(path) as reader:
             back = [(c.topic, t, bytes(d)) for c, t, d in reader.messages()]
     assert sorted(back) == sorted((topic, stamp_ns, data) for topic, data, stamp_ns in msgs)
+
+
+@fuzz(10, HealthCheck.function_scoped_fixture)  # one domain for every example
+@given(st.lists(st.tuples(st.sampled_from(sorted(bag_layout.TOPICS)), PAYLOADS), max_size=6))
+def test_bag_recorders_callbacks_take_any_bytes_and_its_bag_holds_them(domain_id, msgs):
+    """The recorder node's own callbacks, its flush policy included, take any bytes.
+
+    No exception escapes; closed, its bag holds every message as received, and its counts
+    say so.
+    """
+    from guide_collect.bag_recorder_node import BagRecorderNode
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = pathlib.Path(folder) / 'bag'
+        rclpy.init(domain_id=domain_id, args=['--ros-args', '-p', f'path:={path}'])
+        try:
+            node = BagRecorderNode()
+            callbacks = {'/' + s.topic_name.lstrip('/'): s.callback for s in node.subscriptions}
+            for topic, data in msgs:
+                callbacks[topic](data)
+            node.shutdown()
+            node.destroy_node()
+        finally:
+            rclpy.shutdown()
+        assert sum(node.counts.values()) == len(msgs)
+        with Reader(path) as reader:
+            back = [(c.topic, bytes(d)) for c, _, d in reader.messages()]
+    assert sorted(back) == sorted((topic, data) for topic, data in msgs)

@@ -7,7 +7,6 @@ guidance/goal (already in that frame) a viewer needs no transform tree. It never
 a command: it only draws.
 """
 
-import math
 import sys
 
 from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
@@ -17,7 +16,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from guide_common import params, robot_description, ros_util
 from guide_common.geometry import quaternion_of_yaw
 from guide_msgs.msg import HppnState
-from guide_policy.view import FORCE_SCALE_M_PER_N, episode_poses, handle_force_arrow
+from guide_policy.view import FORCE_SCALE_M_PER_N, view_of
 
 P = params.Param
 PARAMETERS = (
@@ -78,21 +77,20 @@ class GuidanceViewNode(Node):
         self.force_xy = (msg.wrench.force.x, msg.wrench.force.y)
 
     def _on_state(self, msg: HppnState):
-        robot, person = episode_poses(
-            (msg.robot_x_m, msg.robot_y_m, msg.robot_theta_rad),
-            (msg.human_x_m, msg.human_y_m, msg.human_theta_rad))
-        if not all(math.isfinite(v) for v in (*robot, *person)):
+        drawn = view_of((msg.robot_x_m, msg.robot_y_m, msg.robot_theta_rad),
+                        (msg.human_x_m, msg.human_y_m, msg.human_theta_rad), self.force_xy,
+                        self.scale)
+        if drawn is None:
             self.get_logger().warning('non-finite hppn/state: nothing drawn',
                                       throttle_duration_sec=5.0)
             return
+        robot, person, arrow = drawn
         header = msg.header
         header.frame_id = self.frame_id
         self.robot_pub.publish(_pose(header, robot))
         self.person_pub.publish(_pose(header, person))
         markers = [_body(header, 'robot', robot, robot_description.BODY_RADIUS_M, 0.4),
                    _body(header, 'person', person, self.person_r, 1.7)]
-        arrow = None if self.force_xy is None else handle_force_arrow(robot, self.force_xy,
-                                                                       self.scale)
         if arrow is not None:
             m = _marker(header, 'force', Marker.ARROW, COLOURS['force'], (0.03, 0.06, 0.08))
             z = robot_description.HANDLE_MOUNT_XYZ_M[2]

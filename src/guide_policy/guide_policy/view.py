@@ -24,7 +24,7 @@ def handle_force_arrow(robot_pose, force_xy_n, m_per_n: float = FORCE_SCALE_M_PE
     """Return the arrow (start, end), each (2,) m, of the handle force in the episode frame.
 
     The force is measured in frame `handle` (base_link's axes) at the handle's rest point;
-    a non-finite force draws nothing (None).
+    a non-finite force, or an arrow that would not be finite, draws nothing (None).
     """
     force = np.asarray(force_xy_n, dtype=np.float64)
     if force.shape != (2,) or not np.isfinite(force).all():
@@ -32,5 +32,19 @@ def handle_force_arrow(robot_pose, force_xy_n, m_per_n: float = FORCE_SCALE_M_PE
     mount = np.array([*robot_description.HANDLE_MOUNT_XYZ_M[:2], 0.0])
     tip = mount + np.array([force[0] * m_per_n, force[1] * m_per_n, 0.0])
     robot = np.asarray(robot_pose, dtype=np.float64)
-    start, end = compose_poses(robot, mount), compose_poses(robot, tip)
+    with np.errstate(all='ignore'):
+        start, end = compose_poses(robot, mount), compose_poses(robot, tip)
+    if not (np.isfinite(start).all() and np.isfinite(end).all()):
+        return None
     return start[:2], end[:2]
+
+
+def view_of(robot_pose, person_rel_pose, force_xy_n=None,
+            m_per_n: float = FORCE_SCALE_M_PER_N):
+    """Return (robot, person, arrow or None) to draw, or None when a pose is not finite."""
+    with np.errstate(all='ignore'):
+        robot, person = episode_poses(robot_pose, person_rel_pose)
+    if not (np.isfinite(robot).all() and np.isfinite(person).all()):
+        return None
+    arrow = None if force_xy_n is None else handle_force_arrow(robot, force_xy_n, m_per_n)
+    return robot, person, arrow
