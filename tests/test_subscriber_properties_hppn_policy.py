@@ -23,6 +23,7 @@ from guide_hppn.hppn_node import _LatentFed
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.live import (
     DEPTH_SHAPE,
+    MAX_HANDLE_FORCE_N,
     BadInput,
     LiveHppn,
     depth_image,
@@ -144,7 +145,9 @@ def test_hppn_node_refuses_bad_inputs_with_a_reason_and_never_publishes_a_non_fi
             else:
                 assert refusal == '' and np.array_equal(inputs.action, expected)
         elif hasattr(msg, 'wrench'):
-            assert bool(refusal) == (not finite(msg.wrench.force.x, msg.wrench.force.y))
+            fx, fy = msg.wrench.force.x, msg.wrench.force.y
+            assert bool(refusal) == (not finite(fx, fy)
+                                     or max(abs(fx), abs(fy)) > MAX_HANDLE_FORCE_N)
         else:
             assert bool(refusal) == (not expect_image_ok(msg))
     for good in (WheelCommand(left_wheel_radps=3.0, right_wheel_radps=3.5), good_image()):
@@ -300,3 +303,11 @@ def test_a_goal_too_long_to_resample_is_refused_not_a_memory_blow_up():
         decision = core.set_goal(goal_xy(msg), 'goal_start', 100.0)
         assert decision.command == STOP_COMMAND and 'at most 100 m' in decision.message
     assert core.phase == 'idle'
+
+
+@pytest.mark.parametrize('force', [(1e300, 0.0), (0.0, -1001.0)])
+def test_a_handle_force_no_device_reads_is_refused_before_the_hppn_overflows(force):
+    """At 1e300 N the HPPN's arithmetic overflowed and it reset with an ERROR every step."""
+    with pytest.raises(BadInput, match='beyond 1000 N'):
+        hand_force(*force)
+    assert hand_force(40.0, -40.0) == pytest.approx([40.0, -40.0])

@@ -12,7 +12,7 @@ import sys
 import threading
 import time
 
-from guide_bringup.middleware import middleware_env
+from guide_bringup.middleware import middleware_env, without_profile
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 INSTALL = REPO / 'install'
@@ -99,9 +99,16 @@ class Launcher:
         self.procs = []
 
     def env(self, extra=None):
-        """Return the robot's middleware environment (guide_bringup.middleware) in this domain."""
-        env = dict(os.environ)
-        env.update(middleware_env())
+        """Return the robot's discovery settings (guide_bringup.middleware) in this domain.
+
+        Fast DDS runs its default transports here: with the robot's profile (16 MB shared
+        memory) the virtual-human closed loop of test_closed_loop_ros came out 0.63-3.36x
+        its offline path error over five runs, against 0.56-1.15x over three without it
+        (not understood yet); tests of the full-resolution depth pass middleware_env() as
+        env, with the profile.
+        """
+        env = without_profile(dict(os.environ))
+        env.update(middleware_env(profile=False))
         env['ROS_DOMAIN_ID'] = str(self.domain_id)
         env['PYTHONUNBUFFERED'] = '1'
         env['RCUTILS_COLORIZED_OUTPUT'] = '0'

@@ -62,11 +62,18 @@ def wheel_action(left_radps, right_radps, stop_degree):
         return np.zeros(2), f'{err}; taken as a stop'
 
 
+MAX_HANDLE_FORCE_N = 1000.0
+"""A handle force beyond this, N, is no reading of the device (its spring renders 12 N and
+reads at most 40 N an axis at its workspace wall): refused, so the HPPN never overflows."""
+
+
 def hand_force(x_n, y_n) -> np.ndarray:
     """Return the handle force (2,), N, of a WrenchStamped's x and y, or raise BadInput."""
     force = np.array([x_n, y_n], dtype=np.float64)
     if not np.all(np.isfinite(force)):
         raise BadInput(f'non-finite force ({x_n}, {y_n})')
+    if np.abs(force).max() > MAX_HANDLE_FORCE_N:
+        raise BadInput(f'force ({x_n:.3g}, {y_n:.3g}) N beyond {MAX_HANDLE_FORCE_N:g} N')
     return force
 
 

@@ -111,6 +111,23 @@ def parse_args(argv):
     return args
 
 
+MAX_MOCAP_M = 1e4
+"""A motion-capture coordinate beyond this is no pose of a lab, m."""
+
+
+def usable_poses(rows):
+    """Return the (stamp s, x, y, theta) rows worth measuring, in stamp order, one per stamp.
+
+    A motion-capture bridge reports a lost marker as NaN, DDS may deliver out of order and a
+    bridge may repeat a sample: non-finite rows and those beyond MAX_MOCAP_M are dropped,
+    the rest sorted by stamp with the first of each stamp kept.
+    """
+    a = np.asarray(rows, dtype=np.float64).reshape(-1, 4)
+    a = a[np.isfinite(a).all(axis=1) & (np.abs(a[:, 1:3]) <= MAX_MOCAP_M).all(axis=1)]
+    a = a[np.argsort(a[:, 0], kind='stable')]
+    return a[np.concatenate([[True], np.diff(a[:, 0]) > 0])] if len(a) else a
+
+
 def measure(goal_xy, frame, start_s, stop_s, human, robot):
     """Return (completion time s, Fréchet m, SPARC) of an episode from mocap samples.
 
@@ -118,11 +135,12 @@ def measure(goal_xy, frame, start_s, stop_s, human, robot):
     goal_start is compared in the frame of the person's first pose after START;
     one in hppn_episode is put at the robot's first pose after START.
     """
-    h = np.array([p for p in human if start_s <= p[0] <= stop_s], dtype=np.float64)
+    h = usable_poses(human)
+    h = h[(start_s <= h[:, 0]) & (h[:, 0] <= stop_s)]
     if len(h) < 2:
-        raise ValueError('fewer than 2 mocap/human poses during the episode')
+        raise ValueError('fewer than 2 usable mocap/human poses during the episode')
     if frame == 'hppn_episode':
-        r = [p for p in robot if p[0] >= start_s]
+        r = [p for p in usable_poses(robot) if p[0] >= start_s]
         if not r:
             raise ValueError('no mocap/robot pose during the episode')
         goal_world = goal_paths.place(goal_xy, np.asarray(r[0][1:]))

@@ -613,6 +613,9 @@ def main(argv=None):
     for name in ('minutes', 'fault_period_s', 'hold_s', 'episode_min_s'):
         if not getattr(args, name) > 0:
             parser.error(f'--{name.replace("_", "-")} must be positive')
+    domain = os.environ.get('ROS_DOMAIN_ID', '0')
+    if not (domain.isdigit() and int(domain) <= 232):
+        parser.error(f'ROS_DOMAIN_ID must be 0 to 232 (the ports of Fast DDS), not {domain!r}')
     if args.hold_s <= defaults.sensor_timeout_s:
         parser.error(f'--hold-s must be longer than the sensor timeout '
                      f'({defaults.sensor_timeout_s} s), or a stalled camera is not noticed')
