@@ -7,6 +7,10 @@
   <maintainer email="guide-dev@guide-robotics.org">guide developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>guide_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>guide_common</exec_depend>
   <exec_depend>guide_drivers</exec_depend>
   <exec_depend>guide_hppn</exec_depend>

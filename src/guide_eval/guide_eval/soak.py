@@ -1,5 +1,7 @@
 """soak: a long live data-collection session with faults injected into it.
 
+In guide_eval: it runs the whole collection graph, and its page is a results page.
+
 Runs live_session's graph (the three drivers, a simulated participant, the bag
 recorder and random guidance, each its own process) for a set time, with the
 B2's simulated controller in this process behind a real pseudo-terminal: the
@@ -472,25 +474,22 @@ def memory_table(rss, warmup_s, limit_mb):
     return rows
 
 
-def _commit():
-    try:
-        return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
-                              text=True, timeout=10, check=True).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return 'unknown'
-
-
 def summary_markdown(config, results, memory, bag, wall_s, passed):
     """Return the soak's page (docs/results/soak.md), written by the run it describes."""
+    from guide_eval import results_page
+
     load = ', '.join(f'{x:.1f}' for x in os.getloadavg())
+    header = '\n'.join([
+        f'- commit: {results_page.commit(pathlib.Path.cwd())}',
+        f'- machine: {results_page.machine()}',
+        f'- date: {time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}',
+        f'- command: `scripts/soak.py --minutes {config.minutes:g}`',
+        f'- load average at the end: {load}'])
     lines = [
-        '# Soak: a live data-collection session with injected faults', '',
-        f'Written by `scripts/soak.py --minutes {config.minutes:g}` at commit {_commit()} on '
-        f'{time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}; {os.cpu_count()} cores, load '
-        f'average at the end {load}. {wall_s / 60.0:.1f} min of session; a fault every '
-        f'{config.fault_period_s:g} s (held {config.hold_s:g} s) in the order '
-        f'{", ".join(FAULTS)}. Stop times are from the injection to the simulated '
-        "controller's motors at rest (guide_sim/soak.py says what each bound allows for).",
+        f'{wall_s / 60.0:.1f} min of session; a fault every {config.fault_period_s:g} s (held '
+        f'{config.hold_s:g} s) in the order {", ".join(FAULTS)}. Stop times are from the '
+        "injection to the simulated controller's motors at rest (guide_eval/soak.py says what "
+        'each bound allows for).',
         '', f'**Verdict: {"passed" if passed else "FAILED"}.**', '',
         '## Faults', '',
         '| # | fault | at (s) | to rest (s) | bound (s) | evidence | passed |',
@@ -522,7 +521,8 @@ def summary_markdown(config, results, memory, bag, wall_s, passed):
               f'fault {bag["aborted"]} (the reader skipped {bag["skipped"]}, each as aborted). '
               f'Complete: {"yes" if bag["complete"] else "NO"}.']
     lines += [f'- other skip: {why}' for why in bag['other_skips']]
-    return '\n'.join(lines) + '\n'
+    return results_page.page('Soak: a live data-collection session with injected faults',
+                             header, '\n'.join(lines))
 
 
 def run(config: SoakConfig, work: pathlib.Path, log=print):
