@@ -177,8 +177,6 @@ class PolicyController(Node):
             name = {0: 'START', 1: 'STOP', 2: 'ABORT'}[event.kind]
             self.get_logger().info(f'episode {event.episode_id} {name}'
                                    + (f': {event.reason}' if event.reason else ''))
-            if event.kind == START:
-                self._publish_goal(stamp)
             if event.kind == ABORT:
                 self.counts['aborts'] += 1
             elif event.kind == 0 and not event.reason:
@@ -191,6 +189,8 @@ class PolicyController(Node):
             cmd.header.frame_id = 'base_link'
             self.cmd_pub.publish(cmd)
             self.counts['commands'] += 1
+        if any(e.kind == START and not e.reason for e in decision.events):
+            self._publish_goal(stamp)  # after the command: drawing it must not delay the robot
         key = (decision.level, decision.message.split(' step ')[0])
         if key != self.last_diag:
             self.last_diag = key
