@@ -173,7 +173,7 @@ def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, close
     assert result['completion_time_s'] <= 100 * 0.25 + 0.5
     assert np.isfinite(result['sparc']) and result['sparc'] <= 0.0
     # The live loop is not deterministic (DDS timing sets the phase of hppn_node's steps
-    # against the world's): on this machine the ratio spread 0.56-1.88 over eleven runs with
+    # against the world's): on this machine the ratio spread 0.56-1.96 over sixteen runs with
     # Fast DDS's defaults (3.36 once with the 16 MB profile); 1.5 failed one CI run in two.
     # 2.5 still catches a loop that does not track the goal; why it spreads is open.
     assert ratio <= LIVE_OVER_OFFLINE_MAX, result
