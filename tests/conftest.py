@@ -52,6 +52,15 @@ def launcher(domain_id, tmp_path):
 
 
 @pytest.fixture
+def b2(tmp_path):
+    """Yield the simulated Stella B2 controller on a real pseudo-terminal, closed after."""
+    from guide_drivers.stella_b2.sim_controller import SimB2Controller
+
+    with SimB2Controller(link_path=str(tmp_path / 'stella_b2')) as controller:
+        yield controller
+
+
+@pytest.fixture
 def probe(domain_id):
     from helpers.ros_probe import RosProbe
 

@@ -32,14 +32,6 @@ from helpers.procs import wait_for
 
 
 @pytest.fixture
-def b2(tmp_path):
-    from guide_drivers.stella_b2.sim_controller import SimB2Controller
-
-    with SimB2Controller(link_path=str(tmp_path / 'stella_b2')) as controller:
-        yield controller
-
-
-@pytest.fixture
 def diagnostics(probe):
     from diagnostic_msgs.msg import DiagnosticArray
 

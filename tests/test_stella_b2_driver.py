@@ -20,7 +20,6 @@ from std_msgs.msg import Bool
 from guide_common import paper
 from guide_common.command import MAX_WHEEL_RADPS
 from guide_drivers.stella_b2.protocol import BaseState
-from guide_drivers.stella_b2.sim_controller import SimB2Controller
 from guide_drivers.stella_b2.units import cv_limit
 from guide_msgs.msg import RobotMotion, WheelCommand
 from helpers.procs import wait_for
@@ -90,12 +89,6 @@ def seconds_until(condition, deadline_s=60.0):
     start = time.monotonic()
     wait_for(condition, deadline_s, interval_s=0.005, what='the condition')
     return time.monotonic() - start
-
-
-@pytest.fixture
-def b2(tmp_path):
-    with SimB2Controller(link_path=str(tmp_path / 'stella_b2')) as controller:
-        yield controller
 
 
 def start_driver(launcher, b2, **params):

@@ -40,7 +40,6 @@ def guidance_node(domain_id):
 @given(st.lists(st.tuples(st.sampled_from(WATCHED_TOPICS), PAYLOADS), max_size=8))
 def test_random_guidance_marks_a_stream_seen_on_any_bytes(guidance_node, msgs):
     """A raw message of any content is its stream's arrival, and nothing else."""
-    guidance_node._seen.clear()
     guidance_node.watch.last_s.clear()
     before = time.monotonic()
     for topic, data in msgs:

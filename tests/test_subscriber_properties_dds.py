@@ -11,7 +11,6 @@ import time
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
-import pytest
 from test_stella_b2_driver import (
     DECEL_S,
     ERROR,
@@ -25,14 +24,6 @@ from test_stella_b2_driver import (
 )
 
 from guide_msgs.msg import WheelCommand
-
-
-@pytest.fixture
-def b2(tmp_path):
-    from guide_drivers.stella_b2.sim_controller import SimB2Controller
-
-    with SimB2Controller(link_path=str(tmp_path / 'stella_b2')) as controller:
-        yield controller
 
 
 class RawCommander(Commander):

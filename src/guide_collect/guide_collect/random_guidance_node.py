@@ -119,7 +119,6 @@ class RandomGuidanceNode(Node):
         self._started = time.monotonic()
         self._ready_at = None
         self._last_missing = None
-        self._seen = set()
         self.watch = SensorWatch(WATCHED_TOPICS, p.sensor_timeout_s)
         self.streams = {}
         for topic in WATCHED_TOPICS:
@@ -131,8 +130,12 @@ class RandomGuidanceNode(Node):
         self.create_timer(self.config.step_s, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
 
+    @property
+    def _seen(self):
+        """The streams heard from at least once (the watch keeps their last arrival)."""
+        return set(self.watch.last_s)
+
     def _on_stream(self, topic):
-        self._seen.add(topic)
         self.watch.seen(topic, time.monotonic())
 
     def _publish_diagnostics(self):
