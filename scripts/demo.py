@@ -76,7 +76,7 @@ LEARN = BASE + ('guide_hppn',)
 STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
               'vae': LEARN, 'hppn': LEARN, 'evaluate': LEARN,
               'g_only': LEARN + ('guide_policy',), 'g_plus_h': LEARN + ('guide_policy',),
-              'baseline': LEARN + ('guide_policy',),
+              'baseline': LEARN + ('guide_policy',), 'classical': LEARN + ('guide_policy',),
               'user_test': WORLD + ('guide_hppn', 'guide_policy', 'guide_eval')}
 """The packages whose code each stage runs: a change to their sources reruns the stage."""
 NOT_RUN = ('guide_eval/guide_eval/results_page.py', 'guide_eval/guide_eval/reproduce.py')
@@ -210,6 +210,7 @@ def main():
     policies = {reward: policy_stage(st, s, reward, data, vae, hppn, held_out, progress)
                 for reward in REWARDS}
     policies['baseline'] = baseline_stage(st, s, data, vae, hppn, held_out, progress)
+    policies['classical'] = classical_stage(st, s, data, vae, hppn, held_out, progress)
     ut = _user_test_stage(st, s, vae, hppn, policies, progress)
     page = write_results(st, s, held_out, ut)
     print(f'demo: done in {time.perf_counter() - st.began:.0f} s; results page '
@@ -330,16 +331,31 @@ def baseline_stage(st, s, data, vae, hppn, held_out, progress, seed=0):
     return baseline
 
 
+def classical_stage(st, s, data, vae, hppn, held_out, progress, seed=0):
+    """Fit the classical guide (no learning) into st.runs; return its checkpoint."""
+    out = st.runs / 'classical.pt'
+    st.run('classical', 'fitting the classical guide (bags and a grid on the HPPN simulator)',
+           seeded({'held': held_out}, seed), ['collect', 'vae', 'hppn'],
+           [[exe('guide_policy', 'fit_classical'), '--data', data, '--vae', vae, '--hppn',
+             hppn, '--out', out, '--held-out', *held_out, '--seed', seed]], [out])
+    return out
+
+
+USER_TEST_POLICIES = ('baseline', 'g_only', 'g_plus_h', 'classical')
+"""The user test's policies, in this order where a run has them."""
+
+
 def user_test_stage(st, s, vae, hppn, policies, progress, out, population=()):
     """Run the user test into out (population: extra options, e.g. --population); return out."""
-    st.run('user_test', f'user test: {s["test_participants"]} new participants x 7 paths x 3 '
-           f'policies x {s["trials"]} trials',
+    names = [k for k in USER_TEST_POLICIES if k in policies]
+    st.run('user_test', f'user test: {s["test_participants"]} new participants x 7 paths x '
+           f'{len(names)} policies x {s["trials"]} trials',
            {'participants': s['test_participants'], 'trials': s['trials'],
-            **({'population': list(map(str, population))} if population else {})},
-           ['vae', 'hppn', 'g_only', 'g_plus_h', 'baseline'],
+            **({'population': list(map(str, population))} if population else {}),
+            **({'policies': names} if 'classical' in names else {})},
+           ['vae', 'hppn', *names],
            [fresh(out), [exe('guide_eval', 'user_test'), '--hppn', hppn, '--vae', vae,
-                         '--policy', *[f'{k}={policies[k]}' for k in
-                                       ('baseline', 'g_only', 'g_plus_h')],
+                         '--policy', *[f'{k}={policies[k]}' for k in names],
                          '--participants', s['test_participants'], '--trials', s['trials'],
                          *population, '--jobs', 2, '--out', out, *progress]],
            [out / 'report.md'])

@@ -28,6 +28,7 @@ setup(
             'send_goal = guide_policy.send_goal:main',
             'train_baseline = guide_policy.train_baseline:main',
             'guidance_view = guide_policy.guidance_view_node:main',
+            'fit_classical = guide_policy.fit_classical:main',
         ],
     },
 )

@@ -9,5 +9,8 @@ HANDLE_MOUNT_XYZ_M = (-0.25, 0.0, 0.85)
 """The Omega.7 handle's rest point (frame `handle`), m."""
 CAMERA_XYZ_M = (0.0, 0.0, 1.15)
 """The Xtion's optical centre, looking backward (-x), m."""
+CAMERA_HFOV_DEG = 58.0
+"""The Xtion's horizontal field of view, degrees (PrimeSense/ASUS: 58 x 45;
+docs/participants.md)."""
 BODY_RADIUS_M = 0.25
 """A stated radius of the base for drawing it (not the Stella B2's measured footprint), m."""

@@ -100,6 +100,20 @@ FAMILY = (
 )
 """The paper's findings, one family under Holm's correction; ids are stable."""
 
+LEARNING = (
+    Finding('frechet_g_only_vs_classical', "G Only's path error against the classical "
+            "guide's", 'difference', 'frechet_m', 'g_only', 'classical', '(not in the paper)'),
+    Finding('frechet_g_plus_h_vs_classical', "G + H's path error against the classical "
+            "guide's", 'difference', 'frechet_m', 'g_plus_h', 'classical', '(not in the paper)'),
+    Finding('sparc_g_only_vs_classical', "G Only's smoothness (SPARC) against the classical "
+            "guide's", 'difference', 'sparc', 'g_only', 'classical', '(not in the paper)'),
+    Finding('sparc_g_plus_h_vs_classical', "G + H's smoothness (SPARC) against the classical "
+            "guide's", 'difference', 'sparc', 'g_plus_h', 'classical', '(not in the paper)'),
+)
+"""What learning (the HPPN and CMA-ES) buys over the classical guide (guide_policy.classical):
+a second family, its own Holm correction, two-sided (either way is a result), fixed before
+any run had the classical guide in it."""
+
 
 def slowdown_steps(robot_speed, share=SLOWDOWN_SHARE, smooth=SMOOTH_STEPS):
     """How many steps before the stop the robot has been slowing: the paper's slow-down.
@@ -186,7 +200,7 @@ def evaluate(spec, episodes):
 def _holds(row):
     if not row['p_holm'] < ALPHA:
         return False
-    if row['kind'] == 'equivalence':
+    if row['kind'] == 'equivalence' or row['alternative'] == 'two-sided':
         return True
     return bool(row['mean_diff'] < 0 if row['alternative'] == 'less' else row['mean_diff'] > 0)
 
@@ -411,6 +425,7 @@ def build_report(result, hppn=None, vae=None, policy_paths=None):
     summ = summary(episodes, policies)
     report = {'facts': facts, 'policies': policies, 'summary': summ,
               'findings': evaluate_family(episodes, policies),
+              'learning': evaluate_family(episodes, policies, LEARNING),
               'pairwise_uncorrected': pairwise(episodes, policies),
               'per_path': per_path(episodes, policies, paths),
               'slowdown_steps': {p: summ[p][SLOWDOWN[0]]['mean'] for p in policies},
@@ -502,6 +517,41 @@ def _findings_section(report):
     return lines
 
 
+LOWER_IS_BETTER = {'frechet_m': True, 'sparc': False, 'time_s': True}
+"""Which way each metric improves (SPARC: closer to 0 is smoother)."""
+
+
+def learning_line(r):
+    """One sentence of what learning bought on a LEARNING finding, whichever way it went."""
+    better = (r['mean_diff'] < 0) == LOWER_IS_BETTER[r['metric']]
+    what = {'frechet_m': 'path error', 'sparc': 'smoothness (SPARC)'}[r['metric']]
+    name = {'g_only': 'G Only', 'g_plus_h': 'G + H'}.get(r['a'], r['a'])
+    if r['holds']:
+        verdict = f'learning {"improves" if better else "worsens"} the {what}'
+    else:
+        verdict = f'no difference in {what} shown'
+    return (f'- {r["id"]}: {verdict}: {name} − classical = {_num(r["mean_diff"])} (95 % CI '
+            f'[{_num(r["ci"][0])}, {_num(r["ci"][1])}], n {r["n"]}; {name} '
+            f'{_num(r["mean_a"])}, classical {_num(r["mean_b"])}), Holm {_p_is(r["p_holm"])}')
+
+
+def _learning_section(report):
+    lines = ['', '## What learning buys over the classical guide (own family, Holm-corrected, '
+             'two-sided)', '',
+             'The classical guide learns nothing: pure pursuit on odometry, the person from the '
+             "depth image (guide_policy.classical). Effect first, as above; a finding 'shows' "
+             "a difference when its Holm-adjusted t-test p is below "
+             f'{ALPHA}, whichever way it goes.', '',
+             '| id | a − b | 95 % CI | d_z | n | t | p (t) | W | p (W) | p Holm |',
+             '| --- |' + ' --- |' * 9]
+    for r in report['learning']:
+        lines.append(f'| {r["id"]} | {_num(r["mean_diff"])} | [{_num(r["ci"][0])}, '
+                     f'{_num(r["ci"][1])}] | {_num(r["d_z"], 2)} | {r["n"]} | '
+                     f'{_num(r["t"], 2)} | {_p(r["p_t"])} | {_num(r["w"], 1)} | '
+                     f'{_p(r["p_w"])} | {_p(r["p_holm"])} |')
+    return lines + [''] + [learning_line(r) for r in report['learning']]
+
+
 def _pairwise_section(report):
     lines = ['', '## Paired t-tests over participants, all pairs (two-sided, uncorrected; '
              'secondary)', '', '| metric | a | b | n | a − b | 95 % CI | d_z | t | p (t) | '
@@ -585,6 +635,8 @@ def markdown(report):
     lines = _header(report)
     if report.get('findings'):
         lines += _findings_section(report)
+    if report.get('learning'):
+        lines += _learning_section(report)
     lines += _per_path_section(report) + _lateral_section(report) + _pairwise_section(report)
     if 'sim_to_real' in report:
         lines += _sim_to_real_section(report)

@@ -48,6 +48,7 @@ from guide_common.command import executed_action
 from guide_common.geometry import relative_poses
 from guide_common.streams import SHARED, Population, Purpose, StreamKey, generator
 from guide_drivers.xtion.depth_render import CameraModel, SensorNoise, render_scene
+from guide_hppn.depth_preprocess import downsample
 from guide_sim.depth_blocks import BLOCK_SHAPE, render_block_means
 from guide_sim.participant import draw_traits
 
@@ -73,7 +74,7 @@ SUBSTEPS = 5
 PRE_ROLL_STEPS = 4
 """HPPN steps (1 s) on the person standing behind the stopped robot before the goal
 arrives: what hppn_node has seen when the operator sends a goal."""
-POLICIES = ('baseline', 'g_only', 'g_plus_h')
+POLICIES = ('baseline', 'g_only', 'g_plus_h', 'classical')
 
 
 def stream(population: str, run: int, participant: int, purpose: Purpose, path: int = 0,
@@ -207,11 +208,16 @@ def guide_episode(sensors, live, core, goal_local, pre_roll_steps=PRE_ROLL_STEPS
     """
     from guide_policy.controller import ABORT, GOAL_START_FRAME, START, STOP_COMMAND
 
+    see = getattr(core.guide, 'see', None)
+
+    def person(depth):
+        return None if see is None else see(downsample(depth))
+
     live.reset()
     for j in range(pre_roll_steps):
         force, depth = sensors.read()
         result = live.step(np.zeros(2), force, depth, 0.0, 0.0)
-        core.on_state(_state(live, result, j * paper.STEP_S), j * paper.STEP_S)
+        core.on_state(_state(live, result, j * paper.STEP_S, person(depth)), j * paper.STEP_S)
         sensors.execute(STOP_COMMAND)
     now = (pre_roll_steps - 1) * paper.STEP_S
     estimate = np.array(core.latest.human_pose) if core.latest is not None else np.zeros(3)
@@ -237,15 +243,15 @@ def guide_episode(sensors, live, core, goal_local, pre_roll_steps=PRE_ROLL_STEPS
         force, depth = sensors.read()
         result = live.step(np.asarray(decision.command[:2]), force, depth, 0.0, 0.0)
         sensors.execute(decision.command)
-        decision = core.on_state(_state(live, result, now), now)
+        decision = core.on_state(_state(live, result, now, person(depth)), now)
 
 
-def _state(live, result, stamp_s):
+def _state(live, result, stamp_s, person_xy=None):
     from guide_policy.controller import State
 
     return State(stamp_s, live.step_index, live.hidden(), np.array(live.pose),
                  np.array(live.robot), result.depth_stale, result.force_stale,
-                 np.array(live.response))
+                 np.array(live.response), person_xy)
 
 
 def run_episode(traits, guide, goal_local, live, camera, streams, depth='blocks'):

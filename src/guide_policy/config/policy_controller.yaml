@@ -12,5 +12,7 @@ policy_controller:
     start_retries: 3               # START resends before the episode aborts
     stop_on_stale_input: true      # abort when the HPPN stepped on stale depth or force input
     check_rate_hz: 20.0            # watchdog re-decisions per second (stale state -> stop)
+    depth_height_px: 480           # depth image height, px (the classical guide reads depth)
+    depth_width_px: 640            # depth image width, px (the Xtion's)
     participant_id: ''             # participant id put in the episode events
     goal_path_id: ''               # goal id put in the episode events

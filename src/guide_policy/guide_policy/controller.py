@@ -70,7 +70,9 @@ class State:
     (144,); human_pose (3,): the predicted person pose in base_link (m, m,
     rad); robot_pose (3,): the dead-reckoned robot pose in the episode frame;
     response (18,) or None: the force and depth latent of the same step
-    (hppn/response), needed by the baseline only.
+    (hppn/response), needed by the baseline only; person_xy (2,) or None: the person
+    as the depth camera saw them at that step (guide_hppn.depth_person), m, base_link,
+    needed by the classical guide only; any non-finite value there means "not seen".
     """
 
     stamp_s: float
@@ -81,6 +83,7 @@ class State:
     depth_stale: bool = False
     force_stale: bool = False
     response: np.ndarray | None = None
+    person_xy: np.ndarray | None = None
 
     def finite(self):
         parts = [self.hidden, self.human_pose, self.robot_pose, [self.stamp_s]]
@@ -150,6 +153,17 @@ def goal_start_pose(person_pose):
     """Return where a goal_start goal begins: the person's position, the robot's heading."""
     person = np.asarray(person_pose, dtype=np.float64)
     return np.array([person[0], person[1], 0.0])
+
+
+def person_seen(person_xy):
+    """Return a depth camera's person (2,), m, as a guide reads it: NaN where not seen.
+
+    None, a wrong shape or any non-finite value is "not seen".
+    """
+    xy = np.full(2, np.nan) if person_xy is None else np.asarray(person_xy, dtype=np.float64)
+    if xy.shape != (2,) or not np.all(np.isfinite(xy)):
+        return np.full(2, np.nan)
+    return xy
 
 
 class StopAtEnd:
@@ -343,6 +357,11 @@ class ControllerCore:
         # After the reset the episode frame is the robot's pose now: the person is where the
         # last state predicted them relative to the robot.
         person = np.asarray(state.human_pose, dtype=np.float64)
+        start_person = getattr(self.guide, 'start_person', None)
+        if start_person is not None:
+            # A guide with its own sense of the person (the classical guide) places the
+            # goal where it sees them, not where the HPPN does.
+            person = np.asarray(start_person(state.person_xy), dtype=np.float64)
         goal = self.goal
         if self.goal_frame != EPISODE_FRAME:
             goal = goal_paths.place(goal, goal_start_pose(person))
@@ -350,7 +369,7 @@ class ControllerCore:
         self.guide.reset(goal_paths.uniform_goal(goal[None]))
         self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
         zero = State(state.stamp_s, 0, np.zeros(paper.HIDDEN_SIZE), person, np.zeros(3),
-                     response=state.response)
+                     response=state.response, person_xy=state.person_xy)
         decision = self._act(zero, now_s, absolute=True)
         decision.events = [Event(START, self.episode_id)] + decision.events
         return decision
@@ -365,9 +384,11 @@ class ControllerCore:
             np.asarray(state.robot_pose, dtype=np.float64),
             np.asarray(state.human_pose, dtype=np.float64))
         response = np.zeros(paper.RESPONSE_SIZE) if state.response is None else state.response
+        seen = person_seen(state.person_xy)
         obs = Observation(np.asarray(state.hidden, dtype=np.float64)[None],
                           np.asarray(human, dtype=np.float64)[None],
-                          np.asarray(response, dtype=np.float64)[None], self.action[None])
+                          np.asarray(response, dtype=np.float64)[None], self.action[None],
+                          np.asarray(state.robot_pose, dtype=np.float64)[None], seen[None])
         wheels, stop, _ = self.guide.act(obs)
         wheels = np.asarray(wheels, dtype=np.float64).reshape(-1)[:2]
         stop = float(np.asarray(stop).reshape(-1)[0])

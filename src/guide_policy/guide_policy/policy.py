@@ -1,4 +1,4 @@
-"""The three guidance policies behind one interface, and their checkpoints.
+"""The guidance policies behind one interface, and their checkpoints.
 
 A policy acts once per 250 ms step on what the robot knows: the HPPN's state
 (its 144 hidden values and the predicted person pose), the response it was fed
@@ -7,7 +7,9 @@ linear policies (G Only, G + H) read the hidden values and the immediate goal
 path; the supervised baseline reads the action, the response and the goal as
 target human movements at 0.36 m/s. All of them go through the one action
 mapping (linear_policy.map_action), so nothing they say leaves the wheel range
-the HPPN was trained on.
+the HPPN was trained on. The classical guide (guide_policy.classical) learns nothing:
+it pursues the goal on the robot's odometry and the depth camera's person, and fits its
+wheels into the same range itself.
 
 Policies are saved like the HPPN (guide_hppn.checkpoint: weights_only, a
 SHA-256 of the tensors, config and provenance) and carry the SHA-256 of the HPPN
@@ -25,7 +27,7 @@ from guide_hppn.checkpoint import CheckpointError
 from guide_policy import goal_paths, linear_policy
 
 KIND = 'policy'
-TYPES = ('linear', 'baseline')
+TYPES = ('linear', 'baseline', 'classical')
 
 
 @dataclass
@@ -34,13 +36,18 @@ class Observation:
 
     hidden (B, 144): HPPN hidden values; human_pose (B, 3): the predicted person pose
     (m, m, rad) in the goal's frame; response (B, 18): force (N) and latent; action (B, 2):
-    the wheel speeds (rad/s) sent last.
+    the wheel speeds (rad/s) sent last; robot_pose (B, 3): the robot's odometry in the
+    goal's frame; person_xy (B, 2): the person as the depth camera sees them
+    (guide_hppn.depth_person), m, base_link, NaN where not seen. The last two only the
+    classical guide reads; None where a caller has no such measurement.
     """
 
     hidden: np.ndarray
     human_pose: np.ndarray
     response: np.ndarray
     action: np.ndarray
+    robot_pose: np.ndarray | None = None
+    person_xy: np.ndarray | None = None
 
 
 class LinearGuide:
@@ -82,7 +89,7 @@ def save_linear(path, params, config: dict, metrics=None, data=None):
 
 
 def load_policy(path, hppn_ckpt: dict = None):
-    """Load any of the three policies; refuse one trained on another HPPN than hppn_ckpt."""
+    """Load any policy; refuse one trained (or tuned) on another HPPN than hppn_ckpt."""
     ckpt = checkpoint.load_raw(path, KIND)
     model = ckpt['config'].get('model', {})
     kind = model.get('type') if isinstance(model, dict) else None
@@ -98,6 +105,10 @@ def load_policy(path, hppn_ckpt: dict = None):
         from guide_policy.baseline import BaselineGuide
 
         return BaselineGuide.from_checkpoint(ckpt, path)
+    if kind == 'classical':
+        from guide_policy import classical
+
+        return classical.from_checkpoint(ckpt, path)
     sd = ckpt['state_dict']
     if set(sd) != {'weight', 'bias'} or tuple(sd['weight'].shape) != \
             (paper.POLICY_ACTION_SIZE, paper.FEATURE_SIZE) or \

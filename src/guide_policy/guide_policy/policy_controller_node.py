@@ -1,6 +1,6 @@
 """policy_controller: a trained guidance policy driving the robot, one command per HPPN step.
 
-Loads a policy (linear G Only, linear G + H, or the baseline) and the HPPN
+Loads a policy (linear G Only, linear G + H, the baseline or the classical guide) and the HPPN
 checkpoint it was trained with (a policy trained on another HPPN is refused:
 exit 1 with the reason). Subscribes hppn/state (guide_msgs/HppnState),
 hppn/response (guide_msgs/HumanResponse, for the baseline) and goal_path
@@ -10,6 +10,13 @@ stamped, base_link) once per HPPN state (4 Hz) and a stop once a step when
 there is nothing to act on, episode (guide_msgs/EpisodeEvent START / STOP /
 ABORT: hppn_node resets on START) and /diagnostics (every decision with its
 level: at once when it changes, and once a second).
+
+With the classical guide (guide_policy.classical) it also subscribes
+camera/depth/image_raw (sensor_msgs/Image 16UC1, depth_height_px x
+depth_width_px) and finds the person in each image itself
+(guide_hppn.depth_person); a state is acted on with the newest detection no
+older than stale_steps steps, otherwise with "not seen". A refused image is
+a WARN line and counts as not seen.
 
 A watchdog timer at check_rate_hz re-decides between states, so a state
 older than stale_steps steps stops the robot within one check period of
@@ -23,9 +30,12 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
 from rclpy.node import Node
+from sensor_msgs.msg import Image
 
 from guide_common import paper, params, ros_util
 from guide_hppn import checkpoint
+from guide_hppn.depth_preprocess import downsample
+from guide_hppn.live import BadInput, depth_image
 from guide_msgs.msg import EpisodeEvent, HppnState, HumanResponse, WheelCommand
 from guide_policy.controller import ABORT, EPISODE_FRAME, START, ControllerCore, State
 from guide_policy.policy import load_policy
@@ -39,8 +49,12 @@ def _stamp_s(stamp):
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
-def state_of(msg: HppnState, resp: HumanResponse | None) -> State:
-    """Return the core's State of an hppn/state and the hppn/response taken with it (or None)."""
+def state_of(msg: HppnState, resp: HumanResponse | None, person_xy=None) -> State:
+    """Return the core's State of an hppn/state and what is taken with it.
+
+    resp: the hppn/response of the same stamp (or None); person_xy: the depth camera's
+    person (or None: not seen).
+    """
     response = None
     if resp is not None:
         response = np.concatenate([[resp.force_x_n, resp.force_y_n],
@@ -49,7 +63,7 @@ def state_of(msg: HppnState, resp: HumanResponse | None) -> State:
                  np.asarray(msg.hidden, dtype=np.float64),
                  np.array([msg.human_x_m, msg.human_y_m, msg.human_theta_rad]),
                  np.array([msg.robot_x_m, msg.robot_y_m, msg.robot_theta_rad]),
-                 bool(msg.depth_stale), bool(msg.force_stale), response)
+                 bool(msg.depth_stale), bool(msg.force_stale), response, person_xy)
 
 
 def goal_xy(msg: Path) -> np.ndarray:
@@ -74,6 +88,10 @@ PARAMETERS = (
     P('stop_on_stale_input', True, 'abort the episode when the HPPN stepped on stale depth or '
       'force', params.Flag()),
     P('check_rate_hz', 20.0, 'watchdog re-decisions per second', params.positive(1000.0, 'Hz')),
+    P('depth_height_px', paper.DEPTH_HEIGHT_PX, 'accepted depth image height, px (the '
+      'classical guide only)', params.Integer(60, 4800)),
+    P('depth_width_px', paper.DEPTH_WIDTH_PX, 'accepted depth image width, px (the '
+      'classical guide only)', params.Integer(80, 6400)),
     P('participant_id', '', 'participant id put in episode events', params.Text()),
     P('goal_path_id', '', 'goal id put in episode events', params.Text()),
 )
@@ -115,6 +133,13 @@ class PolicyController(Node):
         self.create_subscription(HumanResponse, 'hppn/response', self._on_response,
                                  ros_util.COMMAND_QOS)
         self.create_subscription(Path, 'goal_path', self._on_goal, ros_util.COMMAND_QOS)
+        self.see = getattr(guide, 'see', None)
+        self.person, self.person_t = None, -np.inf
+        if self.see is not None:
+            self.depth_shape = (p.depth_height_px, p.depth_width_px)
+            self.counts['depth_refused'] = 0
+            self.create_subscription(Image, 'camera/depth/image_raw', self._on_depth,
+                                     ros_util.SENSOR_QOS)
         self.create_timer(1.0 / check_hz, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(f'policy {policy_path} ({guide.name}) with HPPN {hppn_path}; '
@@ -141,9 +166,30 @@ class PolicyController(Node):
         if self.response is not None and self.response.header.stamp == msg.header.stamp:
             self._act_pending()
 
+    def _on_depth(self, msg: Image):
+        try:
+            image = depth_image(msg.height, msg.width, msg.encoding, msg.is_bigendian, msg.step,
+                                msg.data, self.depth_shape)
+        except BadInput as err:
+            self.person = None
+            self.counts['depth_refused'] += 1
+            self.get_logger().warn(f'refused depth image #{self.counts["depth_refused"]}: '
+                                   f'{err}; the person counts as not seen',
+                                   throttle_duration_sec=1.0)
+            return
+        self.person, self.person_t = self.see(downsample(image)), self._now()
+
+    def _person_xy(self, now):
+        """Return the newest detection no older than stale_steps steps, else None (not seen)."""
+        if self.person is None or not 0.0 <= now - self.person_t <= self.core.stale_s:
+            return None
+        return self.person
+
     def _act_pending(self):
         msg, self.pending = self.pending, None
-        self._apply(self.core.on_state(state_of(msg, self.response), self._now()))
+        now = self._now()
+        person = self._person_xy(now) if self.see is not None else None
+        self._apply(self.core.on_state(state_of(msg, self.response, person), now))
 
     def _tick(self):
         now = self._now()
@@ -203,6 +249,9 @@ class PolicyController(Node):
         values = {'phase': core.phase, 'episode': core.episode_id, 'step': core.steps,
                   'left_radps': core.last_command[0], 'right_radps': core.last_command[1],
                   'stop_degree': core.last_command[2], **self.counts}
+        if self.see is not None:
+            values['person_seen'] = self._person_xy(self._now()) is not None and \
+                bool(np.all(np.isfinite(self.person)))
         self.diag_pub.publish(ros_util.diagnostic(self, 'policy', LEVELS[level], message,
                                                   values))
 

@@ -126,9 +126,14 @@ def guide_policy(guide, goals_world, batch):
     response = np.zeros((batch, paper.RESPONSE_SIZE))
     action = np.full((batch, 2), linear_policy.WHEEL_MID_RADPS)
 
+    robot_pose = np.zeros((batch, 3))
+
     def policy(k, idx, h, robot, pose, r):
-        hidden[idx], human[idx], response[idx] = h, pose, r
-        wheels, stop, _ = guide.act(Observation(hidden, human, response, action.copy()))
+        hidden[idx], human[idx], response[idx], robot_pose[idx] = h, pose, r, robot
+        # The HPPN's person stands in for the depth camera's: the simulator renders none.
+        seen = relative_poses(robot_pose, human)[:, :2]
+        wheels, stop, _ = guide.act(Observation(hidden, human, response, action.copy(),
+                                                robot_pose.copy(), seen))
         action[:] = wheels
         return wheels[idx], linear_policy.should_stop(stop[idx])
     return policy

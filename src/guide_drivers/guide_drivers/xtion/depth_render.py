@@ -30,7 +30,7 @@ from guide_common.compiled import compiled
 class CameraModel:
     width_px: int = paper.DEPTH_WIDTH_PX
     height_px: int = paper.DEPTH_HEIGHT_PX
-    hfov_rad: float = math.radians(58.0)
+    hfov_rad: float = math.radians(robot_description.CAMERA_HFOV_DEG)
     x_m: float = robot_description.CAMERA_XYZ_M[0]
     """Camera position along the robot's x (on the mast over the base centre), m."""
     z_m: float = robot_description.CAMERA_XYZ_M[2]
