@@ -269,6 +269,19 @@ def test_train_baseline_refuses_bad_arguments_in_one_line(tiny_models, others, t
     assert not (tmp_path / 'out').exists()
 
 
+@pytest.mark.parametrize('extra, words', TRAINER_CASES + [
+    ({'--paths': '0'}, ['--paths must be at least 1']),
+    ({'--every': '0'}, ['--every must be at least 1']),
+    ({'--out': '{tmp}'}, ['is a folder']),
+])
+def test_fit_classical_refuses_bad_arguments_in_one_line(tiny_models, others, tmp_path,
+                                                         extra, words):
+    out = tmp_path / 'out' / 'classical.pt'
+    args = _trainer_args(tiny_models, out, _fill(extra, tmp_path, tiny_models, others))
+    assert_refused('guide_policy', 'fit_classical', args, *words)
+    assert not (tmp_path / 'out').exists()
+
+
 # --- user_test ------------------------------------------------------------------------------
 
 @pytest.mark.parametrize('change, words', [
