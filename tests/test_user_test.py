@@ -1,7 +1,8 @@
 """The user test on a tiny run: closed loop on new participants, the report's numbers recomputable.
 
 Two held-out participants, one path, one trial, the two linear policies trained for a few
-generations on the tiny HPPN (the baseline is tested with its own trainer).
+generations on the tiny HPPN and the classical guide at its default parameters (the
+baseline is tested with its own trainer).
 """
 
 import json
@@ -12,6 +13,8 @@ from scipy.stats import ttest_rel
 
 from guide_eval.report import write_report
 from guide_eval.user_test import run_user_test, schedule, test_traits
+from guide_hppn import checkpoint
+from guide_policy.classical import ClassicalParams, save_classical
 from guide_sim.participant import participant_traits
 
 
@@ -19,6 +22,10 @@ from guide_sim.participant import participant_traits
 def tiny_run(tiny_models, tiny_policies, tmp_path_factory):
     out = tmp_path_factory.mktemp('user_test')
     policies = {k: str(v['path']) for k, v in tiny_policies.items()}
+    classical = out.parent / 'classical.pt'
+    save_classical(classical, ClassicalParams(), {'train': {}}, data={
+        'hppn_sha256': checkpoint.load_raw(tiny_models['hppn'], 'hppn')['sha256']})
+    policies['classical'] = str(classical)
     result = run_user_test(tiny_models['hppn'], tiny_models['vae'], policies, out,
                            participants=2, trials=1, paths=['curve1'], jobs=2,
                            show_progress=False)
@@ -50,7 +57,7 @@ def test_the_order_is_seeded_random_and_complete():
 def test_a_tiny_user_test_runs_closed_loop_and_writes_its_report(tiny_run):
     out, result, report = tiny_run
     eps = result['episodes']
-    assert len(eps) == 2 * 1 * 2  # participants x paths x policies (x 1 trial)
+    assert len(eps) == 2 * 1 * 3  # participants x paths x policies (x 1 trial)
     assert {e['participant'] for e in eps} == {'T00', 'T01'}
     for e in eps:
         # A tiny policy may stop at once (0 steps): then the episode has no smoothness.
@@ -62,8 +69,13 @@ def test_a_tiny_user_test_runs_closed_loop_and_writes_its_report(tiny_run):
     # The people moved: the simulated world ran, not a replay.
     moved = [np.hypot(*np.subtract(e['human_xy'][-1], e['human_xy'][0])) for e in eps]
     assert max(moved) > 0.3
+    # The classical guide needs no trained model: it leads both people to curve1's end and
+    # stops itself there.
+    for e in [e for e in eps if e['policy'] == 'classical']:
+        assert e['stop_reason'] == 'policy' and e['frechet_m'] < 0.4, e
     text = report.read_text()
-    for part in ('Paired t-tests', 'Sim-to-real', 'metrics_boxplot.png', 'human_paths.png',
+    for part in ('Paired t-tests', 'What learning buys', 'Sim-to-real', 'metrics_boxplot.png',
+                 'human_paths.png',
                  'speed_before_stop.png', 'cma_convergence.png'):
         assert part in text
     for png in ('metrics_boxplot.png', 'human_paths.png', 'speed_before_stop.png'):
@@ -89,8 +101,11 @@ def test_the_t_test_table_is_recomputed_from_the_episodes(tiny_run):
         return [ma[p] for p in common], [mb[p] for p in common]
 
     rows = [r for r in report['pairwise_uncorrected'] if r['metric'] != 'slowdown_steps']
-    rows += [r for r in report['findings'] if r['kind'] == 'difference'
+    rows += [r for r in report['findings'] + report['learning'] if r['kind'] == 'difference'
              and r['metric'] != 'slowdown_steps']
+    assert {r['id'] for r in report['learning']} == {
+        'frechet_g_only_vs_classical', 'frechet_g_plus_h_vs_classical',
+        'sparc_g_only_vs_classical', 'sparc_g_plus_h_vs_classical'}
     assert rows
     for row in rows:
         a, b = paired(row['a'], row['b'], row['metric'])

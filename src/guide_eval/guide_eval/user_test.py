@@ -145,7 +145,8 @@ class Episode:
 class WorldSensors:
     """The robot's sensors and base on the simulated world; the true paths on the side.
 
-    read() is what the robot measures (handle force, N; depth image, mm);
+    read() is what the robot measures (handle force, N; depth image, mm), odometry() its
+    wheel odometry;
     execute() runs one control step of a wheel command as the base would. The true
     robot and torso poses of every step are kept for the metrics only.
     """
@@ -164,6 +165,10 @@ class WorldSensors:
         else:
             depth = render_scene(scene, self.camera, rng=self.depth_rng, step=DEPTH_STEP)
         return w.handle.user_force_n(), depth
+
+    def odometry(self):
+        """Return the base's wheel odometry (its encoder counts, as the driver's odom)."""
+        return self.world.robot.odometry.pose.as_array()
 
     def execute(self, command):
         self.world.robot.command(*executed_action(*command))
@@ -213,11 +218,15 @@ def guide_episode(sensors, live, core, goal_local, pre_roll_steps=PRE_ROLL_STEPS
     def person(depth):
         return None if see is None else see(downsample(depth))
 
+    def odom():
+        return sensors.odometry() if getattr(core.guide, 'drives_on_odometry', False) else None
+
     live.reset()
     for j in range(pre_roll_steps):
         force, depth = sensors.read()
         result = live.step(np.zeros(2), force, depth, 0.0, 0.0)
-        core.on_state(_state(live, result, j * paper.STEP_S, person(depth)), j * paper.STEP_S)
+        core.on_state(_state(live, result, j * paper.STEP_S, person(depth), odom()),
+                      j * paper.STEP_S)
         sensors.execute(STOP_COMMAND)
     now = (pre_roll_steps - 1) * paper.STEP_S
     estimate = np.array(core.latest.human_pose) if core.latest is not None else np.zeros(3)
@@ -243,15 +252,15 @@ def guide_episode(sensors, live, core, goal_local, pre_roll_steps=PRE_ROLL_STEPS
         force, depth = sensors.read()
         result = live.step(np.asarray(decision.command[:2]), force, depth, 0.0, 0.0)
         sensors.execute(decision.command)
-        decision = core.on_state(_state(live, result, now, person(depth)), now)
+        decision = core.on_state(_state(live, result, now, person(depth), odom()), now)
 
 
-def _state(live, result, stamp_s, person_xy=None):
+def _state(live, result, stamp_s, person_xy=None, odom_pose=None):
     from guide_policy.controller import State
 
     return State(stamp_s, live.step_index, live.hidden(), np.array(live.pose),
                  np.array(live.robot), result.depth_stale, result.force_stale,
-                 np.array(live.response), person_xy)
+                 np.array(live.response), person_xy, odom_pose)
 
 
 def run_episode(traits, guide, goal_local, live, camera, streams, depth='blocks'):

@@ -146,6 +146,10 @@ class ClassicalGuide:
     depth camera's person in base_link, NaN when not seen); the HPPN's values it ignores.
     """
 
+    drives_on_odometry = True
+    """ControllerCore gives it the wheel odometry since START as robot_pose, not the
+    HPPN's dead reckoning, and aborts an episode without odometry."""
+
     def __init__(self, params: ClassicalParams = ClassicalParams(), name=TYPE,
                  step_s=paper.STEP_S):
         self.params = params

@@ -47,7 +47,7 @@ import numpy as np
 
 from guide_common import paper
 from guide_common.command import MAX_WHEEL_RADPS, STAMP_TOLERANCE_S
-from guide_common.geometry import compose_poses
+from guide_common.geometry import compose_poses, relative_poses
 from guide_policy import goal_paths, linear_policy
 from guide_policy.policy import Observation
 
@@ -72,7 +72,10 @@ class State:
     response (18,) or None: the force and depth latent of the same step
     (hppn/response), needed by the baseline only; person_xy (2,) or None: the person
     as the depth camera saw them at that step (guide_hppn.depth_person), m, base_link,
-    needed by the classical guide only; any non-finite value there means "not seen".
+    needed by the classical guide only; any non-finite value there means "not seen";
+    odom_pose (3,) or None: the wheel odometry's pose (m, m, rad, its own frame) at that
+    step, which the classical guide pursues on (the HPPN's robot_pose is its learnt
+    motion model's).
     """
 
     stamp_s: float
@@ -84,11 +87,14 @@ class State:
     force_stale: bool = False
     response: np.ndarray | None = None
     person_xy: np.ndarray | None = None
+    odom_pose: np.ndarray | None = None
 
     def finite(self):
         parts = [self.hidden, self.human_pose, self.robot_pose, [self.stamp_s]]
         if self.response is not None:
             parts.append(self.response)
+        if self.odom_pose is not None:
+            parts.append(self.odom_pose)
         return all(np.all(np.isfinite(np.asarray(p, dtype=np.float64))) for p in parts)
 
 
@@ -244,6 +250,7 @@ class ControllerCore:
         self.start_s = self.start_stamp_s = 0.0
         self.start_tries = 0
         self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
+        self.odom_start = None
 
     # Inputs.
 
@@ -368,8 +375,11 @@ class ControllerCore:
         self.placed_goal = goal
         self.guide.reset(goal_paths.uniform_goal(goal[None]))
         self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
+        self.odom_start = None if state.odom_pose is None else \
+            np.asarray(state.odom_pose, dtype=np.float64).reshape(3)
         zero = State(state.stamp_s, 0, np.zeros(paper.HIDDEN_SIZE), person, np.zeros(3),
-                     response=state.response, person_xy=state.person_xy)
+                     response=state.response, person_xy=state.person_xy,
+                     odom_pose=state.odom_pose)
         decision = self._act(zero, now_s, absolute=True)
         decision.events = [Event(START, self.episode_id)] + decision.events
         return decision
@@ -384,11 +394,14 @@ class ControllerCore:
             np.asarray(state.robot_pose, dtype=np.float64),
             np.asarray(state.human_pose, dtype=np.float64))
         response = np.zeros(paper.RESPONSE_SIZE) if state.response is None else state.response
+        robot = self._robot_pose(state)
+        if robot is None:
+            return self._end(ABORT, WARN, 'no odometry for a guide that drives on it', now_s)
         seen = person_seen(state.person_xy)
         obs = Observation(np.asarray(state.hidden, dtype=np.float64)[None],
                           np.asarray(human, dtype=np.float64)[None],
                           np.asarray(response, dtype=np.float64)[None], self.action[None],
-                          np.asarray(state.robot_pose, dtype=np.float64)[None], seen[None])
+                          robot[None], seen[None])
         wheels, stop, _ = self.guide.act(obs)
         wheels = np.asarray(wheels, dtype=np.float64).reshape(-1)[:2]
         stop = float(np.asarray(stop).reshape(-1)[0])
@@ -405,6 +418,19 @@ class ControllerCore:
         self.action = wheels
         return self._publish((float(wheels[0]), float(wheels[1]), stop), now_s, OK,
                              f'guiding: episode {self.episode_id} step {self.steps}')
+
+    def _robot_pose(self, state):
+        """Return the robot's pose in the episode frame, as the guide reads it.
+
+        By odometry since START for a guide that drives on it (None without odometry),
+        else the HPPN's dead reckoning.
+        """
+        if not getattr(self.guide, 'drives_on_odometry', False):
+            return np.asarray(state.robot_pose, dtype=np.float64)
+        if state.odom_pose is None or self.odom_start is None:
+            return None
+        odom = np.asarray(state.odom_pose, dtype=np.float64).reshape(1, 3)
+        return relative_poses(self.odom_start[None], odom)[0]
 
     def _end(self, kind, level, reason, now_s):
         self.phase = 'idle'

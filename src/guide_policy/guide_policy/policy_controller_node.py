@@ -13,10 +13,12 @@ level: at once when it changes, and once a second).
 
 With the classical guide (guide_policy.classical) it also subscribes
 camera/depth/image_raw (sensor_msgs/Image 16UC1, depth_height_px x
-depth_width_px) and finds the person in each image itself
-(guide_hppn.depth_person); a state is acted on with the newest detection no
-older than stale_steps steps, otherwise with "not seen". A refused image is
-a WARN line and counts as not seen.
+depth_width_px), finding the person in each image itself
+(guide_hppn.depth_person), and odom (nav_msgs/Odometry, the driver's wheel
+odometry, which that guide pursues on); a state is acted on with the newest
+detection and odometry no older than stale_steps steps: an older detection is
+"not seen", no fresh odometry ABORTs the episode. A refused image is a WARN
+line and counts as not seen.
 
 A watchdog timer at check_rate_hz re-decides between states, so a state
 older than stale_steps steps stops the robot within one check period of
@@ -27,12 +29,13 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Path
+from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from guide_common import paper, params, ros_util
+from guide_common.geometry import yaw_of_quaternion
 from guide_hppn import checkpoint
 from guide_hppn.depth_preprocess import downsample
 from guide_hppn.live import BadInput, depth_image
@@ -49,11 +52,12 @@ def _stamp_s(stamp):
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
-def state_of(msg: HppnState, resp: HumanResponse | None, person_xy=None) -> State:
+def state_of(msg: HppnState, resp: HumanResponse | None, person_xy=None,
+             odom_pose=None) -> State:
     """Return the core's State of an hppn/state and what is taken with it.
 
     resp: the hppn/response of the same stamp (or None); person_xy: the depth camera's
-    person (or None: not seen).
+    person (or None: not seen); odom_pose: the driver's odometry (or None: none fresh).
     """
     response = None
     if resp is not None:
@@ -63,7 +67,14 @@ def state_of(msg: HppnState, resp: HumanResponse | None, person_xy=None) -> Stat
                  np.asarray(msg.hidden, dtype=np.float64),
                  np.array([msg.human_x_m, msg.human_y_m, msg.human_theta_rad]),
                  np.array([msg.robot_x_m, msg.robot_y_m, msg.robot_theta_rad]),
-                 bool(msg.depth_stale), bool(msg.force_stale), response, person_xy)
+                 bool(msg.depth_stale), bool(msg.force_stale), response, person_xy, odom_pose)
+
+
+def odom_pose_of(msg: Odometry):
+    """Return (x, y, yaw) of an odom message, or None when any of it is not finite."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    pose = np.array([p.x, p.y, yaw_of_quaternion(q)], dtype=np.float64)
+    return pose if np.all(np.isfinite(pose)) else None
 
 
 def goal_xy(msg: Path) -> np.ndarray:
@@ -140,6 +151,9 @@ class PolicyController(Node):
             self.counts['depth_refused'] = 0
             self.create_subscription(Image, 'camera/depth/image_raw', self._on_depth,
                                      ros_util.SENSOR_QOS)
+        self.odom, self.odom_t = None, -np.inf
+        if getattr(guide, 'drives_on_odometry', False):
+            self.create_subscription(Odometry, 'odom', self._on_odom, ros_util.COMMAND_QOS)
         self.create_timer(1.0 / check_hz, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(f'policy {policy_path} ({guide.name}) with HPPN {hppn_path}; '
@@ -179,6 +193,15 @@ class PolicyController(Node):
             return
         self.person, self.person_t = self.see(downsample(image)), self._now()
 
+    def _on_odom(self, msg: Odometry):
+        self.odom, self.odom_t = odom_pose_of(msg), self._now()
+
+    def _odom_pose(self, now):
+        """Return the newest odometry no older than stale_steps steps, else None."""
+        if self.odom is None or not 0.0 <= now - self.odom_t <= self.core.stale_s:
+            return None
+        return self.odom
+
     def _person_xy(self, now):
         """Return the newest detection no older than stale_steps steps, else None (not seen)."""
         if self.person is None or not 0.0 <= now - self.person_t <= self.core.stale_s:
@@ -189,7 +212,8 @@ class PolicyController(Node):
         msg, self.pending = self.pending, None
         now = self._now()
         person = self._person_xy(now) if self.see is not None else None
-        self._apply(self.core.on_state(state_of(msg, self.response, person), now))
+        self._apply(self.core.on_state(state_of(msg, self.response, person,
+                                                self._odom_pose(now)), now))
 
     def _tick(self):
         now = self._now()

@@ -15,7 +15,7 @@ from guide_common.geometry import compose_poses, relative_poses
 from guide_hppn.checkpoint import CheckpointError
 from guide_policy import classical, goal_paths
 from guide_policy.classical import ClassicalGuide, ClassicalParams, fit_wheels
-from guide_policy.controller import GOAL_START_FRAME, START, ControllerCore, State
+from guide_policy.controller import ABORT, GOAL_START_FRAME, START, WARN, ControllerCore, State
 from guide_policy.policy import Observation, load_policy
 
 LO, HI = paper.COLLECT_WHEEL_MIN_RADPS, paper.COLLECT_WHEEL_MAX_RADPS
@@ -153,7 +153,7 @@ def test_the_controller_places_the_goal_on_the_person_the_camera_sees():
     hppn_guess = np.array([-0.5, -0.4, 0.3])
     seen = np.array([-0.72, 0.18])
     state = State(1.0, 0, np.zeros(paper.HIDDEN_SIZE), hppn_guess, np.zeros(3),
-                  response=np.zeros(18), person_xy=seen)
+                  response=np.zeros(18), person_xy=seen, odom_pose=np.array([5.0, 1.0, 0.3]))
     core.on_state(state, 1.0)
     goal = goal_paths.user_test_paths()['straight']
     decision = core.set_goal(goal, GOAL_START_FRAME, 1.0)
@@ -162,6 +162,36 @@ def test_the_controller_places_the_goal_on_the_person_the_camera_sees():
     assert decision.command is not None and LO <= min(decision.command[:2])
     blind = ControllerCore(ClassicalGuide())
     blind.on_state(State(1.0, 0, np.zeros(paper.HIDDEN_SIZE), hppn_guess, np.zeros(3),
-                         person_xy=np.array([np.nan, 0.0])), 1.0)
+                         person_xy=np.array([np.nan, 0.0]), odom_pose=np.zeros(3)), 1.0)
     blind.set_goal(goal, GOAL_START_FRAME, 1.0)
     assert blind.placed_goal[0] == pytest.approx([-ClassicalParams().lead_m, 0.0])
+
+
+def test_the_controller_gives_it_odometry_since_start_and_aborts_without_any():
+    """The HPPN's dead-reckoned robot pose is its learnt motion model: not what it drives on."""
+    seen = []
+
+    class Recording(ClassicalGuide):
+        def act(self, obs):
+            seen.append(obs.robot_pose[0].copy())
+            return super().act(obs)
+
+    core = ControllerCore(Recording())
+    hidden = np.zeros(paper.HIDDEN_SIZE)
+    start_odom = np.array([5.0, 1.0, np.pi / 2])
+    core.on_state(State(1.0, 0, hidden, np.array([-0.7, 0.0, 0.0]), np.zeros(3),
+                        person_xy=np.array([-0.7, 0.0]), odom_pose=start_odom), 1.0)
+    core.set_goal(goal_paths.user_test_paths()['straight'], GOAL_START_FRAME, 1.0)
+    # One step on: the odometry moved 0.1 m along its own y (the robot's heading there);
+    # the HPPN claims the robot went elsewhere.
+    moved = State(1.25, 1, hidden, np.array([-0.7, 0.0, 0.0]), np.array([3.0, -2.0, 1.0]),
+                  person_xy=np.array([-0.7, 0.0]), odom_pose=start_odom + [0.0, 0.1, 0.0])
+    decision = core.on_state(moved, 1.25)
+    assert decision.command is not None
+    assert seen[0] == pytest.approx([0.0, 0.0, 0.0])
+    assert seen[1] == pytest.approx([0.1, 0.0, 0.0])
+    lost = State(1.5, 2, hidden, np.array([-0.7, 0.0, 0.0]), np.zeros(3),
+                 person_xy=np.array([-0.7, 0.0]))
+    decision = core.on_state(lost, 1.5)
+    assert [e.kind for e in decision.events] == [ABORT] and decision.level == WARN
+    assert 'no odometry' in decision.events[0].reason and decision.command[2] == 1.0
