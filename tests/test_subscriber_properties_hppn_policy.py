@@ -13,12 +13,13 @@ import math
 from geometry_msgs.msg import Point, Pose, PoseStamped
 from hypothesis import example, given
 from hypothesis import strategies as st
-from nav_msgs.msg import Path
+from nav_msgs.msg import Odometry, Path
 import numpy as np
 import pytest
 import torch
 
 from guide_common.command import MAX_WHEEL_RADPS, CommandRefused, judge_command
+from guide_hppn.depth_preprocess import downsample
 from guide_hppn.hppn_node import _LatentFed
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.live import (
@@ -34,9 +35,10 @@ from guide_hppn.live import (
 from guide_hppn.vae import VAE, VaeConfig
 from guide_msgs.msg import EpisodeEvent, HppnState, WheelCommand
 from guide_policy import goal_paths, linear_policy
+from guide_policy.classical import ClassicalGuide
 from guide_policy.controller import ABORT, ERROR, START, STOP_COMMAND, WARN, ControllerCore
 from guide_policy.policy import LinearGuide
-from guide_policy.policy_controller_node import goal_xy, state_of
+from guide_policy.policy_controller_node import goal_xy, odom_pose_of, state_of
 from helpers.hppn_models import random_hppn, save_hppn
 from helpers.msg_strategies import (
     episode_events,
@@ -47,6 +49,7 @@ from helpers.msg_strategies import (
     hppn_states,
     human_responses,
     images,
+    odometries,
     paths,
     wheel_commands,
     wrenches,
@@ -311,3 +314,68 @@ def test_a_handle_force_no_device_reads_is_refused_before_the_hppn_overflows(for
     with pytest.raises(BadInput, match='beyond 1000 N'):
         hand_force(*force)
     assert hand_force(40.0, -40.0) == pytest.approx([40.0, -40.0])
+
+
+CLASSICAL_EVENTS = st.one_of(
+    st.tuples(st.just('state'), hppn_states(), st.sampled_from(OFFSETS)),
+    st.tuples(st.just('depth'), images()),
+    st.tuples(st.just('odom'), odometries()),
+    st.tuples(st.just('goal'), paths()),
+    st.tuples(st.just('wait'), st.sampled_from((0.05, 0.25, 0.3, 0.6, 2.0))))
+
+
+@fuzz(60)
+@given(st.lists(CLASSICAL_EVENTS, min_size=1, max_size=10))
+@example([('odom', Odometry()), ('depth', good_image()), ('state', good_state(0.0, 50), 0.0),
+          ('goal', goal_path(STRAIGHT)), ('wait', 0.25), ('state', good_state(0.0, 1), 0.0),
+          ('wait', 0.6), ('state', good_state(0.0, 2), 0.0)])
+def test_the_classical_guide_moves_only_on_a_recent_state_and_fresh_odometry(events):
+    """camera/depth/image_raw and odom beside hppn/state, as policy_controller takes them.
+
+    Images go through the node's depth_image and the guide's own detector; odometry
+    through odom_pose_of; a detection or odometry older than stale_steps is not passed
+    (the node's rule). Every wheel_cmd is finite and in range; the robot moves only on a
+    recent state that came with fresh, finite odometry; a detection is two finite values
+    or "not seen".
+    """
+    guide = ClassicalGuide()
+    core = ControllerCore(guide, STEP_S, stale_steps=2)
+    now, arrived, person, odom = 100.0, -math.inf, None, None
+    person_t = odom_t = -math.inf
+    odom_ok = False
+    for event in events:
+        decision = None
+        if event[0] == 'depth':
+            msg = event[1]
+            try:
+                image = depth_image(msg.height, msg.width, msg.encoding, msg.is_bigendian,
+                                    msg.step, msg.data)
+            except BadInput:
+                person = None
+            else:
+                person, person_t = guide.see(downsample(image)), now
+                assert person.shape == (2,) and (finite(person) or np.all(np.isnan(person)))
+        elif event[0] == 'odom':
+            odom, odom_t = odom_pose_of(event[1]), now
+            assert odom is None or (odom.shape == (3,) and finite(odom))
+        elif event[0] == 'state':
+            _, msg, offset = event
+            if offset is not None:
+                msg.header.stamp = stamp_at(now + offset)
+            fresh_odom = odom if now - odom_t <= STALE_S else None
+            fresh_person = person if now - person_t <= STALE_S else None
+            state = state_of(msg, None, fresh_person, fresh_odom)
+            decision = core.on_state(state, now)
+            if state.finite():
+                arrived, odom_ok = now, fresh_odom is not None
+        elif event[0] == 'goal':
+            msg = event[1]
+            decision = core.set_goal(goal_xy(msg), msg.header.frame_id, now)
+        else:
+            now += event[1]
+            decision = core.update(now)
+        if decision is not None:
+            check_command(decision.command)
+            if moving(decision.command):
+                assert now - arrived <= STALE_S, 'moving on a state older than stale_steps'
+                assert odom_ok, 'moving without fresh odometry'
