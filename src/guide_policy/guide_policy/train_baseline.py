@@ -169,6 +169,40 @@ def _rmse(model, t):
     return float(model_err), float(hold_err)
 
 
+LINEAR_RIDGE = 1e-6
+"""Ridge of the linear regression, per step and on standardised inputs (a guard, not a prior)."""
+
+
+def _step_rows(w):
+    """Every step of the windows as rows: inputs (n, 23) with a 1 appended, targets (n, 2)."""
+    x = np.concatenate([w['action'], w['response'], w['movement']], -1)
+    x = x.reshape(-1, x.shape[-1]).astype(np.float64)
+    return np.concatenate([x, np.ones((len(x), 1))], 1), \
+        w['target'].reshape(-1, w['target'].shape[-1]).astype(np.float64)
+
+
+def linear_regression(w, ridge=LINEAR_RIDGE):
+    """Fit next action = [action, response, movement, 1] @ W by least squares; return W.
+
+    The baseline's inputs at one decision, without its memory: what a linear model of the
+    same measurements predicts, for its RMSE to stand beside the LSTM's.
+    """
+    x, y = _step_rows(w)
+    scale = x.std(axis=0)
+    scale[(scale == 0) | ~np.isfinite(scale)] = 1.0
+    scale[-1] = 1.0
+    xs = x / scale
+    penalty = ridge * len(xs) * np.eye(xs.shape[1])
+    penalty[-1, -1] = 0.0
+    return np.linalg.solve(xs.T @ xs + penalty, xs.T @ y) / scale[:, None]
+
+
+def linear_rmse(weights, w):
+    """Return the linear regression's wheel-speed RMSE, rad/s, over windows w."""
+    x, y = _step_rows(w)
+    return float(np.sqrt(((x @ weights - y) ** 2).mean()))
+
+
 def latents_of(vae, episodes):
     return [encode_frames(vae, e.depth[:, None]) for e in episodes]
 
@@ -213,11 +247,12 @@ def train_baseline(cfg: TrainBaselineConfig, episodes=None, hppn_ckpt=None,
     history = _fit(model, t, cfg, partial, stop_after)
     model.eval()
     rmse, hold = _rmse(model, t)
+    linear = linear_regression(w)
     metrics = {'loss': history, 'windows': len(w['action']), 'lead_steps': lead,
                'lead_correlation': lead_corr, 'train_rmse_radps': rmse,
-               'train_hold_rmse_radps': hold,
+               'train_hold_rmse_radps': hold, 'train_linear_rmse_radps': linear_rmse(linear, w),
                'human_speed_p80_mps': _speed_p80_mps(train_eps)}
-    metrics.update(_held_out_rmse(model, vae, held_eps, cfg.window, lead, device))
+    metrics.update(_held_out_rmse(model, vae, held_eps, cfg.window, lead, device, linear))
     metrics['seconds'] = time.perf_counter() - started
     model.cpu()
     checkpoint.save(cfg.out, 'policy', model,
@@ -259,17 +294,20 @@ def _speed_p80_mps(episodes):
     return float(np.percentile(speeds, 80))
 
 
-def _held_out_rmse(model, vae, held_eps, window, lead, device):
-    """Return the held-out windows' model and hold RMSE, rad/s ({} without any long enough)."""
+def _held_out_rmse(model, vae, held_eps, window, lead, device, linear):
+    """Return the held-out windows' model, hold and linear-regression RMSE, rad/s.
+
+    {} without any window long enough.
+    """
     if not held_eps:
         return {}
     try:
-        hw = _tensors(decision_windows(held_eps, latents_of(vae, held_eps), window, lead),
-                      device)
+        windows = decision_windows(held_eps, latents_of(vae, held_eps), window, lead)
     except ValueError:
         return {}
-    rmse, hold = _rmse(model, hw)
-    return {'held_out_rmse_radps': rmse, 'held_out_hold_rmse_radps': hold}
+    rmse, hold = _rmse(model, _tensors(windows, device))
+    return {'held_out_rmse_radps': rmse, 'held_out_hold_rmse_radps': hold,
+            'held_out_linear_rmse_radps': linear_rmse(linear, windows)}
 
 
 def main(argv=None):
@@ -295,10 +333,12 @@ def main(argv=None):
                 'can write to')
     m = train_baseline(CLI.config(a), hppn_ckpt=pair.hppn.ckpt, vae_ckpt=pair.vae.ckpt)
     held = (f', held-out RMSE {m["held_out_rmse_radps"]:.3f} rad/s (holding the action: '
-            f'{m["held_out_hold_rmse_radps"]:.3f})' if 'held_out_rmse_radps' in m else '')
+            f'{m["held_out_hold_rmse_radps"]:.3f}; a linear regression on the same inputs: '
+            f'{m["held_out_linear_rmse_radps"]:.3f})' if 'held_out_rmse_radps' in m else '')
     print(f'train_baseline: {m["windows"]} windows, lead {m["lead_steps"]} steps; loss '
           f'{m["loss"][0]:.4f} -> {m["loss"][-1]:.4f}, train RMSE {m["train_rmse_radps"]:.3f} '
-          f'rad/s (holding the action: {m["train_hold_rmse_radps"]:.3f}){held} in '
+          f'rad/s (holding the action: {m["train_hold_rmse_radps"]:.3f}; linear: '
+          f'{m["train_linear_rmse_radps"]:.3f}){held} in '
           f'{m["seconds"]:.0f} s; wrote {a.out}')
 
 

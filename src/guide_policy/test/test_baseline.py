@@ -182,6 +182,26 @@ def test_training_loss_decreases_and_held_out_is_excluded(trained):
     assert ckpt['config']['train']['epochs'] == 25
 
 
+def test_the_linear_regression_recovers_a_linear_rule_and_is_reported(trained):
+    """Targets made linear in the inputs are fitted exactly; the trainer reports its RMSE."""
+    from guide_policy.train_baseline import linear_regression, linear_rmse
+
+    rng = np.random.default_rng(3)
+    w = {'action': rng.uniform(2.5, 5.0, (40, 6, 2)), 'response': rng.normal(0, 1, (40, 6, 18)),
+         'movement': rng.normal(0, 0.05, (40, 6, 3))}
+    x = np.concatenate([w['action'], w['response'], w['movement']], -1)
+    true = rng.normal(0, 0.3, (23, 2))
+    w['target'] = x @ true + 3.75
+    weights = linear_regression(w)
+    assert np.allclose(weights[:-1], true, atol=1e-3) and np.allclose(weights[-1], 3.75,
+                                                                       atol=1e-2)
+    assert linear_rmse(weights, w) < 1e-3
+    w['target'] = w['target'] + rng.normal(0, 0.2, w['target'].shape)
+    assert linear_rmse(linear_regression(w), w) == pytest.approx(0.2, rel=0.15)
+    m = trained['metrics']
+    assert 0 < m['train_linear_rmse_radps'] and 0 < m['held_out_linear_rmse_radps']
+
+
 def test_decision_windows_pair_each_action_with_the_later_movement(trained):
     episode = trained['episodes'][0]
     latent = np.zeros((episode.steps + 1, 16), np.float32)
