@@ -52,7 +52,7 @@ def test_the_side_the_image_cuts_off_is_taken_from_the_other_side():
     """A third of the torso out of view: the middle of what is seen would be 0.15 m off.
 
     (The left hand on the handle: with the right, the arm to the handle widens the seen
-    side and the estimate is up to 0.06 m short; docs/participants.md.)
+    side and the estimate comes out up to 0.06 m short, as rendered at y 0.34-0.42 m.)
     """
     x, y = -0.7, 0.38
     grid = _grid(x, y, 0.0, hand_side=-1.0)
