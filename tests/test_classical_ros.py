@@ -14,14 +14,24 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
-from nav_msgs.msg import Odometry, Path
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from test_closed_loop_ros import Timed, _fresh_states, _hppn, _logs, _metrics, _still, _wait
+from test_closed_loop_ros import (
+    Timed,
+    _fresh_states,
+    _hppn,
+    _logs,
+    _metrics,
+    _still,
+    _wait,
+    first_stop,
+    goal_publisher,
+    start_moving,
+)
 
 from guide_hppn import checkpoint
 from guide_msgs.msg import EpisodeEvent, HppnState, WheelCommand
-from guide_policy import goal_paths
 from guide_policy.classical import ClassicalParams, save_classical
 from helpers.procs import wait_for
 
@@ -44,18 +54,6 @@ def classical_policy(tiny_models, tmp_path_factory):
 
 def _policy_status(msg):
     return next((s for s in msg.status if s.name.endswith(': policy')), None)
-
-
-def _goal(probe):
-    pub = probe.publisher(Path, 'goal_path')
-    goal = Path()
-    goal.header.frame_id = 'goal_start'
-    for x, y in goal_paths.user_test_paths()['straight']:
-        pose = PoseStamped()
-        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
-        goal.poses.append(pose)
-    probe.wait_subscribers(pub)
-    return pub, goal
 
 
 def test_the_classical_guide_guides_sees_the_person_and_stops_on_faults(
@@ -98,15 +96,11 @@ def test_the_classical_guide_guides_sees_the_person_and_stops_on_faults(
     wait_for(lambda: _still(odom, stop_t), 10.0, what='the base at rest after the STOP')
 
     # The camera killed mid-episode: the HPPN steps on stale depth, the controller aborts.
-    goal_pub, goal = _goal(probe)
-    mark = time.monotonic()
-    goal_pub.publish(goal)
-    _wait(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
-          'the second episode moving', [controller, hppn])
+    goal_pub, goal = goal_publisher(probe)
+    mark = start_moving(goal_pub, goal, cmds, 'the second episode moving', [controller, hppn])
     camera.signal(signal.SIGKILL)
     killed = time.monotonic()
-    stop = wait_for(lambda: next((t for t, m in cmds.since(killed) if m.stop_degree >= 1.0),
-                                 None), 5.0, what='a stop after the camera was killed')
+    stop = first_stop(cmds, killed, 'a stop after the camera was killed')
     print(f'camera killed: stop {stop - killed:.3f} s after the kill')
     assert stop - killed <= STALE_DEPTH_STOP_S
     abort = next((e for _, e in events.since(mark) if e.event == EpisodeEvent.ABORT), None)
@@ -121,15 +115,11 @@ def test_the_classical_guide_guides_sees_the_person_and_stops_on_faults(
     restarted = time.monotonic()
     launcher.run_node('guide_drivers', 'xtion_depth', params=camera_params)
     _wait(lambda: _fresh_states(states, restarted, 4), 60.0, 'fresh depth again', [hppn])
-    mark = time.monotonic()
-    goal_pub.publish(goal)
-    _wait(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
-          'the third episode moving', [controller, hppn])
+    mark = start_moving(goal_pub, goal, cmds, 'the third episode moving', [controller, hppn])
     hppn.signal(signal.SIGKILL)
     killed = time.monotonic()
     last_state = max(t for t, _ in states.since(mark))
-    stop = wait_for(lambda: next((t for t, m in cmds.since(killed) if m.stop_degree >= 1.0),
-                                 None), 5.0, what='a stop after hppn_node was killed')
+    stop = first_stop(cmds, killed, 'a stop after hppn_node was killed')
     print(f'hppn_node killed: stop {stop - last_state:.3f} s after the last state')
     assert stop - last_state <= HPPN_KILLED_STOP_S
     stale = wait_for(lambda: next((s for _, m in diags.since(killed)

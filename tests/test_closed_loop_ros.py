@@ -140,6 +140,34 @@ def _controller(launcher, models):
         'policy_checkpoint': str(models['policy']), 'hppn_checkpoint': str(models['hppn'])})
 
 
+def goal_publisher(probe, name='straight'):
+    """Return a goal_path publisher that has a subscriber, and a user-test path as a goal."""
+    pub = probe.publisher(Path, 'goal_path')
+    goal = Path()
+    goal.header.frame_id = 'goal_start'
+    for x, y in goal_paths.user_test_paths()[name]:
+        pose = PoseStamped()
+        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+        goal.poses.append(pose)
+    probe.wait_subscribers(pub)
+    return pub, goal
+
+
+def start_moving(goal_pub, goal, cmds, what, procs):
+    """Publish the goal; return its time once six moving commands followed it."""
+    mark = time.monotonic()
+    goal_pub.publish(goal)
+    _wait(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
+          what, procs)
+    return mark
+
+
+def first_stop(cmds, after_t, what):
+    """Return when the first stop command after after_t arrived (5 s at most)."""
+    return wait_for(lambda: next((t for t, m in cmds.since(after_t) if m.stop_degree >= 1.0),
+                                 None), 5.0, what=what)
+
+
 def _still(odom, after_t, v_mps=1e-3, w_radps=1e-3):
     return next((t for t, m in odom.since(after_t)
                  if abs(m.twist.twist.linear.x) < v_mps
@@ -244,23 +272,12 @@ def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher
     wait_for(lambda: _still(odom, stop_t), 10.0, what='the base at rest after the STOP')
 
     # (c1) hppn_node killed mid-episode: a stop within the controller's watchdog.
-    goal_pub = probe.publisher(Path, 'goal_path')
-    goal = Path()
-    goal.header.frame_id = 'goal_start'
-    for x, y in goal_paths.user_test_paths()['straight']:
-        pose = PoseStamped()
-        pose.pose.position.x, pose.pose.position.y = float(x), float(y)
-        goal.poses.append(pose)
-    probe.wait_subscribers(goal_pub)
-    mark = time.monotonic()
-    goal_pub.publish(goal)
-    _wait(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
-          'the second episode moving', [controller, hppn])
+    goal_pub, goal = goal_publisher(probe)
+    mark = start_moving(goal_pub, goal, cmds, 'the second episode moving', [controller, hppn])
     hppn.signal(signal.SIGKILL)
     killed = time.monotonic()
     last_state = max(t for t, _ in states.since(mark))
-    stop = wait_for(lambda: next((t for t, m in cmds.since(killed) if m.stop_degree >= 1.0),
-                                 None), 5.0, what='a stop after hppn_node was killed')
+    stop = first_stop(cmds, killed, 'a stop after hppn_node was killed')
     print(f'hppn_node killed: stop {stop - last_state:.3f} s after the last state, '
           f'{stop - killed:.3f} s after the kill')
     assert stop - last_state <= 0.5 + 0.15
@@ -274,10 +291,7 @@ def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher
     hppn.wait_line('stepping every', 60.0)
     _wait(lambda: _fresh_states(states, restarted, 4), 60.0,
           'the new hppn_node on fresh depth and force', [hppn])
-    mark = time.monotonic()
-    goal_pub.publish(goal)
-    _wait(lambda: sum(1 for _, m in cmds.since(mark) if m.stop_degree < 0.5) >= 6, 30.0,
-          'the third episode moving', [controller, hppn])
+    mark = start_moving(goal_pub, goal, cmds, 'the third episode moving', [controller, hppn])
     controller.signal(signal.SIGKILL)
     killed = time.monotonic()
     rest = wait_for(lambda: _still(odom, killed), 5.0, what='the base at rest')
