@@ -28,7 +28,7 @@ BAGS = ROOT / 'bags' / 'demo'
 
 DEFAULT = {'participants': 12, 'episodes': 6, 'vae_steps': 1000, 'vae_eval_every': 25,
            'robot_epochs': 60, 'human_epochs': 30, 'generations': 100, 'patience': 25,
-           'baseline_epochs': 40, 'test_participants': 8, 'trials': 3, 'depth_step': 1}
+           'baseline_epochs': 120, 'test_participants': 8, 'trials': 3, 'depth_step': 1}
 PAPER = {'participants': 13, 'episodes': 140, 'vae_steps': 200 * 2063, 'vae_eval_every': 0,
          'robot_epochs': 500, 'human_epochs': 80, 'generations': 400, 'patience': 40,
          'baseline_epochs': 200, 'test_participants': 8, 'trials': 3, 'depth_step': 1}
@@ -224,7 +224,8 @@ def write_results(st, s, held_out, ut, results=ROOT / 'docs' / 'results'):
     """Write docs/results/demo.md (header: commit, machine, date, stage times; then body)."""
     from guide_eval import results_page
 
-    stops = results_page.training_stops(RUNS / 'vae.pt', RUNS / 'hppn.pt')
+    stops = (results_page.training_stops(RUNS / 'vae.pt', RUNS / 'hppn.pt') + '\n\n'
+             + results_page.baseline_line(RUNS / 'baseline.pt'))
     return results_page.write_demo(results, eval_dir=RUNS / 'eval', user_test_dir=ut,
                                    sizes=s, held_out=held_out, times=st.times, root=ROOT,
                                    stops=stops)

@@ -1,17 +1,18 @@
 """make reproduce: the demo's method over N data seeds x M CMA-ES seeds, on confirmation people.
 
 Run r (0 .. N*M - 1) is data seed d = r // M with CMA-ES seed c = r % M. Per data seed the
-dataset (collect --seed d), the VAE, the HPPN and the baseline (--seed d) and the HPPN's
-evaluation are built once, under runs/reproduce/data{d}/ and bags/reproduce/d{d}/, and shared
-by its CMA-ES seeds; data seed 0 reuses the demo's runs/demo and bags/demo when their stamps
-match (same sizes, same code), else it is built under runs/reproduce/data0/ (the demo's
-folder is never written). Per run: train_policy for G Only and G + H with --seed c (run 0
-reuses the demo's policies when their stamps match), then the user test on a population drawn
-afresh from the confirmation stream (--population confirmation --run r): only this command
-draws from it. Each run writes runs/reproduce/d{d}_c{c}/ (manifest.json, report.json,
-hppn_eval.json, times.json, then the marker `finished`); a folder without the marker is
-redone (its finished stages, by their stamps, are kept), so a killed sweep resumes. The merge
-reads only those folders and writes docs/results/reproduce.md and reproduce.json.
+dataset (collect --seed d), the VAE, the HPPN, the baseline and the classical guide (--seed d)
+and the HPPN's evaluation are built once, under runs/reproduce/data{d}/ and
+bags/reproduce/d{d}/, and shared by its CMA-ES seeds; data seed 0 reuses the demo's runs/demo
+and bags/demo when their stamps match (same sizes, same code), else it is built under
+runs/reproduce/data0/ (the demo's folder is never written). Per run: train_policy for G Only
+and G + H with --seed c (run 0 reuses the demo's policies when their stamps match), then the
+user test (the four policies) on a population drawn afresh from the confirmation stream
+(--population confirmation --run r): only this command draws from it. Each run writes
+runs/reproduce/d{d}_c{c}/ (manifest.json, report.json, hppn_eval.json, times.json, then the
+marker `finished`); a folder without the marker is redone (its finished stages, by their
+stamps, are kept), so a killed sweep resumes. The merge reads only those folders and writes
+docs/results/reproduce.md and reproduce.json.
 
 Sizes are the demo's (scripts/demo.py, DEMO_* variables included). Runs go one at a time by
 default: the trainers and the user test already use both cores of a two-core machine.
@@ -39,7 +40,7 @@ OUT = demo.ROOT / 'runs' / 'reproduce'
 BAGS = demo.ROOT / 'bags' / 'reproduce'
 RESULTS = demo.ROOT / 'docs' / 'results'
 QUIET = ['--no-progress']
-SHARED = ('collect', 'vae', 'hppn', 'evaluate', 'baseline')
+SHARED = ('collect', 'vae', 'hppn', 'evaluate', 'baseline', 'classical')
 
 def _count(name, default):
     value = os.environ.get(name, str(default))
@@ -99,13 +100,14 @@ def demo_current(s, held_out):
     data = demo.collect_stage(probe, s, demo.BAGS / 'sim', QUIET)
     vae, hppn = demo.model_stages(probe, s, data, held_out, QUIET)
     demo.baseline_stage(probe, s, data, vae, hppn, held_out, QUIET)
+    demo.classical_stage(probe, s, data, vae, hppn, held_out, QUIET)
     for reward in demo.REWARDS:
         demo.policy_stage(probe, s, reward, data, vae, hppn, held_out, QUIET)
     return set(probe.keys) - getattr(probe, 'stale', set())
 
 
 def shared_stages(d, s, held_out, out, say):
-    """Build (or find) data seed d's dataset, VAE, HPPN, evaluation and baseline."""
+    """Build (or find) data seed d's dataset, VAE, HPPN, evaluation, baseline, classical guide."""
     if d == 0 and set(SHARED) <= demo_current(s, held_out):
         runs, bags = demo.RUNS, demo.BAGS
     else:
@@ -114,6 +116,7 @@ def shared_stages(d, s, held_out, out, say):
     data = demo.collect_stage(st, s, bags / 'sim', QUIET, seed=d)
     vae, hppn = demo.model_stages(st, s, data, held_out, QUIET, seed=d)
     demo.baseline_stage(st, s, data, vae, hppn, held_out, QUIET, seed=d)
+    demo.classical_stage(st, s, data, vae, hppn, held_out, QUIET, seed=d)
     return st, data
 
 
@@ -150,7 +153,8 @@ def run_one(index, cma_seeds, s, out, log):
     st.keys.update(shared.keys)
     vae, hppn = shared.runs / 'vae.pt', shared.runs / 'hppn.pt'
     reuse = demo_current(s, held_out) if (d, c) == (0, 0) and shared.runs == demo.RUNS else ()
-    policies = {'baseline': shared.runs / 'baseline.pt'}
+    policies = {'baseline': shared.runs / 'baseline.pt',
+                'classical': shared.runs / 'classical.pt'}
     for reward in demo.REWARDS:
         if reward in reuse:
             policies[reward] = demo.policy_stage(shared, s, reward, data, vae, hppn, held_out,

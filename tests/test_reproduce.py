@@ -135,3 +135,42 @@ def test_a_run_without_a_difference_does_not_poison_the_pooled_estimate():
     (f,) = rp.pool(runs)
     assert f['per_data_seed'] == {'0': 1.0, '2': 3.0}
     assert f['mean_diff'] == pytest.approx(2.0) and math.isfinite(f['ci'][0])
+
+
+def _summary(episodes, frechet, own_stops):
+    return {'episodes': episodes, 'stopped_share': 1.0,
+            'ended_by': {'policy': own_stops, 'goal_end': episodes - own_stops},
+            **{m: {'mean': v, 'std': 0.0} for m, v in
+               (('frechet_m', frechet), ('sparc', -2.0), ('time_s', 11.0))}}
+
+
+def test_the_learning_family_is_pooled_with_the_direction_of_each_difference_shown():
+    """Two-sided: a run holds either way; better / worse count the runs by direction."""
+    def learning(diff, holds, metric='frechet_m'):
+        f = _finding('frechet_g_only_vs_classical', diff, holds)
+        return [{**f, 'b': 'classical', 'metric': metric}]
+
+    runs = [{'data_seed': d, 'cma_seed': 0, 'report': {'findings': [], 'learning': learning(
+        x, h)}} for d, (x, h) in enumerate([(0.3, True), (0.2, True), (-0.1, True),
+                                           (0.05, False)])]
+    (f,) = rp.pool(runs, 'learning')
+    assert (f['holds'], f['runs'], f['better'], f['worse']) == (3, 4, 1, 2)
+    assert f['mean_diff'] == pytest.approx(0.1125)
+    sparc = [{**r, 'report': {'learning': learning(0.1, True, 'sparc')}} for r in runs[:2]]
+    (s,) = rp.pool(sparc, 'learning')
+    assert (s['better'], s['worse']) == (2, 0), 'SPARC: higher is smoother'
+
+
+def test_the_policies_are_pooled_per_run_and_per_path_with_their_own_stops():
+    runs = [{'data_seed': d, 'cma_seed': 0, 'report': {
+        'summary': {'baseline': _summary(10, 1.0 + d, 6), 'classical': _summary(10, 0.1, 10)},
+        'per_path': {'baseline': {'curve1': {'frechet_m': 2.0 * d},
+                                  'curve1_mirror': {'frechet_m': 1.0}},
+                     'classical': {'curve1': {'frechet_m': 0.1}}}}} for d in range(2)]
+    pooled = rp.pool_policies(runs)
+    base = pooled['summary']['baseline']
+    assert base['runs'] == 2 and base['frechet_m'] == pytest.approx(1.5)
+    assert base['own_stop_share'] == pytest.approx(0.6) and base['stopped_share'] == 1.0
+    assert pooled['summary']['classical']['own_stop_share'] == 1.0
+    assert pooled['per_path']['baseline'] == {'curve1': 1.0, 'curve1_mirror': 1.0}
+    assert pooled['per_path']['classical'] == {'curve1': pytest.approx(0.1)}

@@ -136,3 +136,34 @@ def test_the_demo_page_says_what_ended_each_training(tiny_models):
     for stage in ('robot', 'human'):
         assert f'{stage} ' in text.split('the HPPN ', 1)[1]
     assert any(reason in text for reason in STOP_REASONS)
+
+
+def test_the_reproduction_page_says_what_learning_buys_and_lists_every_policy_per_path(
+        tmp_path):
+    """The classical guide's family, the per-policy table and the per-path table, mirrors."""
+    summary = {'episodes': 4, 'stopped_share': 1.0, 'ended_by': {'policy': 3, 'goal_end': 1},
+               **{m: {'mean': 0.5, 'std': 0.0} for m in ('frechet_m', 'sparc', 'time_s')}}
+    runs = []
+    for d, x in [(0, 0.3), (1, 0.2)]:
+        learning = {'id': 'frechet_g_only_vs_classical', 'finding': "G Only's path error "
+                    "against the classical guide's", 'kind': 'difference', 'metric':
+                    'frechet_m', 'a': 'g_only', 'b': 'classical', 'mean_diff': x,
+                    'holds': True}
+        runs.append({'data_seed': d, 'cma_seed': 0, 'manifest': {'run': d, 'sizes': SIZES},
+                     'report': {'findings': [], 'learning': [learning],
+                                'summary': {'g_only': summary, 'classical': summary},
+                                'per_path': {p: {'curve1_mirror': {'frechet_m': 0.4},
+                                                 'curve1': {'frechet_m': 0.2}}
+                                             for p in ('g_only', 'classical')}},
+                     'hppn_eval': {'table': {'hppn_closed_loop': {'1s': {'position_m': 0.05}}}},
+                     'times': {'commit': 'c0ffee', 'machine': 'cpu', 'stages': {}}})
+    page = results_page.write_reproduce(tmp_path, rp.merge(runs, 2, 1), ROOT)
+    _, body = results_page.split(page.read_text())
+    line = ("- holds in 2 of 2 runs: G Only's path error against the classical guide's, a "
+            'difference shown (two-sided, Holm within its family): learning improves the path '
+            'error in 0 of them and worsens it in 2; pooled G Only − classical 0.250 m')
+    assert line in body
+    assert any(h.startswith(line) for h in results_page.headlines(body))
+    assert '| g_only | 2 | 100% | 75% |' in body and '| classical | 2 | 100% | 75% |' in body
+    rows = [r for r in body.splitlines() if r.startswith('| curve1')]
+    assert rows == ['| curve1 | 0.200 | 0.200 |', '| curve1_mirror | 0.400 | 0.400 |']

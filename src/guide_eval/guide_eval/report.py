@@ -242,6 +242,12 @@ def summary(episodes, policies):
     return out
 
 
+def own_stop_share(policy_summary):
+    """Share of a policy's episodes ended by its own stop output (not the goal's end or a cap)."""
+    n = policy_summary['episodes']
+    return policy_summary['ended_by'].get('policy', 0) / n if n else math.nan
+
+
 def path_order(paths):
     """Order path names so that each one stands beside its mirror (NAME, NAME_mirror)."""
     paths = list(paths)
@@ -480,10 +486,11 @@ def _header(report):
              f'paths, {f["trials"]} trials per policy and path, seeded random order; {n} '
              f'episodes. {_depth_text(f)}', '',
              '## Per policy (mean ± sd over episodes)', '',
-             "| policy | episodes | stopped (policy or goal's end) | " +
-             ' | '.join(name for _, name in (*METRICS, SLOWDOWN)) + ' |', '| --- |' + ' --- |' * 6]
+             "| policy | episodes | stopped (policy or goal's end) | by its own stop | " +
+             ' | '.join(name for _, name in (*METRICS, SLOWDOWN)) + ' |', '| --- |' + ' --- |' * 7]
     for pol, s in report['summary'].items():
-        lines.append(f'| {pol} | {s["episodes"]} | {s["stopped_share"]:.0%} | ' + ' | '.join(
+        lines.append(f'| {pol} | {s["episodes"]} | {s["stopped_share"]:.0%} | '
+                     f'{own_stop_share(s):.0%} | ' + ' | '.join(
             f'{_num(s[m]["mean"])} ± {_num(s[m]["std"])}' for m, _ in (*METRICS, SLOWDOWN))
             + ' |')
     return lines

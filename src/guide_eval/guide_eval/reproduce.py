@@ -170,14 +170,55 @@ def pool_finding(rows):
     return out
 
 
-def pool(runs):
-    """Return the pooled findings of runs (report.json's 'findings' each), in first-seen order."""
+def pool(runs, family='findings'):
+    """Return the pooled findings of runs (report.json's family each), in first-seen order.
+
+    family 'learning' (two-sided: what learning buys over the classical guide) also counts
+    the runs where the difference shown goes each way: 'better' and 'worse' for learning.
+    """
     rows = {}
     for run in runs:
-        for f in run['report'].get('findings', []):
+        for f in run['report'].get(family) or []:
             f = {**f, 'id': f.get('id') or f['finding']}  # a report.json without ids: wording
             rows.setdefault(f['id'], []).append((run['data_seed'], run['cma_seed'], f))
-    return [pool_finding(r) for r in rows.values()]
+    pooled = [pool_finding(r) for r in rows.values()]
+    if family == 'learning':
+        from guide_eval.report import LOWER_IS_BETTER
+
+        for out, r in zip(pooled, rows.values()):
+            lower = LOWER_IS_BETTER[out['metric']]
+            shown = [f for _, _, f in r if f['holds']]
+            out['better'] = sum((f['mean_diff'] < 0) == lower for f in shown)
+            out['worse'] = len(shown) - out['better']
+    return pooled
+
+
+def pool_policies(runs):
+    """Return per policy its means over runs of the run means, and per path its Fréchet.
+
+    {'summary': {policy: {metric: mean, 'stopped_share', 'own_stop_share', 'runs'}},
+     'per_path': {policy: {path: mean Fréchet, m}}}; a policy counts the runs that had it.
+    """
+    from guide_eval.report import METRICS, own_stop_share
+
+    summary, per_path = {}, {}
+    for run in runs:
+        for pol, s in run['report'].get('summary', {}).items():
+            row = summary.setdefault(pol, {})
+            for m, _ in METRICS:
+                row.setdefault(m, []).append(s[m]['mean'])
+            row.setdefault('stopped_share', []).append(s['stopped_share'])
+            row.setdefault('own_stop_share', []).append(own_stop_share(s))
+        for pol, paths in run['report'].get('per_path', {}).items():
+            for path, v in paths.items():
+                per_path.setdefault(pol, {}).setdefault(path, []).append(v['frechet_m'])
+
+    def mean(v):
+        return sum(v) / len(v)
+    return {'summary': {p: {'runs': len(r['stopped_share']), **{k: mean(v) for k, v in r.items()}}
+                        for p, r in summary.items()},
+            'per_path': {p: {path: mean(v) for path, v in paths.items()}
+                         for p, paths in per_path.items()}}
 
 
 def hppn_spread(runs, method='hppn_closed_loop'):
@@ -215,7 +256,8 @@ def merge(runs, data_seeds, cma_seeds, missing=()):
     return {'data_seeds': data_seeds, 'cma_seeds': cma_seeds, 'runs': len(runs),
             'missing': list(missing), 'population': POPULATION,
             'settings': runs[0]['manifest'].get('sizes') if runs else None,
-            'findings': pool(runs), 'hppn_closed_loop_m': hppn_spread(runs),
+            'findings': pool(runs), 'learning': pool(runs, 'learning'),
+            **pool_policies(runs), 'hppn_closed_loop_m': hppn_spread(runs),
             'per_run': [{'data_seed': r['data_seed'], 'cma_seed': r['cma_seed'],
                          'run': r['manifest'].get('run'),
                          'holds': {f.get('id') or f['finding']: bool(f['holds'])

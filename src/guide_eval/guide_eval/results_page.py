@@ -133,6 +133,49 @@ def training_stops(vae_path, hppn_path) -> str:
             f'the HPPN {describe_stops(hppn["metrics"]["stop"])}.')
 
 
+def baseline_line(baseline_path) -> str:
+    """Say, from its checkpoint's metrics, whether the supervised baseline learnt to generalise.
+
+    Its held-out wheel RMSE beside holding the last action and beside a linear regression
+    on the same inputs, how much of the action's change the linear model's inputs explain
+    on new people, where its own stop falls, and what ended its training.
+    """
+    from guide_common import paper
+    from guide_hppn import checkpoint
+    from guide_hppn.training import describe_stop
+
+    ckpt = checkpoint.load_raw(baseline_path, 'policy')
+    m = ckpt['metrics']
+    if 'held_out_rmse_radps' not in m:
+        return 'The supervised baseline: no held-out participant scored it.'
+    own, hold, lin = (m[f'held_out_{k}rmse_radps'] for k in ('', 'hold_', 'linear_'))
+    held = sorted(ckpt.get('data', {}).get('held_out') or [])
+    beats = [name for name, v in (('holding the last action', hold),
+                                  ('the linear regression', lin)) if own < v]
+    misses = [name for name, v in (('holding the last action', hold),
+                                   ('the linear regression', lin)) if own >= v]
+    verdict = ('it is below both' if not misses else
+               f'it is below {" and ".join(beats)} but not {" or ".join(misses)}' if beats
+               else 'it is below neither')
+    explained = 1.0 - (lin / hold) ** 2 if hold > 0 else float('nan')
+    why = ('' if not misses else
+           f' What its inputs carry: the data collection holds a random wheel pair for '
+           f'{paper.COLLECT_HOLD_MIN_STEPS}-{paper.COLLECT_HOLD_MAX_STEPS} steps, then draws '
+           f'another, so the next action is the current one or a fresh draw; a linear model '
+           f'of the current action, the response and the later movement explains '
+           f'{100 * explained:.0f} % of its change on new people; the LSTM memory adds '
+           'nothing there that carries over to them (train RMSE '
+           f'{m["train_rmse_radps"]:.3f}, held out {own:.3f}).')
+    offsets = m.get('held_out_stop_offset_steps') or []
+    stop = (f' Its own stop output ended {100 * m["held_out_stop_within_share"]:.0f} % of '
+            f'the held-out episodes within 2 steps of where the recording ended (median '
+            f'{sorted(offsets)[len(offsets) // 2]:+d} steps).' if offsets else '')
+    return (f'The supervised baseline on held-out {", ".join(held) or "participants"}: wheel '
+            f'RMSE {own:.3f} rad/s against {hold:.3f} holding the last action and {lin:.3f} '
+            f'for a linear regression on the same inputs; {verdict}.{why}{stop} Its training '
+            f'ended by the {describe_stop(m["stop"])}.')
+
+
 def demo_body(hppn_eval_md, user_test_md, sizes, held_out, figures='demo', stops=''):
     """Return the demo page's body from the HPPN evaluation and the user test's report.md."""
     intro = (f'{sizes["participants"] - 2} training participants x {sizes["episodes"]} '
@@ -188,6 +231,55 @@ def reproduce_findings(merged):
     return lines, table
 
 
+_NAMES = {'g_only': 'G Only', 'g_plus_h': 'G + H', 'baseline': 'the baseline',
+          'classical': 'the classical guide'}
+
+
+def reproduce_learning(merged):
+    """Return the lines of what learning bought over the classical guide, over the runs."""
+    from guide_eval.report import LOWER_IS_BETTER
+
+    lines = []
+    for f in merged.get('learning') or []:
+        what = {'frechet_m': 'path error', 'sparc': 'smoothness (SPARC)'}[f['metric']]
+        unit = ' m' if f['metric'] == 'frechet_m' else ''
+        pooled = ''
+        if f['mean_diff'] is not None:
+            better = (f['mean_diff'] < 0) == LOWER_IS_BETTER[f['metric']]
+            pooled = (f'; pooled {_NAMES.get(f["a"], f["a"])} − classical '
+                      f'{_number(f["mean_diff"])}{unit} {_interval(f["ci"])}, learning '
+                      f'{"better" if better else "worse"} on average')
+        lines.append(f'- holds in {f["holds"]} of {f["runs"]} runs: {f["finding"]}, a '
+                     f'difference shown (two-sided, Holm within its family): learning '
+                     f'improves the {what} in {f["better"]} of them and worsens it in '
+                     f'{f["worse"]}{pooled}')
+    return lines
+
+
+def reproduce_policies(merged):
+    """Return the per-policy table and the per-path Fréchet table over the runs."""
+    from guide_eval.report import METRICS, path_order
+
+    summary = merged.get('summary') or {}
+    table = ["| policy | runs | stopped (policy or goal's end) | by its own stop | "
+             + ' | '.join(name for _, name in METRICS) + ' |', '| --- |' + ' --- |' * (
+                 3 + len(METRICS))]
+    for pol, r in summary.items():
+        table.append(f'| {pol} | {r["runs"]} | {r["stopped_share"]:.0%} | '
+                     f'{r["own_stop_share"]:.0%} | '
+                     + ' | '.join(_number(r[m]) for m, _ in METRICS) + ' |')
+    per_path = merged.get('per_path') or {}
+    policies = list(per_path)
+    paths = path_order(sorted({p for v in per_path.values() for p in v}))
+    paths_table = ['| path | ' + ' | '.join(policies) + ' |',
+                   '| --- |' + ' --- |' * len(policies)]
+    for path in paths:
+        paths_table.append(f'| {path} | ' + ' | '.join(
+            _number(per_path[pol][path]) if path in per_path[pol] else '' for pol in policies)
+            + ' |')
+    return table, paths_table
+
+
 def reproduce_hppn(merged):
     """Return the table of the HPPN's closed-loop error over data seeds."""
     table = ['| horizon | mean (m) | sd (m) | min–max (m) | per data seed (m) |',
@@ -206,6 +298,8 @@ def reproduce_body(merged):
     s = merged['settings'] or {}
     d, m = merged['data_seeds'], merged['cma_seeds']
     lines, findings = reproduce_findings(merged)
+    learning = reproduce_learning(merged)
+    policies, paths = reproduce_policies(merged)
     ids = [f['id'] for f in merged['findings']]
     runs = ['| run | data seed | CMA-ES seed | ' + ' | '.join(ids) + ' |',
             '| --- |' + ' --- |' * (2 + len(ids))]
@@ -218,7 +312,8 @@ def reproduce_body(merged):
         f'{merged["runs"]} of {d * m} runs ({d} data seeds x {m} CMA-ES seeds), at the '
         "demo's sizes ("
         + ', '.join(f'{k} {v}' for k, v in s.items()) + '). Each data seed has its own '
-        'dataset, VAE, HPPN and baseline, shared by its CMA-ES seeds; each run trains G Only '
+        'dataset, VAE, HPPN, baseline and classical guide, shared by its CMA-ES seeds; each run '
+        'trains G Only '
         'and G + H with its CMA-ES seed and runs the user test on a population drawn afresh '
         f'from the confirmation stream (draw {MAX_CMA_SEEDS} x data seed + CMA-ES seed, so '
         "a run's people do not depend on how many runs there are), which only this command "
@@ -227,7 +322,17 @@ def reproduce_body(merged):
         'Pooled paired difference a − b (the per-run mean over participants): CMA-ES seeds '
         'are nested within data seeds, whose runs share an HPPN, so the runs of a data seed '
         'are averaged first and the 95 % t-interval is over data seeds (df = data seeds − 1).',
-        '', *findings, '', "## The HPPN's closed-loop error over data seeds", '',
+        '', *findings, '',
+        *(['## What learning buys over the classical guide over the runs', '',
+           'The classical guide learns nothing (pure pursuit on odometry, the person from the '
+           'depth image; fitted per data seed on its training bags and the HPPN simulator). '
+           'A second family, two-sided: a run "holds" when it shows a difference either '
+           'way.', '', *learning, ''] if learning else []),
+        '## Per policy over the runs', '',
+        "Means over the runs of each run's mean over its episodes.", '', *policies, '',
+        '### Fréchet distance per path (m; mean over the runs; each path beside its mirror)',
+        '', *paths, '',
+        "## The HPPN's closed-loop error over data seeds", '',
         'Mean error of the predicted person position on the held-out participants, the HPPN '
         'run as the simulator (hppn_closed_loop of evaluate_hppn).', '',
         *reproduce_hppn(merged), '', '## Per run', '', *runs])

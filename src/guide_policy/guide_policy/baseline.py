@@ -29,11 +29,20 @@ At test time the goal path becomes target movements at
 paper.BASELINE_TARGET_SPEED_MPS (target_movements()): a fixed-length
 sequence for a path length, one per step, fed in order from the first
 decision on (target j at decision j, whatever the lead: the lead only says
-how far ahead of the person's motion the model was taught to read a target).
-When it is used up the baseline stops (stop degree 1), so it always takes the
-same time for a given length, as the paper reports; the targets of the last
-lead_steps decisions describe motion after that stop, which the person, who
-walks up to the stopped robot, only partly makes.
+how far ahead of the person's motion the model was taught to read a target),
+then zero movements.
+
+The stop is the model's own output, as the paper's network outputs the next
+action and the robot policies' action holds a stop degree: a third head
+output, a stop logit, trained on where the recorded episodes end (train_baseline:
+the decision after an episode's last action, whose target movements, lead_steps
+of them, run past the recording and are fed as zero). The robot stops when its
+sigmoid is over paper.STOP_THRESHOLD, as every policy does, so the model was taught
+to stop about lead_steps after the target sequence is used up, where the person's
+movement it asked for ends. Should it not, reached_end() stops the episode
+STOP_GRACE_STEPS later still, which the controller and the user test record as
+the goal's end, not as the policy's stop: how often that happens is measured, not
+hidden.
 
 At run time (BaselineGuide) the trained weights are stepped in numpy
 (NumpyBaseline), batched over B episodes: ~0.2 ms an act at batch 8, and no
@@ -64,8 +73,13 @@ ACTION = paper.ACTION_SIZE
 MOVEMENT = 3
 KIND = 'policy'
 TYPE = 'baseline'
-_STOP_RAW = 50.0
-"""Raw stop value handed to map_action: sigmoid(+50) is exactly 1.0, sigmoid(-50) ~ 2e-22."""
+OUTPUT = ACTION + 1
+"""Head outputs: the raw wheel speeds (tanh space) and the stop logit."""
+LATENT_COLUMNS = slice(ACTION + paper.FORCE_SIZE, ACTION + paper.FORCE_SIZE + paper.VAE_LATENT)
+"""Where the depth latent lies among the 23 inputs (action, force, latent, movement)."""
+STOP_GRACE_STEPS = 8
+"""Steps (2 s) past the lead after the target sequence at which reached_end() ends an
+episode whose model has not stopped itself."""
 
 
 @dataclass(frozen=True)
@@ -104,26 +118,36 @@ def wheels_of_raw(raw):
 
 
 class Baseline(nn.Module):
-    """Action, response, target movement -> 4 LSTM layers x 8 -> raw next action (tanh space)."""
+    """Action, response, target movement -> 4 LSTM layers x 8 -> raw next action and stop logit."""
 
     def __init__(self, config: BaselineConfig = BaselineConfig()):
         super().__init__()
         self.config = config
         self.lstm = nn.LSTM(config.inputs, config.hidden, config.layers, batch_first=True)
-        self.head = nn.Linear(config.hidden, ACTION)
+        self.head = nn.Linear(config.hidden, OUTPUT)
         self.norm_input = Normaliser(config.inputs)
 
     def inputs(self, action, response, movement):
         """Return the normalised inputs (..., 23) of action (..., 2), response, movement."""
         return self.norm_input(torch.cat([action, response, movement], dim=-1))
 
-    def forward(self, action, response, movement, state=None):
-        """Run sequences (B, T, 2), (B, T, 18), (B, T, 3); return raw (B, T, 2) and (h, c)."""
-        out, state = self.lstm(self.inputs(action, response, movement), state)
+    def forward(self, action, response, movement, state=None, latent_keep=None):
+        """Run sequences (B, T, 2), (B, T, 18), (B, T, 3); return raw (B, T, 3) and (h, c).
+
+        raw[..., :2] are the wheels in tanh space (wheels_of_raw), raw[..., 2] the stop
+        logit. latent_keep (B, T, 1), in training only: multiplies the normalised depth
+        latent (train_baseline's latent dropout).
+        """
+        x = self.inputs(action, response, movement)
+        if latent_keep is not None:
+            x = torch.cat([x[..., :LATENT_COLUMNS.start],
+                           x[..., LATENT_COLUMNS] * latent_keep,
+                           x[..., LATENT_COLUMNS.stop:]], dim=-1)
+        out, state = self.lstm(x, state)
         return self.head(out), state
 
     def step(self, action, response, movement, state=None):
-        """One step at batch B: (B, 2), (B, 18), (B, 3) -> raw (B, 2), (h, c).
+        """One step at batch B: (B, 2), (B, 18), (B, 3) -> raw (B, 3), (h, c).
 
         state is the (h, c) this returned last, or None for fresh episodes.
         """
@@ -197,7 +221,7 @@ class NumpyBaseline:
         return np.zeros(shape), np.zeros(shape)
 
     def step(self, action, response, movement, state):
-        """One step at batch B: (B, 2), (B, 18), (B, 3), (h, c) -> raw (B, 2), new (h, c)."""
+        """One step at batch B: (B, 2), (B, 18), (B, 3), (h, c) -> raw (B, 3), new (h, c)."""
         x = (np.concatenate([action, response, movement], axis=-1) - self.mean) / self.std
         h, c = state
         h, c = h.copy(), c.copy()
@@ -218,7 +242,7 @@ def _sigmoid(x):
 
 
 class BaselineGuide:
-    """The baseline at run time: target movements of B goals, stepped at batch B, then stop."""
+    """The baseline at run time: target movements of B goals, then zeros, stepped at batch B."""
 
     name = 'baseline'
 
@@ -271,9 +295,10 @@ class BaselineGuide:
         """Return wheel speeds (B, 2) rad/s, stop degree (B,) (0 or 1) and None.
 
         obs: policy.Observation (the action sent last, the response fed). The
-        episode's next target movement goes in; once its sequence is used up
-        the stop degree is 1 (and the wheels the slowest of the range). A
-        non-finite output maps to a stop, as map_action does for every policy.
+        episode's next target movement goes in, zero once its sequence is used up;
+        the stop degree is 1 where the model's stop output is over the threshold
+        (and the wheels then the slowest of the range). A non-finite output maps to a
+        stop, as map_action does for every policy.
         """
         batch = len(self.k)
         done = self.k >= self.steps
@@ -285,19 +310,21 @@ class BaselineGuide:
         if self.state is None:
             self.state = self.net.initial_state(batch)
         raw, self.state = self.net.step(action, response, move, self.state)
-        raw3 = np.concatenate([raw, np.where(done, _STOP_RAW, -_STOP_RAW)[:, None]], axis=1)
-        wheels, degree = linear_policy.map_action(raw3)
+        wheels, degree = linear_policy.map_action(raw)
         stop = linear_policy.should_stop(degree)
         wheels = np.where(stop[:, None], wheels.dtype.type(paper.COLLECT_WHEEL_MIN_RADPS), wheels)
         self.k = self.k + 1
         return wheels, stop.astype(wheels.dtype), None
 
-    def reached_end(self):
-        """Return (B,) whether each episode's sequence is used up and its stop was given.
+    @property
+    def max_steps(self):
+        """(B,) acts after which reached_end() holds: the sequence, the lead and the grace."""
+        return self.steps + self.model.config.lead_steps + STOP_GRACE_STEPS
 
-        Episode b moves for exactly steps[b] acts (one per target movement); the
-        next act returns stop degree 1 and from then on this is True. So a caller
-        that also stops on reached_end() after each act (the controller) drives
-        the same steps[b] steps.
+    def reached_end(self):
+        """Return (B,) whether each episode is past the model's last chance to stop itself.
+
+        True once an episode has had max_steps acts without the model stopping it: the
+        caller (the controller, StopAtEnd) then stops it as the goal's end.
         """
-        return self.k > self.steps
+        return self.k >= self.max_steps

@@ -9,19 +9,26 @@ import torch
 from guide_common import paper
 from guide_common.dataset import Episode
 from guide_common.geometry import compose_poses
-from guide_hppn import checkpoint
+from guide_hppn import checkpoint, training
 from guide_hppn.checkpoint import CheckpointError
 from guide_hppn.hppn import HPPN, HppnConfig
 from guide_hppn.vae import VAE, VaeConfig
 from guide_policy import goal_paths, policy
 from guide_policy.baseline import (
+    STOP_GRACE_STEPS,
     Baseline,
     BaselineConfig,
     BaselineGuide,
     NumpyBaseline,
     target_movements,
 )
-from guide_policy.train_baseline import TrainBaselineConfig, decision_windows, train_baseline
+from guide_policy.train_baseline import (
+    TrainBaselineConfig,
+    _latent_keep,
+    _stop_loss,
+    decision_windows,
+    train_baseline,
+)
 
 STEP_M = paper.BASELINE_TARGET_SPEED_MPS * paper.STEP_S
 
@@ -83,11 +90,11 @@ def test_model_shapes_and_step_matches_sequence():
     a, r, m = (torch.randn(b, t, n, generator=g) for n in (2, 18, 3))
     with torch.no_grad():
         raw, (h, c) = model(a, r, m)
-        assert raw.shape == (b, t, 2) and h.shape == c.shape == (4, b, 8)
+        assert raw.shape == (b, t, 3) and h.shape == c.shape == (4, b, 8)
         state = None
         for k in range(t):
             step, state = model.step(a[:, k], r[:, k], m[:, k], state)
-            assert step.shape == (b, 2)
+            assert step.shape == (b, 3)
             assert torch.allclose(step, raw[:, k], atol=1e-6)
 
 
@@ -133,28 +140,60 @@ def test_target_movements_follow_a_bend_in_any_frame():
         target_movements(path[:, :1])
 
 
-def test_guide_stops_exactly_when_its_sequence_ends():
-    torch.manual_seed(1)
-    guide = BaselineGuide(Baseline(BaselineConfig()))
+def _two_goals():
     paths = goal_paths.user_test_paths()
     long_goal = goal_paths.place(paths['curve2'], np.array([0.5, 0.2, 0.3]))
     short_goal = goal_paths.place(np.concatenate([paths['straight'][:101],
                                                   np.repeat(paths['straight'][100:101], 100,
                                                             axis=0)]),
                                   np.array([-1.0, 0.0, -1.0]))
-    guide.reset(np.stack([long_goal, short_goal]))
-    expected = np.array([45, 23])  # ceil(4 / 0.09), ceil(2 / 0.09)
+    return np.stack([long_goal, short_goal])
+
+
+def _with_stop_bias(bias, lead=3):
+    torch.manual_seed(1)
+    model = Baseline(BaselineConfig(lead_steps=lead))
+    with torch.no_grad():
+        model.head.weight[2].zero_()
+        model.head.bias[2] = bias
+    return BaselineGuide(model)
+
+
+def test_the_stop_is_the_model_output_and_reached_end_only_bounds_it():
+    """A model that never says stop runs its sequence, the lead and the grace, then ends."""
+    guide = _with_stop_bias(-30.0, lead=3)
+    guide.reset(_two_goals())
+    expected = np.array([45, 23])  # ceil(4 / 0.09), ceil(2 / 0.09) target movements
     assert np.array_equal(guide.steps, expected)
+    assert np.array_equal(guide.max_steps, expected + 3 + STOP_GRACE_STEPS)
     rng = np.random.default_rng(0)
-    for k in range(50):
-        assert np.array_equal(guide.reached_end(), k > expected)
+    for k in range(1, 60):
         wheels, stop, extra = guide.act(_observation(2, rng))
         assert extra is None and wheels.shape == (2, 2) and stop.shape == (2,)
         assert np.all(wheels >= paper.COLLECT_WHEEL_MIN_RADPS)
         assert np.all(wheels <= paper.COLLECT_WHEEL_MAX_RADPS)
-        assert np.array_equal(stop, (k >= expected).astype(stop.dtype))
-        assert np.array_equal(guide.reached_end(), k >= expected)
+        assert np.array_equal(stop, np.zeros(2))
+        assert np.array_equal(guide.reached_end(), k >= guide.max_steps)
+    guide = _with_stop_bias(30.0)
+    guide.reset(_two_goals())
+    wheels, stop, _ = guide.act(_observation(2, rng))
+    assert np.array_equal(stop, np.ones(2)) and not guide.reached_end().any()
+    assert np.all(wheels == paper.COLLECT_WHEEL_MIN_RADPS)
     assert guide.name == 'baseline'
+
+
+def test_zero_targets_follow_the_sequence():
+    """After its target movements the model is fed zero movement, as in its end windows."""
+    guide = _with_stop_bias(-30.0)
+    fed = []
+    real_step = guide.net.step
+    guide.net.step = lambda a, r, m, s: (fed.append(m.copy()), real_step(a, r, m, s))[1]
+    guide.reset(_two_goals()[1:])
+    for _ in range(30):
+        guide.act(_observation(1, np.random.default_rng(1)))
+    fed = np.concatenate(fed)
+    assert np.allclose(fed[:23], target_movements(_two_goals()[1]))
+    assert np.all(fed[23:] == 0.0)
 
 
 def test_guide_stops_on_non_finite_input():
@@ -175,7 +214,11 @@ def test_training_loss_decreases_and_held_out_is_excluded(trained):
     assert m['train_rmse_radps'] < m['train_hold_rmse_radps']
     ckpt = checkpoint.load_raw(trained['path'], 'policy')
     data = ckpt['data']
-    assert data['participants'] == ['P00', 'P01', 'P02'] and data['held_out'] == ['P03']
+    assert data['held_out'] == ['P03'] and len(data['validation']) == 1
+    assert sorted(data['participants'] + data['validation']) == ['P00', 'P01', 'P02']
+    assert m['validation'] == data['validation']
+    assert len(m['validation_rmse_radps']) == len(m['loss'])
+    assert m['stop']['reason'] in training.STOP_REASONS
     assert data['hppn_sha256'] == checkpoint.load_raw(trained['hppn'], 'hppn')['sha256']
     assert data['vae_sha256'] == checkpoint.load_raw(trained['cfg'].vae, 'vae')['sha256']
     assert ckpt['config']['model']['type'] == 'baseline'
@@ -192,11 +235,14 @@ def test_the_linear_regression_recovers_a_linear_rule_and_is_reported(trained):
     x = np.concatenate([w['action'], w['response'], w['movement']], -1)
     true = rng.normal(0, 0.3, (23, 2))
     w['target'] = x @ true + 3.75
+    w['act_mask'] = np.ones((40, 6))
+    w['act_mask'][:, -1] = 0.0  # an end window's stop decision: no action target
+    w['target'][:, -1] = 1e3
     weights = linear_regression(w)
     assert np.allclose(weights[:-1], true, atol=1e-3) and np.allclose(weights[-1], 3.75,
                                                                        atol=1e-2)
     assert linear_rmse(weights, w) < 1e-3
-    w['target'] = w['target'] + rng.normal(0, 0.2, w['target'].shape)
+    w['target'][:, :-1] += rng.normal(0, 0.2, w['target'][:, :-1].shape)
     assert linear_rmse(linear_regression(w), w) == pytest.approx(0.2, rel=0.15)
     m = trained['metrics']
     assert 0 < m['train_linear_rmse_radps'] and 0 < m['held_out_linear_rmse_radps']
@@ -205,13 +251,73 @@ def test_the_linear_regression_recovers_a_linear_rule_and_is_reported(trained):
 def test_decision_windows_pair_each_action_with_the_later_movement(trained):
     episode = trained['episodes'][0]
     latent = np.zeros((episode.steps + 1, 16), np.float32)
-    w = decision_windows([episode], [latent], window=5, lead=2)
+    w = decision_windows([episode], [latent], window=5, lead=2, ends=False)
     # window 0 covers decisions k = 1..5: current action a[k-1], target a[k], movement k + 2
     assert np.array_equal(w['action'][0], episode.action[0:5])
     assert np.array_equal(w['target'][0], episode.action[1:6])
     assert len(w['action']) == episode.steps - 5 - 2
     moved = compose_poses(episode.human_pose[3], w['movement'][0, 0])
     assert np.allclose(moved, episode.human_pose[4], atol=1e-5)
+    assert not w['stop'].any() and w['act_mask'].all()
+
+
+def test_the_end_window_teaches_the_stop_at_the_recorded_end(trained):
+    """Decisions T - W + 1 .. T; zero movement past the recording; stop 1 only at T."""
+    episode = trained['episodes'][0]
+    t = episode.steps
+    latent = np.zeros((t + 1, 16), np.float32)
+    plain = decision_windows([episode], [latent], window=5, lead=2, ends=False)
+    w = decision_windows([episode], [latent], window=5, lead=2)
+    assert len(w['action']) == len(plain['action']) + 1
+    end = {k: v[-1] for k, v in w.items()}
+    assert np.array_equal(end['stop'], [0, 0, 0, 0, 1])
+    assert np.array_equal(end['act_mask'], [1, 1, 1, 1, 0])
+    assert np.array_equal(end['action'], episode.action[t - 5:t])
+    assert np.array_equal(end['target'][:4], episode.action[t - 4:t])
+    assert np.all(end['movement'][2:] == 0.0) and np.any(end['movement'][:2] != 0.0)
+    assert np.allclose(end['response'][:, :2], episode.force[t - 4:t + 1])
+
+
+def test_the_stop_loss_weighs_the_stops_as_much_as_the_rest():
+    target = torch.zeros(4, 10)
+    target[:, -1] = 1.0
+    right = torch.where(target > 0, 20.0, -20.0)
+    assert float(_stop_loss(right, target)) < 1e-6
+    wrong_stop = right.clone()
+    wrong_stop[:, -1] = 0.0  # every stop at probability 0.5: log 2 on 4 of 40 decisions
+    assert float(_stop_loss(wrong_stop, target)) == pytest.approx(math.log(2) / 2, rel=1e-4)
+    wrong_go = right.clone()
+    wrong_go[:, :-1] = 0.0  # every other decision at 0.5
+    assert float(_stop_loss(wrong_go, target)) == pytest.approx(math.log(2) / 2, rel=1e-4)
+    assert float(_stop_loss(torch.zeros(2, 3), torch.zeros(2, 3))) == pytest.approx(
+        math.log(2) / 2, rel=1e-4)
+
+
+def test_latent_dropout_removes_the_whole_latent_of_a_decision():
+    torch.manual_seed(0)
+    keep = _latent_keep((200, 20), 0.5, 'cpu')
+    assert keep.shape == (200, 20, 1) and set(keep.unique().tolist()) == {0.0, 2.0}
+    assert 0.45 < float((keep == 0).float().mean()) < 0.55
+    assert _latent_keep((2, 3), 0.0, 'cpu') is None
+    model = Baseline(BaselineConfig())
+    g = torch.Generator().manual_seed(1)
+    a, r, m = (torch.randn(2, 6, n, generator=g) for n in (2, 18, 3))
+    other = r.clone()
+    other[..., 2:] = torch.randn(2, 6, 16, generator=g)
+    drop = torch.zeros(2, 6, 1)
+    with torch.no_grad():
+        same = [model(a, x, m, latent_keep=drop)[0] for x in (r, other)]
+        moved = [model(a, x, m)[0] for x in (r, other)]
+    assert torch.equal(same[0], same[1]) and not torch.equal(moved[0], moved[1])
+
+
+def test_the_trained_baseline_stops_itself_near_the_recorded_end(trained):
+    """On held-out episodes fed whole, its stop output falls within 2 steps of T."""
+    m = trained['metrics']
+    offsets = np.asarray(m['held_out_stop_offset_steps'])
+    assert len(offsets) == 2  # P03's episodes
+    assert m['held_out_stop_within_share'] == np.mean(np.abs(offsets) <= 2)
+    assert m['held_out_stop_within_share'] == 1.0, offsets
 
 
 def test_checkpoint_round_trip_through_load_policy(trained):
