@@ -233,3 +233,48 @@ def _obs(pose):
     from guide_policy.policy import Observation
 
     return Observation(np.zeros((1, 144)), pose, np.zeros((1, 18)), np.zeros((1, 2)))
+
+
+def _baseline(stop_bias, lead=3):
+    import torch
+
+    from guide_policy.baseline import Baseline, BaselineConfig, BaselineGuide
+
+    torch.manual_seed(0)
+    model = Baseline(BaselineConfig(lead_steps=lead))
+    with torch.no_grad():
+        model.head.weight[2].zero_()
+        model.head.bias[2] = stop_bias
+    return BaselineGuide(model)
+
+
+def _run_to_the_end(core, steps=120):
+    start_episode(core)
+    t = 10.0
+    for k in range(1, steps):
+        t += 0.25
+        decision = core.on_state(state(t, step=k), t)
+        if decision.events:
+            return k, decision
+    return None, None
+
+
+def test_the_baselines_own_stop_is_a_policy_stop_and_its_bound_the_goals_end():
+    """Its stop output ends the episode as a policy stop; without one, its bound ends it.
+
+    The bound: the 45 target movements of the 4 m straight, the lead (3) and the grace,
+    then the goal's end (OK), never the step cap, with the robot still the person's
+    distance behind: the HPPN state here never moves, so only the baseline's count ends it.
+    """
+    from guide_policy.baseline import STOP_GRACE_STEPS
+
+    decision = start_episode(ControllerCore(_baseline(30.0)), only_start=False)
+    assert [e.kind for e in decision.events] == [START, STOP]
+    assert 'policy stop' in decision.events[-1].reason
+    assert decision.command == STOP_COMMAND
+    k, decision = _run_to_the_end(ControllerCore(_baseline(-30.0)))
+    assert decision is not None, 'the bound never ended the episode'
+    (event,) = decision.events
+    assert event.kind == STOP and decision.level == OK and "goal's end" in event.reason
+    assert k == 45 + 3 + STOP_GRACE_STEPS - 1  # the first act came with START
+    assert decision.command == STOP_COMMAND
