@@ -142,6 +142,7 @@ def test_the_reproduction_page_says_what_learning_buys_and_lists_every_policy_pe
         tmp_path):
     """The classical guide's family, the per-policy table and the per-path table, mirrors."""
     summary = {'episodes': 4, 'stopped_share': 1.0, 'ended_by': {'policy': 3, 'goal_end': 1},
+               'premature_share': 0.25,
                **{m: {'mean': 0.5, 'std': 0.0} for m in ('frechet_m', 'sparc', 'time_s')}}
     runs = []
     for d, x in [(0, 0.3), (1, 0.2)]:
@@ -164,7 +165,8 @@ def test_the_reproduction_page_says_what_learning_buys_and_lists_every_policy_pe
             'error in 0 of them and worsens it in 2; pooled G Only − classical 0.250 m')
     assert line in body
     assert any(h.startswith(line) for h in results_page.headlines(body))
-    assert '| g_only | 2 | 100% | 75% |' in body and '| classical | 2 | 100% | 75% |' in body
+    assert '| g_only | 2 | 100% | 75% | 25% |' in body
+    assert '| classical | 2 | 100% | 75% | 25% |' in body
     rows = [r for r in body.splitlines() if r.startswith('| curve1')]
     assert rows == ['| curve1 | 0.200 | 0.200 |', '| curve1_mirror | 0.400 | 0.400 |']
 

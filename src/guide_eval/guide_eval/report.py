@@ -32,6 +32,9 @@ from guide_eval import statistics
 METRICS = (('time_s', 'completion time (s)'), ('frechet_m', 'Fréchet distance (m)'),
            ('sparc', 'SPARC'))
 SLOWDOWN = ('slowdown_steps', 'steps slowing before the stop')
+PREMATURE_M = 1.0
+"""An episode that ends with more of its goal path than this still ahead of the person, m,
+stopped early: "stopped by the policy" counts it as a stop all the same."""
 ALPHA = statistics.ALPHA
 FRECHET_MARGIN_M = 0.05
 """Equivalence margin of a Fréchet distance difference, m (stated before any run)."""
@@ -233,6 +236,7 @@ def summary(episodes, policies):
         slow = [v for v in (metric_value(e, SLOWDOWN[0]) for e in eps) if math.isfinite(v)]
         out[pol] = {'episodes': len(eps),
                     'stopped_share': float(np.mean([e['stopped'] for e in eps])),
+                    'premature_share': float(np.mean([premature(e) for e in eps])),
                     'ended_by': {r: sum(e.get('stop_reason') == r for e in eps)
                                  for r in sorted({e.get('stop_reason', '') for e in eps})},
                     **{m: {'mean': float(np.nanmean([e[m] for e in eps])),
@@ -240,6 +244,31 @@ def summary(episodes, policies):
                     SLOWDOWN[0]: {'mean': float(np.mean(slow)) if slow else math.nan,
                                   'std': float(np.std(slow)) if slow else math.nan}}
     return out
+
+
+def path_left_m(human_xy, goal_xy):
+    """Return the goal path still ahead of the person at the episode's end, m.
+
+    The goal's length less the arc length of its point nearest the person's last
+    position (0 at or past the end).
+    """
+    goal = np.asarray(goal_xy, dtype=np.float64)
+    last = np.asarray(human_xy, dtype=np.float64)[-1]
+    seg = np.diff(goal, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    if not len(seg) or seg_len.sum() == 0:
+        return 0.0
+    along = np.clip(((last - goal[:-1]) * seg).sum(axis=1) / np.where(seg_len > 0, seg_len ** 2,
+                                                                      1.0), 0.0, 1.0)
+    nearest = goal[:-1] + along[:, None] * seg
+    k = int(np.argmin(np.hypot(*(nearest - last).T)))
+    return float(seg_len.sum() - (seg_len[:k].sum() + along[k] * seg_len[k]))
+
+
+def premature(episode, left_m=PREMATURE_M):
+    """Whether an episode ended by a stop with more than left_m of its goal still ahead."""
+    return bool(episode['stopped']) and path_left_m(episode['human_xy'],
+                                                    episode['goal_xy']) > left_m
 
 
 def own_stop_share(policy_summary):
@@ -486,11 +515,12 @@ def _header(report):
              f'paths, {f["trials"]} trials per policy and path, seeded random order; {n} '
              f'episodes. {_depth_text(f)}', '',
              '## Per policy (mean ± sd over episodes)', '',
-             "| policy | episodes | stopped (policy or goal's end) | by its own stop | " +
-             ' | '.join(name for _, name in (*METRICS, SLOWDOWN)) + ' |', '| --- |' + ' --- |' * 7]
+             "| policy | episodes | stopped (policy or goal's end) | by its own stop | "
+             f'stopped with > {PREMATURE_M:g} m left | ' +
+             ' | '.join(name for _, name in (*METRICS, SLOWDOWN)) + ' |', '| --- |' + ' --- |' * 8]
     for pol, s in report['summary'].items():
         lines.append(f'| {pol} | {s["episodes"]} | {s["stopped_share"]:.0%} | '
-                     f'{own_stop_share(s):.0%} | ' + ' | '.join(
+                     f'{own_stop_share(s):.0%} | {s["premature_share"]:.0%} | ' + ' | '.join(
             f'{_num(s[m]["mean"])} ± {_num(s[m]["std"])}' for m, _ in (*METRICS, SLOWDOWN))
             + ' |')
     return lines

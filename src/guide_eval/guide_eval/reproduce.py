@@ -196,7 +196,8 @@ def pool(runs, family='findings'):
 def pool_policies(runs):
     """Return per policy its means over runs of the run means, and per path its Fréchet.
 
-    {'summary': {policy: {metric: mean, 'stopped_share', 'own_stop_share', 'runs'}},
+    {'summary': {policy: {metric: mean, 'stopped_share', 'own_stop_share',
+                          'premature_share' (where the reports have it), 'runs'}},
      'per_path': {policy: {path: mean Fréchet, m}}}; a policy counts the runs that had it.
     """
     from guide_eval.report import METRICS, own_stop_share
@@ -209,6 +210,8 @@ def pool_policies(runs):
                 row.setdefault(m, []).append(s[m]['mean'])
             row.setdefault('stopped_share', []).append(s['stopped_share'])
             row.setdefault('own_stop_share', []).append(own_stop_share(s))
+            if 'premature_share' in s:
+                row.setdefault('premature_share', []).append(s['premature_share'])
         for pol, paths in run['report'].get('per_path', {}).items():
             for path, v in paths.items():
                 per_path.setdefault(pol, {}).setdefault(path, []).append(v['frechet_m'])

@@ -258,15 +258,17 @@ def reproduce_learning(merged):
 
 def reproduce_policies(merged):
     """Return the per-policy table and the per-path Fréchet table over the runs."""
-    from guide_eval.report import METRICS, path_order
+    from guide_eval.report import METRICS, PREMATURE_M, path_order
 
     summary = merged.get('summary') or {}
     table = ["| policy | runs | stopped (policy or goal's end) | by its own stop | "
+             f'stopped with > {PREMATURE_M:g} m left | '
              + ' | '.join(name for _, name in METRICS) + ' |', '| --- |' + ' --- |' * (
-                 3 + len(METRICS))]
+                 4 + len(METRICS))]
     for pol, r in summary.items():
+        early = f'{r["premature_share"]:.0%}' if 'premature_share' in r else '–'
         table.append(f'| {pol} | {r["runs"]} | {r["stopped_share"]:.0%} | '
-                     f'{r["own_stop_share"]:.0%} | '
+                     f'{r["own_stop_share"]:.0%} | {early} | '
                      + ' | '.join(_number(r[m]) for m, _ in METRICS) + ' |')
     per_path = merged.get('per_path') or {}
     policies = list(per_path)

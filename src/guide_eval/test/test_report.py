@@ -247,3 +247,36 @@ def test_write_report_writes_the_files_and_pngs_are_byte_stable(tmp_path):
     assert data['facts']['seconds'] == 123.4
     for name in data['figures'].values():
         assert (tmp_path / 'a' / name).read_bytes() == (tmp_path / 'b' / name).read_bytes()
+
+
+def test_the_path_left_is_measured_along_the_goal_from_the_persons_last_position():
+    from guide_eval.report import path_left_m, premature
+    from guide_policy import goal_paths
+
+    straight = goal_paths.user_test_paths()['straight']  # 4 m along +x
+    assert path_left_m([[0.0, 0.0], [1.0, 0.3]], straight) == pytest.approx(3.0, abs=1e-6)
+    assert path_left_m([[3.9, -0.2]], straight) == pytest.approx(0.1, abs=1e-6)
+    assert path_left_m([[4.6, 0.0]], straight) == pytest.approx(0.0, abs=1e-9)
+    curve = goal_paths.place(goal_paths.user_test_paths()['curve1'], np.array([2.0, 1.0, 0.7]))
+    length = float(np.hypot(*np.diff(curve, axis=0).T).sum())
+    halfway = curve[len(curve) // 2]
+    assert path_left_m([halfway], curve) == pytest.approx(
+        float(np.hypot(*np.diff(curve[len(curve) // 2:], axis=0).T).sum()), abs=1e-6)
+    assert path_left_m([curve[0]], curve) == pytest.approx(length, abs=1e-6)
+    early = {'stopped': True, 'human_xy': [[0.0, 0.0], [2.5, 0.0]], 'goal_xy': straight}
+    assert premature(early)
+    assert not premature({**early, 'human_xy': [[3.2, 0.0]]})  # 0.8 m left: on time
+    assert not premature({**early, 'stopped': False}), 'a step cap is not a stop'
+
+
+def test_every_report_counts_the_stops_made_far_from_the_end():
+    from guide_eval.report import summary
+    from guide_policy import goal_paths
+
+    straight = goal_paths.user_test_paths()['straight'].tolist()
+    base = {'policy': 'p', 'stopped': True, 'stop_reason': 'policy', 'goal_xy': straight,
+            'time_s': 10.0, 'frechet_m': 0.2, 'sparc': -2.0, 'robot_speed_mps': [0.3] * 40,
+            'steps': 40}
+    eps = [{**base, 'human_xy': [[0.0, 0.0], [x, 0.0]]} for x in (1.0, 3.5, 3.9, 4.0)]
+    s = summary(eps, ['p'])['p']
+    assert s['premature_share'] == 0.25 and s['stopped_share'] == 1.0
