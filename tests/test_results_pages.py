@@ -174,7 +174,8 @@ def test_the_reproduction_page_says_what_learning_buys_and_lists_every_policy_pe
 @pytest.mark.parametrize('own, verdict, why', [
     (0.25, 'it is below both.', False),
     (0.27, 'it is below holding the last action but not the linear regression.', True),
-    (0.30, 'it is below neither.', True)])
+    (0.30, 'it is below neither.', True),
+    (0.285, 'it is below the linear regression but not holding the last action.', True)])
 def test_the_demo_page_says_whether_the_baseline_beat_holding_and_the_linear_model(
         tmp_path, own, verdict, why):
     """Generated from the checkpoint's metrics, whichever way it came out."""
@@ -183,8 +184,9 @@ def test_the_demo_page_says_whether_the_baseline_beat_holding_and_the_linear_mod
     from guide_hppn import checkpoint
     from guide_policy.baseline import Baseline, BaselineConfig
 
+    lin = 0.29 if own == 0.285 else 0.26
     metrics = {'held_out_rmse_radps': own, 'held_out_hold_rmse_radps': 0.28,
-               'held_out_linear_rmse_radps': 0.26, 'train_rmse_radps': 0.2,
+               'held_out_linear_rmse_radps': lin, 'train_rmse_radps': 0.2,
                'held_out_stop_offset_steps': [-1, 0, 0, 3], 'held_out_stop_within_share': 0.75,
                'stop': {'reason': 'patience', 'step': 40, 'epoch': 40, 'cap_steps': 120,
                         'patience': 25, 'best_step': 15, 'best_validation_loss': 0.3}}
@@ -194,10 +196,13 @@ def test_the_demo_page_says_whether_the_baseline_beat_holding_and_the_linear_mod
                     {'held_out': ['P10', 'P11']})
     line = results_page.baseline_line(path)
     assert line.startswith(f'The supervised baseline on held-out P10, P11: wheel RMSE {own:.3f} '
-                           'rad/s against 0.280 holding the last action and 0.260 for a '
+                           f'rad/s against 0.280 holding the last action and {lin:.3f} for a '
                            'linear regression on the same inputs; ' + verdict)
     assert ('What its inputs carry' in line) == why
-    if why:
+    assert ('the LSTM memory adds nothing' in line) == (why and own >= lin)
+    if why and lin < 0.28:
         assert 'explains 14 % of its change on new people' in line  # 1 - (0.26 / 0.28)^2
-    assert 'ended 75 % of the held-out episodes within 2 steps' in line
+    elif why:
+        assert 'does no better than holding the action on new people.' in line
+    assert 'would have ended 75 % of them within 2 steps' in line
     assert '(median +0 steps)' in line and 'ended by the patience at epoch 40' in line

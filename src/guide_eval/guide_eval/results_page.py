@@ -140,9 +140,12 @@ def baseline_line(baseline_path) -> str:
     on the same inputs, how much of the action's change the linear model's inputs explain
     on new people, where its own stop falls, and what ended its training.
     """
+    import numpy as np
+
     from guide_common import paper
     from guide_hppn import checkpoint
     from guide_hppn.training import describe_stop
+    from guide_policy.train_baseline import STOP_TOLERANCE_STEPS
 
     ckpt = checkpoint.load_raw(baseline_path, 'policy')
     m = ckpt['metrics']
@@ -158,18 +161,23 @@ def baseline_line(baseline_path) -> str:
                f'it is below {" and ".join(beats)} but not {" or ".join(misses)}' if beats
                else 'it is below neither')
     explained = 1.0 - (lin / hold) ** 2 if hold > 0 else float('nan')
-    why = ('' if not misses else
-           f' What its inputs carry: the data collection holds a random wheel pair for '
-           f'{paper.COLLECT_HOLD_MIN_STEPS}-{paper.COLLECT_HOLD_MAX_STEPS} steps, then draws '
-           f'another, so the next action is the current one or a fresh draw; a linear model '
-           f'of the current action, the response and the later movement explains '
-           f'{100 * explained:.0f} % of its change on new people; the LSTM memory adds '
-           'nothing there that carries over to them (train RMSE '
-           f'{m["train_rmse_radps"]:.3f}, held out {own:.3f}).')
+    why = ''
+    if misses:
+        why = (' What its inputs carry: the data collection holds a random wheel pair for '
+               f'{paper.COLLECT_HOLD_MIN_STEPS}-{paper.COLLECT_HOLD_MAX_STEPS} steps, then '
+               'draws another, so the next action is the current one or a fresh draw; '
+               + (f'a linear model of the current action, the response and the later '
+                  f'movement explains {100 * explained:.0f} % of its change on new people'
+                  if explained > 0 else 'a linear model of the same inputs does no better '
+                  'than holding the action on new people'))
+        why += ('; the LSTM memory adds nothing there that carries over to them (train RMSE '
+                f'{m["train_rmse_radps"]:.3f}, held out {own:.3f}).'
+                if 'the linear regression' in misses else '.')
     offsets = m.get('held_out_stop_offset_steps') or []
-    stop = (f' Its own stop output ended {100 * m["held_out_stop_within_share"]:.0f} % of '
-            f'the held-out episodes within 2 steps of where the recording ended (median '
-            f'{sorted(offsets)[len(offsets) // 2]:+d} steps).' if offsets else '')
+    stop = (f' Replayed on the held-out recordings, its own stop output would have ended '
+            f'{100 * m["held_out_stop_within_share"]:.0f} % of them within '
+            f'{STOP_TOLERANCE_STEPS} steps of where the recording ended (median '
+            f'{float(np.median(offsets)):+g} steps).' if offsets else '')
     return (f'The supervised baseline on held-out {", ".join(held) or "participants"}: wheel '
             f'RMSE {own:.3f} rad/s against {hold:.3f} holding the last action and {lin:.3f} '
             f'for a linear regression on the same inputs; {verdict}.{why}{stop} Its training '
