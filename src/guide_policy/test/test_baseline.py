@@ -150,18 +150,9 @@ def _two_goals():
     return np.stack([long_goal, short_goal])
 
 
-def _with_stop_bias(bias, lead=3):
-    torch.manual_seed(1)
-    model = Baseline(BaselineConfig(lead_steps=lead))
-    with torch.no_grad():
-        model.head.weight[2].zero_()
-        model.head.bias[2] = bias
-    return BaselineGuide(model)
-
-
-def test_the_stop_is_the_model_output_and_reached_end_only_bounds_it():
+def test_the_stop_is_the_model_output_and_reached_end_only_bounds_it(baseline_with_stop_bias):
     """A model that never says stop runs its sequence, the lead and the grace, then ends."""
-    guide = _with_stop_bias(-30.0, lead=3)
+    guide = baseline_with_stop_bias(-30.0, lead=3)
     guide.reset(_two_goals())
     expected = np.array([45, 23])  # ceil(4 / 0.09), ceil(2 / 0.09) target movements
     assert np.array_equal(guide.steps, expected)
@@ -174,7 +165,7 @@ def test_the_stop_is_the_model_output_and_reached_end_only_bounds_it():
         assert np.all(wheels <= paper.COLLECT_WHEEL_MAX_RADPS)
         assert np.array_equal(stop, np.zeros(2))
         assert np.array_equal(guide.reached_end(), k >= guide.max_steps)
-    guide = _with_stop_bias(30.0)
+    guide = baseline_with_stop_bias(30.0)
     guide.reset(_two_goals())
     wheels, stop, _ = guide.act(_observation(2, rng))
     assert np.array_equal(stop, np.ones(2)) and not guide.reached_end().any()
@@ -182,9 +173,9 @@ def test_the_stop_is_the_model_output_and_reached_end_only_bounds_it():
     assert guide.name == 'baseline'
 
 
-def test_zero_targets_follow_the_sequence():
+def test_zero_targets_follow_the_sequence(baseline_with_stop_bias):
     """After its target movements the model is fed zero movement, as in its end windows."""
-    guide = _with_stop_bias(-30.0)
+    guide = baseline_with_stop_bias(-30.0)
     fed = []
     real_step = guide.net.step
     guide.net.step = lambda a, r, m, s: (fed.append(m.copy()), real_step(a, r, m, s))[1]

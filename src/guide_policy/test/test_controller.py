@@ -235,19 +235,6 @@ def _obs(pose):
     return Observation(np.zeros((1, 144)), pose, np.zeros((1, 18)), np.zeros((1, 2)))
 
 
-def _baseline(stop_bias, lead=3):
-    import torch
-
-    from guide_policy.baseline import Baseline, BaselineConfig, BaselineGuide
-
-    torch.manual_seed(0)
-    model = Baseline(BaselineConfig(lead_steps=lead))
-    with torch.no_grad():
-        model.head.weight[2].zero_()
-        model.head.bias[2] = stop_bias
-    return BaselineGuide(model)
-
-
 def _run_to_the_end(core, steps=120):
     start_episode(core)
     t = 10.0
@@ -259,7 +246,8 @@ def _run_to_the_end(core, steps=120):
     return None, None
 
 
-def test_the_baselines_own_stop_is_a_policy_stop_and_its_bound_the_goals_end():
+def test_the_baselines_own_stop_is_a_policy_stop_and_its_bound_the_goals_end(
+        baseline_with_stop_bias):
     """Its stop output ends the episode as a policy stop; without one, its bound ends it.
 
     The bound: the 45 target movements of the 4 m straight, the lead (3) and the grace,
@@ -268,11 +256,11 @@ def test_the_baselines_own_stop_is_a_policy_stop_and_its_bound_the_goals_end():
     """
     from guide_policy.baseline import STOP_GRACE_STEPS
 
-    decision = start_episode(ControllerCore(_baseline(30.0)), only_start=False)
+    decision = start_episode(ControllerCore(baseline_with_stop_bias(30.0)), only_start=False)
     assert [e.kind for e in decision.events] == [START, STOP]
     assert 'policy stop' in decision.events[-1].reason
     assert decision.command == STOP_COMMAND
-    k, decision = _run_to_the_end(ControllerCore(_baseline(-30.0)))
+    k, decision = _run_to_the_end(ControllerCore(baseline_with_stop_bias(-30.0)))
     assert decision is not None, 'the bound never ended the episode'
     (event,) = decision.events
     assert event.kind == STOP and decision.level == OK and "goal's end" in event.reason
