@@ -76,6 +76,7 @@ LEARN = BASE + ('guide_hppn',)
 STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
               'vae': LEARN, 'hppn': LEARN, 'evaluate': LEARN,
               'g_only': LEARN + ('guide_policy',), 'g_plus_h': LEARN + ('guide_policy',),
+              'g_plus_f': LEARN + ('guide_policy',),
               'baseline': LEARN + ('guide_policy',), 'classical': LEARN + ('guide_policy',),
               'user_test': WORLD + ('guide_hppn', 'guide_policy', 'guide_eval')}
 """The packages whose code each stage runs: a change to their sources reruns the stage."""
@@ -217,7 +218,7 @@ def main():
           f'{page.relative_to(ROOT)}')
 
 
-REWARDS = ('g_only', 'g_plus_h')
+REWARDS = ('g_only', 'g_plus_h', 'g_plus_f')
 
 
 def write_results(st, s, held_out, ut, results=ROOT / 'docs' / 'results'):
@@ -342,7 +343,7 @@ def classical_stage(st, s, data, vae, hppn, held_out, progress, seed=0):
     return out
 
 
-USER_TEST_POLICIES = ('baseline', 'g_only', 'g_plus_h', 'classical')
+USER_TEST_POLICIES = ('baseline', 'g_only', 'g_plus_h', 'g_plus_f', 'classical')
 """The user test's policies, in this order where a run has them."""
 
 

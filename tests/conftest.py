@@ -121,12 +121,12 @@ def tiny_models(tiny_dataset, tmp_path_factory):
 
 @pytest.fixture(scope='session')
 def tiny_policies(tiny_models, tmp_path_factory):
-    """G Only and G + H linear policies: a few CMA-ES generations on the tiny HPPN."""
+    """G Only, G + H and G + F linear policies: a few CMA-ES generations on the tiny HPPN."""
     from guide_policy.train_policy import TrainPolicyConfig, train_policy
 
     out = tmp_path_factory.mktemp('tiny_policies')
     result = {}
-    for reward in ('g_only', 'g_plus_h'):
+    for reward in ('g_only', 'g_plus_h', 'g_plus_f'):
         metrics = train_policy(TrainPolicyConfig(
             [str(tiny_models['data'])], str(tiny_models['hppn']), str(tiny_models['vae']),
             str(out / reward), reward=reward, generations=8, patience=0, held_out=['P02'],

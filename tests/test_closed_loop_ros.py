@@ -299,3 +299,39 @@ def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher
     print(f'policy_controller killed: base at rest {rest - last_cmd:.3f} s after the last '
           'command')
     assert rest - last_cmd <= 1.2 + 0.3
+
+
+def test_a_trained_g_plus_f_guide_drives_the_virtual_human_to_an_end(launcher, probe,
+                                                                     closed_loop,
+                                                                     tiny_policies):
+    """G + F runs over DDS as the other trained guides do.
+
+    policy_controller loads it by its reward's name and guides the HPPN world until the
+    episode ends with STOP (its own stop, the goal's end or the step cap); the base rests.
+    """
+    models = closed_loop
+    bank = models['bank']
+    odom = Timed(probe, Odometry, 'odom')
+    world = launcher.run_node('guide_sim', 'virtual_human', params={
+        'hppn_checkpoint': str(models['hppn']), 'vae_checkpoint': str(models['vae']),
+        'depth_output': 'latent', 'start_response': _array(bank.response[0]),
+        'start_relative_pose': _array(bank.relative_pose[0])})
+    hppn = _hppn(launcher, models, depth_latent_topic='sim/depth_latent')
+    controller = _controller(launcher, {**models,
+                                        'policy': tiny_policies['g_plus_f']['path']})
+    for proc in (world, hppn):
+        proc.wait_line('every', 60.0)
+    controller.wait_line('(g_plus_f)', 60.0)
+    controller.wait_line('waiting for a goal', 60.0)
+    probe.record(HppnState, 'hppn/state')
+    probe.wait_message('hppn/state', deadline_s=30.0)
+    sender = launcher.run_node('guide_policy', 'send_goal',
+                               args=['straight', '--timeout-s', '60'])
+    result = _metrics(sender)
+    code = sender.popen.wait(30)
+    assert result['event'] == 'STOP' and code == 0, (
+        f'{result}, send_goal exit {code}\n{_logs(sender, controller, hppn, world)}')
+    assert 0.0 < result['completion_time_s'] <= 100 * 0.25 + 0.5
+    assert np.isfinite(result['frechet_m']) and result['sparc'] <= 0.0
+    stop_t = time.monotonic()
+    wait_for(lambda: _still(odom, stop_t - 0.5), 10.0, what='the virtual robot at rest')

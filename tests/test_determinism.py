@@ -60,4 +60,4 @@ def test_the_user_test_writes_the_same_episodes_twice(tiny_models, tiny_policies
                       participants=2, trials=1, paths=['curve2'], jobs=2, show_progress=False)
         texts.append((tmp_path / run / 'episodes.json').read_text())
     assert texts[0] == texts[1]
-    assert len(json.loads(texts[0])['episodes']) == 4
+    assert len(json.loads(texts[0])['episodes']) == 2 * len(policies)

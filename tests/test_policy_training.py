@@ -10,9 +10,9 @@ from guide_hppn import checkpoint
 from guide_hppn.checkpoint import CheckpointError
 from guide_hppn.hppn_numpy import NumpyHppn
 from guide_hppn.vae import load_vae
-from guide_policy import goal_paths
+from guide_policy import goal_paths, rewards
 from guide_policy.policy import load_policy
-from guide_policy.simulate import Generations, StartBank, run_guide
+from guide_policy.simulate import Generations, StartBank, run_generation, run_guide
 from guide_policy.train_policy import TrainPolicyConfig, start_bank, train_policy
 
 
@@ -28,7 +28,7 @@ def _cfg(tiny_models, out, **kw):
                              show_progress=False, patience=0, **kw)
 
 
-@pytest.mark.parametrize('reward', ['g_only', 'g_plus_h'])
+@pytest.mark.parametrize('reward', ['g_only', 'g_plus_h', 'g_plus_f'])
 def test_cma_es_raises_the_mean_reward(tiny_policies, reward):
     m = tiny_policies[reward]['metrics']
     assert m['generations'] == 8 and m['episodes'] == 8 * 32 * 16
@@ -112,6 +112,27 @@ def test_a_generation_shared_over_workers_scores_every_episode_the_same(tiny_mod
     np.testing.assert_allclose(s2.frechet_m, s1.frechet_m, atol=1e-5)
     np.testing.assert_allclose(s2.sparc, s1.sparc, atol=1e-5)
     np.testing.assert_allclose(f2, f1, rtol=1e-7, atol=1e-5)
+    np.testing.assert_allclose(s2.force_rms_n, s1.force_rms_n, rtol=1e-6)
     assert two.pool is None, 'the workers end with the context'
     with pytest.raises(ValueError, match='jobs'):
         Generations(hppn, bank, jobs=0)
+
+
+def test_g_plus_f_scores_the_pull_the_simulator_predicts(tiny_models):
+    """G + F's term is the RMS of the HPPN's predicted force over each episode's boundaries."""
+    rng = np.random.default_rng(7)
+    model = NumpyHppn(checkpoint.load_raw(tiny_models['hppn'], 'hppn'), np.float32)
+    bank = StartBank(rng.normal(0, 0.3, size=(6, 18)), np.tile([-0.7, 0.0, 0.0], (6, 1)),
+                     list(range(6)))
+    params = rng.normal(0, 0.05, size=(3, paper.POLICY_PARAMS))
+    goals, starts = goal_paths.random_goal_paths(rng, 4), rng.integers(0, 6, 4)
+    fit_f, scores, run = run_generation(model, bank, params, goals, starts, 'g_plus_f')
+    fit_g, _, _ = run_generation(model, bank, params, goals, starts, 'g_only')
+    force = run.response[..., :paper.FORCE_SIZE]
+    by_hand = [np.sqrt(np.mean(np.sum(force[i, :n + 1] ** 2, axis=-1)))
+               for i, n in enumerate(run.length)]
+    np.testing.assert_allclose(scores.force_rms_n, by_hand, rtol=1e-9)
+    assert np.all(scores.force_rms_n > 0.0), 'a person holding the handle pulls on it'
+    per_candidate = scores.force_rms_n.reshape(3, 4).mean(axis=1)
+    np.testing.assert_allclose(fit_f, fit_g - rewards.FORCE_WEIGHT * per_candidate,
+                               rtol=1e-9)

@@ -57,7 +57,8 @@ def test_the_order_is_seeded_random_and_complete():
 def test_a_tiny_user_test_runs_closed_loop_and_writes_its_report(tiny_run):
     out, result, report = tiny_run
     eps = result['episodes']
-    assert len(eps) == 2 * 1 * 3  # participants x paths x policies (x 1 trial)
+    # participants x paths x policies (G Only, G + H, G + F, classical) x 1 trial
+    assert len(eps) == 2 * 1 * 4
     assert {e['participant'] for e in eps} == {'T00', 'T01'}
     for e in eps:
         # A tiny policy may stop at once (0 steps): then the episode has no smoothness.
@@ -82,6 +83,7 @@ def test_a_tiny_user_test_runs_closed_loop_and_writes_its_report(tiny_run):
         assert e['stop_reason'] == 'policy' and e['frechet_m'] < 0.4, e
     text = report.read_text()
     for part in ('Paired t-tests', 'What learning buys', 'Sim-to-real', 'Comfort as the person',
+                 'What the force reward buys',
                  'metrics_boxplot.png',
                  'human_paths.png',
                  'speed_before_stop.png', 'cma_convergence.png'):
@@ -111,7 +113,11 @@ def test_the_t_test_table_is_recomputed_from_the_episodes(tiny_run):
     rows = [r for r in report['pairwise_uncorrected'] if r['metric'] != 'slowdown_steps']
     assert {r['metric'] for r in report['comfort']} >= {'peak_force_n', 'closest_after_stop_m'}
     rows += report['comfort']
-    rows += [r for r in report['findings'] + report['learning'] if r['kind'] == 'difference'
+    assert {r['id'] for r in report['force']} == {
+        'rms_force_g_plus_f_below_g_only', 'peak_force_g_plus_f_below_g_only',
+        'force_rate_g_plus_f_below_g_only', 'frechet_g_plus_f_same_as_g_only'}, 'no baseline'
+    rows += [r for r in report['findings'] + report['learning'] + report['force']
+             if r['kind'] == 'difference'
              and r['metric'] != 'slowdown_steps']
     assert {r['id'] for r in report['learning']} == {
         'frechet_g_only_vs_classical', 'frechet_g_plus_h_vs_classical',

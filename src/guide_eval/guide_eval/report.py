@@ -29,6 +29,7 @@ import numpy as np
 from guide_common import paper
 from guide_common.robot_description import FOOTPRINT_RADIUS_M
 from guide_eval import statistics
+from guide_policy.rewards import FORCE_WEIGHT
 
 METRICS = (('time_s', 'completion time (s)'), ('frechet_m', 'Fréchet distance (m)'),
            ('sparc', 'SPARC'))
@@ -126,6 +127,26 @@ LEARNING = (
 """What learning (the HPPN and CMA-ES) buys over the classical guide (guide_policy.classical):
 a second family, its own Holm correction, two-sided (either way is a result), fixed before
 any run had the classical guide in it."""
+
+FORCE = (
+    Finding('rms_force_g_plus_f_below_g_only', "G + F's RMS pull below G Only's",
+            'difference', 'rms_force_n', 'g_plus_f', 'g_only', '(not in the paper)', 'less'),
+    Finding('peak_force_g_plus_f_below_g_only', "G + F's peak pull below G Only's",
+            'difference', 'peak_force_n', 'g_plus_f', 'g_only', '(not in the paper)', 'less'),
+    Finding('force_rate_g_plus_f_below_g_only', "G + F's pull changes slower than G Only's "
+            '(RMS rate)', 'difference', 'force_rate_rms_nps', 'g_plus_f', 'g_only',
+            '(not in the paper)', 'less'),
+    Finding('frechet_g_plus_f_same_as_g_only',
+            f'G + F and G Only path errors the same (within ±{FRECHET_MARGIN_M} m)',
+            'equivalence', 'frechet_m', 'g_plus_f', 'g_only', '(not in the paper)',
+            margin=FRECHET_MARGIN_M),
+    Finding('frechet_g_plus_f_below_baseline', "G + F's path error below the baseline's",
+            'difference', 'frechet_m', 'g_plus_f', 'baseline', '(not in the paper)', 'less'),
+)
+"""What the force reward (G + F, the paper's future work; guide_policy.rewards) buys: a
+third family, its own Holm correction, one-sided where a direction is claimed, fixed
+before any run had G + F in it. The pull is measured in the world (the hand on the
+handle at 20 Hz), not in the HPPN simulator G + F was trained on."""
 
 
 def slowdown_steps(robot_speed, share=SLOWDOWN_SHARE, smooth=SMOOTH_STEPS):
@@ -493,6 +514,8 @@ def build_report(result, hppn=None, vae=None, policy_paths=None):
     report = {'facts': facts, 'policies': policies, 'summary': summ,
               'findings': evaluate_family(episodes, policies),
               'learning': evaluate_family(episodes, policies, LEARNING),
+              'force': evaluate_family(episodes, policies, FORCE)
+              if episodes and has_comfort(episodes[0]) else [],
               'pairwise_uncorrected': pairwise(episodes, policies),
               'comfort': pairwise(episodes, policies, [m for m, _ in COMFORT])
               if episodes and has_comfort(episodes[0]) else [],
@@ -560,16 +583,18 @@ def _header(report):
     return lines
 
 
-def _findings_section(report):
-    lines = ['', "## The paper's findings (one family, Holm-corrected)", '',
-             'Effect first: the mean over participants of the paired difference a − b and its '
-             "95 % t-interval, d_z; then the tests in the paper's direction (equivalence: two "
-             'one-sided tests against the margin), the Wilcoxon signed-rank test beside the '
-             "t-test, and the t-test's p after Holm's correction over the family. "
-             f'Slow-down: {SLOWDOWN[1]} (report.slowdown_steps).', '',
+def _findings_section(report, key='findings', title="## The paper's findings (one family, "
+                                                         'Holm-corrected)', intro=None):
+    intro = intro or ('Effect first: the mean over participants of the paired difference '
+                      "a − b and its 95 % t-interval, d_z; then the tests in the paper's "
+                      'direction (equivalence: two one-sided tests against the margin), the '
+                      "Wilcoxon signed-rank test beside the t-test, and the t-test's p after "
+                      "Holm's correction over the family. "
+                      f'Slow-down: {SLOWDOWN[1]} (report.slowdown_steps).')
+    lines = ['', title, '', intro, '',
              '| id | a − b | 95 % CI | d_z | n | margin | t | p (t) | W | p (W) | p Holm | '
              'holds | paper |', '| --- |' + ' --- |' * 12]
-    for r in report['findings']:
+    for r in report[key]:
         margin = f'±{_num(r["margin"])}' if r['kind'] == 'equivalence' else ''
         lines.append(f'| {r["id"]} | {_num(r["mean_diff"])} | [{_num(r["ci"][0])}, '
                      f'{_num(r["ci"][1])}] | {_num(r["d_z"], 2)} | {r["n"]} | {margin} | '
@@ -577,7 +602,7 @@ def _findings_section(report):
                      f'{_p(r["p_w"])} | {_p(r["p_holm"])} | {"yes" if r["holds"] else "no"} | '
                      f'{r["paper"]} |')
     lines.append('')
-    for r in report['findings']:
+    for r in report[key]:
         line = (f'- {r["id"]}: {"holds" if r["holds"] else "does not hold"}: {r["finding"]} '
                 f'({r["metric"]}: {r["a"]} {_num(r["mean_a"])} vs {r["b"]} {_num(r["mean_b"])}')
         if r['kind'] == 'equivalence':
@@ -596,7 +621,7 @@ def learning_line(r):
     """One sentence of what learning bought on a LEARNING finding, whichever way it went."""
     better = (r['mean_diff'] < 0) == LOWER_IS_BETTER[r['metric']]
     what = {'frechet_m': 'path error', 'sparc': 'smoothness (SPARC)'}[r['metric']]
-    name = {'g_only': 'G Only', 'g_plus_h': 'G + H'}.get(r['a'], r['a'])
+    name = {'g_only': 'G Only', 'g_plus_h': 'G + H', 'g_plus_f': 'G + F'}.get(r['a'], r['a'])
     if r['holds']:
         verdict = f'learning {"improves" if better else "worsens"} the {what}'
     else:
@@ -733,6 +758,14 @@ def markdown(report):
         lines += _learning_section(report)
     if report.get('comfort'):
         lines += _comfort_section(report)
+    if report.get('force'):
+        lines += _findings_section(
+            report, 'force', '## What the force reward buys (G + F; own family, '
+            'Holm-corrected)', f'G + F = G Only − {FORCE_WEIGHT:g} × the RMS of the handle '
+            'force the HPPN predicts (guide_policy.rewards; not in the paper, its future '
+            'work). Its findings were stated before any run had it; the pull is the '
+            "world's, measured at the hand, as in the comfort table. Columns as in the first "
+            'family.')
     lines += _per_path_section(report) + _lateral_section(report) + _pairwise_section(report)
     if 'sim_to_real' in report:
         lines += _sim_to_real_section(report)

@@ -266,6 +266,7 @@ def merge(runs, data_seeds, cma_seeds, missing=()):
             'missing': list(missing), 'population': POPULATION,
             'settings': runs[0]['manifest'].get('sizes') if runs else None,
             'findings': pool(runs), 'learning': pool(runs, 'learning'),
+            'force': pool(runs, 'force'),
             **pool_policies(runs), 'hppn_closed_loop_m': hppn_spread(runs),
             'per_run': [{'data_seed': r['data_seed'], 'cma_seed': r['cma_seed'],
                          'run': r['manifest'].get('run'),

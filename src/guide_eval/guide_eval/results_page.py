@@ -225,12 +225,12 @@ def _interval(ci):
     return 'n/a (one data seed)' if ci is None else f'[{_number(ci[0])}, {_number(ci[1])}]'
 
 
-def reproduce_findings(merged):
-    """Return the findings' lines and table of a merged reproduction (reproduce.merge)."""
+def reproduce_findings(merged, family='findings'):
+    """Return a family's lines and table of a merged reproduction (reproduce.merge)."""
     lines = []
     table = ['| finding | kind | holds | pooled a − b (95 % CI over data seeds) | per data seed '
              '| margin |', '| --- |' + ' --- |' * 5]
-    for f in merged['findings']:
+    for f in merged.get(family) or []:
         lines.append(f'- holds in {f["holds"]} of {f["runs"]} runs: {f["finding"]}')
         per_seed = ', '.join(_number(v) for v in f['per_data_seed'].values())
         table.append(f'| {f["id"]} | {f["kind"] or ""} | {f["holds"]} of {f["runs"]} | '
@@ -239,8 +239,8 @@ def reproduce_findings(merged):
     return lines, table
 
 
-_NAMES = {'g_only': 'G Only', 'g_plus_h': 'G + H', 'baseline': 'the baseline',
-          'classical': 'the classical guide'}
+_NAMES = {'g_only': 'G Only', 'g_plus_h': 'G + H', 'g_plus_f': 'G + F',
+          'baseline': 'the baseline', 'classical': 'the classical guide'}
 
 
 def reproduce_learning(merged):
@@ -321,11 +321,13 @@ def reproduce_hppn(merged):
 def reproduce_body(merged):
     """Return the reproduction page's body (no times, no commits: those are the header's)."""
     from guide_eval.reproduce import MAX_CMA_SEEDS
+    from guide_policy.rewards import FORCE_WEIGHT
 
     s = merged['settings'] or {}
     d, m = merged['data_seeds'], merged['cma_seeds']
     lines, findings = reproduce_findings(merged)
     learning = reproduce_learning(merged)
+    force_lines, force_table = reproduce_findings(merged, 'force')
     policies, paths = reproduce_policies(merged)
     comfort = reproduce_comfort(merged)
     ids = [f['id'] for f in merged['findings']]
@@ -341,8 +343,8 @@ def reproduce_body(merged):
         "demo's sizes ("
         + ', '.join(f'{k} {v}' for k, v in s.items()) + '). Each data seed has its own '
         'dataset, VAE, HPPN, baseline and classical guide, shared by its CMA-ES seeds; each run '
-        'trains G Only '
-        'and G + H with its CMA-ES seed and runs the user test on a population drawn afresh '
+        'trains G Only, G + H and G + F (where the run has it) with its CMA-ES seed and '
+        'runs the user test on a population drawn afresh '
         f'from the confirmation stream (draw {MAX_CMA_SEEDS} x data seed + CMA-ES seed, so '
         "a run's people do not depend on how many runs there are), which only this command "
         'touches.' + missing, '',
@@ -356,6 +358,11 @@ def reproduce_body(merged):
            'depth image; fitted per data seed on its training bags and the HPPN simulator). '
            'A second family, two-sided: a run "holds" when it shows a difference either '
            'way.', '', *learning, ''] if learning else []),
+        *(['## What the force reward buys over the runs', '',
+           f'G + F (not in the paper: G Only minus {FORCE_WEIGHT:g} x the RMS handle force '
+           'the HPPN predicts) against G Only and the baseline, its own family, Holm-corrected '
+           "within each run; the pull measured at the person's hand.", '', *force_lines, '',
+           *force_table, ''] if force_lines else []),
         '## Per policy over the runs', '',
         "Means over the runs of each run's mean over its episodes.", '', *policies, '',
         *(['### Comfort as the person feels it (means over the runs)', '',

@@ -78,7 +78,7 @@ POST_STOP_S = 2.0
 """How long the world runs on after the robot stops, s: the person still walking on
 toward it (the closest approach after the stop, contacts)."""
 POST_STOP_STEPS = int(round(POST_STOP_S / paper.STEP_S))
-POLICIES = ('baseline', 'g_only', 'g_plus_h', 'classical')
+POLICIES = ('baseline', 'g_only', 'g_plus_h', 'g_plus_f', 'classical')
 
 
 def stream(population: str, run: int, participant: int, purpose: Purpose, path: int = 0,

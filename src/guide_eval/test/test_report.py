@@ -311,3 +311,36 @@ def test_the_comfort_measures_are_summarised_and_tested_per_policy():
            for e in eps]
     old_report = build_report(result(old, ['a', 'b']))
     assert old_report['comfort'] == [] and 'Comfort' not in markdown(old_report)
+
+
+def test_the_force_family_finds_a_lighter_pull_and_nothing_else():
+    """G + F pulls 1 N less than G Only at the same path error: only that holds, Holm-corrected."""
+    from guide_eval.report import FORCE, build_report, markdown
+
+    rng = np.random.default_rng(3)
+    eps = []
+    for p in PEOPLE:
+        f, rms = rng.normal(0.5, 0.1), rng.normal(3.0, 0.3)
+        for pol, frechet, pull in (('baseline', f + 0.4, rms), ('g_only', f, rms),
+                                   ('g_plus_f', f + rng.normal(0, 0.005), rms - 1.0)):
+            e = episode(p, pol, frechet=frechet)
+            e.update(handle_at_wall=False, contacts=0, contacts_after_stop=0, closest_m=0.6,
+                     closest_after_stop_m=0.5, peak_force_n=2.5 * pull + rng.normal(0, 0.5),
+                     rms_force_n=pull + rng.normal(0, 0.05),
+                     force_rate_rms_nps=3.0 + rng.normal(0, 0.3))
+            eps.append(e)
+    rep = build_report(result(eps, ['baseline', 'g_only', 'g_plus_f']))
+    rows = by_id(rep['force'])
+    assert set(rows) == {f.id for f in FORCE}
+    assert rows['rms_force_g_plus_f_below_g_only']['holds']
+    assert rows['rms_force_g_plus_f_below_g_only']['mean_diff'] == pytest.approx(-1.0, abs=0.1)
+    assert rows['peak_force_g_plus_f_below_g_only']['holds']
+    assert not rows['force_rate_g_plus_f_below_g_only']['holds'], 'pure noise'
+    assert rows['frechet_g_plus_f_same_as_g_only']['holds']
+    assert rows['frechet_g_plus_f_below_baseline']['holds']
+    ps = [rows[f.id]['p_t'] for f in FORCE]
+    assert [rows[f.id]['p_holm'] for f in FORCE] == pytest.approx(statistics.holm(ps))
+    assert '## What the force reward buys' in markdown(rep)
+    # A run without G + F has no force family; nor do records without the comfort measures.
+    assert build_report(result([e for e in eps if e['policy'] != 'g_plus_f'],
+                               ['baseline', 'g_only']))['force'] == []

@@ -299,3 +299,23 @@ def spectral_arc_length_batch(speeds, fs, lengths=None, pad_level=SPARC_PAD_LEVE
         seg[np.arange(f.size - 1)[None, :] >= last[:, None]] = 0.0
         out[rows] = -seg.sum(axis=1)
     return out
+
+
+def rms_magnitude_batch(vectors, points=None):
+    """Return the RMS magnitude (B,) of vector series (B, T, D) over their first points (B,).
+
+    G + F's force term: the handle force (N) at each boundary an episode reached. A
+    series with no valid point scores 0; non-finite values among the valid ones raise.
+    """
+    vectors = np.asarray(vectors, dtype=np.float64)
+    if vectors.ndim != 3:
+        raise ValueError('vectors must be (B, T, D)')
+    batch, t, _ = vectors.shape
+    points = np.full(batch, t) if points is None else np.asarray(points, dtype=np.int64)
+    if np.any(points < 0) or np.any(points > t):
+        raise ValueError('points must be within 0..T')
+    valid = np.arange(t)[None, :] < points[:, None]
+    sq = np.where(valid, np.sum(vectors * vectors, axis=-1), 0.0)
+    if not np.all(np.isfinite(sq)):
+        raise ValueError('vectors must be finite')
+    return np.sqrt(sq.sum(axis=1) / np.maximum(points, 1))

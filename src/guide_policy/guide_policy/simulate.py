@@ -57,17 +57,22 @@ class StartBank:
 
 @dataclass
 class Scores:
-    """Per-episode outcome (B,): completion time s, Fréchet m, SPARC, stopped, steps."""
+    """Per-episode outcome (B,): time s, Fréchet m, SPARC, stopped, steps, RMS force N.
+
+    force_rms_n: the RMS of the handle force the HPPN predicts (G + F's term).
+    """
 
     time_s: np.ndarray
     frechet_m: np.ndarray
     sparc: np.ndarray
     stopped: np.ndarray
     steps: np.ndarray
+    force_rms_n: np.ndarray
 
     def reward(self, name):
         return rewards.reward(name, self.time_s, self.frechet_m,
-                              rewards.hit_cap(self.steps, self.stopped), self.sparc)
+                              rewards.hit_cap(self.steps, self.stopped), self.sparc,
+                              self.force_rms_n)
 
     @staticmethod
     def concat(parts) -> 'Scores':
@@ -89,8 +94,9 @@ def score(run: Rollout, goals_local, goal_index, start_pose) -> Scores:
                                              path.astype(np.float32), points, goal_index)
     speed = metrics.path_speed(path, paper.STEP_S).astype(np.float32)
     sparc = metrics.spectral_arc_length_batch(speed, 1.0 / paper.STEP_S, run.length)
+    force = metrics.rms_magnitude_batch(run.response[..., :paper.FORCE_SIZE], points)
     return Scores(rewards.completion_time_s(run.length), frechet.astype(np.float64), sparc,
-                  run.stopped.copy(), run.length.copy())
+                  run.stopped.copy(), run.length.copy(), force)
 
 
 def population_policy(params, goals_world, goal_of_episode, candidate):

@@ -28,7 +28,7 @@ from guide_common.cli_config import ConfigArguments, Option
 from guide_hppn import checkpoint, checks
 from guide_hppn.data import load_episodes, participant_ids, split_by_participant
 from guide_hppn.vae import encode_frames
-from guide_policy import goal_paths
+from guide_policy import goal_paths, rewards
 from guide_policy.policy import save_linear
 from guide_policy.simulate import Generations, StartBank
 
@@ -50,7 +50,8 @@ class TrainPolicyConfig:
     out: str
     """Folder for the policy, the CMA-ES state, its CSV log and the convergence plot."""
     reward: str = 'g_only'
-    """'g_only' (time and Fréchet) or 'g_plus_h' (adds 30 x SPARC of the person's speed)."""
+    """'g_only' (time and Fréchet), 'g_plus_h' (adds 30 x SPARC of the person's speed) or
+    'g_plus_f' (subtracts 10 x the RMS of the predicted handle force, N; not the paper's)."""
     generations: int = 250
     """Most generations to run (the paper converged after 219 and 163)."""
     population: int = paper.CMA_POPULATION
@@ -78,7 +79,7 @@ class TrainPolicyConfig:
     """Show a progress bar over the generations (on stderr, when that is a terminal)."""
 
 
-REWARDS = ('g_only', 'g_plus_h')
+REWARDS = tuple(rewards.REWARDS)
 CLI = ConfigArguments(TrainPolicyConfig, {
     'data': Option(metavar='FOLDER'), 'held_out': Option(metavar='ID'),
     'out': Option(help=f'Output folder: {CHECKPOINT}, {STATE}, {LOG}, {PLOT}.'),
@@ -123,7 +124,7 @@ def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None, pair=No
     what main already read; when None they are read here.
     """
     if cfg.reward not in REWARDS:
-        raise ValueError(f'reward must be g_only or g_plus_h, not {cfg.reward!r}')
+        raise ValueError(f'reward must be one of {", ".join(REWARDS)}, not {cfg.reward!r}')
     torch.set_num_threads(1)
     pair = pair or checks.check_pair(cfg.hppn, cfg.vae)
     saved = saved or resume_state(cfg)
@@ -200,7 +201,8 @@ def _generation(es, gen, cfg, run_generation, bank_size, history):
                     'median': float(np.median(fit)), 'sigma': float(es.sigma),
                     'stopped_share': float(stopped.mean()),
                     'frechet_m': float(scores.frechet_m.mean()),
-                    'time_s': float(scores.time_s.mean()), 'fitness': fit.tolist()})
+                    'time_s': float(scores.time_s.mean()),
+                    'force_rms_n': float(scores.force_rms_n.mean()), 'fitness': fit.tolist()})
     return fit
 
 

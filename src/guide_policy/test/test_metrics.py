@@ -20,6 +20,7 @@ from guide_policy.metrics import (
     frechet_distance_batch,
     path_speed,
     resample,
+    rms_magnitude_batch,
     spectral_arc_length,
     spectral_arc_length_batch,
     turning_rad,
@@ -510,3 +511,24 @@ def test_sparc_batch_names_bad_lengths(lengths):
 def test_path_speed():
     path = np.array([[0.0, 0.0], [0.3, 0.4], [0.3, 0.4], [0.3, 0.6]])
     assert path_speed(path, 0.25) == pytest.approx([2.0, 0.0, 0.8])
+
+
+def test_rms_magnitude_by_hand_over_each_series_own_points():
+    v = np.zeros((2, 4, 2))
+    v[0, :, 0] = [3.0, 3.0, 3.0, 99.0]
+    v[0, :, 1] = [4.0, 0.0, 0.0, 99.0]       # magnitudes 5, 3, 3; the 99s are past its end
+    v[1, :2] = [[1.0, 1.0], [np.nan, 7.0]]    # one point: the NaN after it is never read
+    got = rms_magnitude_batch(v, np.array([3, 1]))
+    assert got.dtype == np.float64
+    np.testing.assert_allclose(got, [np.sqrt((25 + 9 + 9) / 3), np.sqrt(2.0)])
+    assert rms_magnitude_batch(np.ones((1, 3, 2)), np.array([0])).tolist() == [0.0]
+    np.testing.assert_allclose(rms_magnitude_batch(np.full((1, 5, 2), 2.0)), [np.sqrt(8.0)])
+
+
+def test_rms_magnitude_refuses_what_it_cannot_measure():
+    with pytest.raises(ValueError, match='finite'):
+        rms_magnitude_batch(np.array([[[np.inf, 0.0]]]))
+    with pytest.raises(ValueError, match='within'):
+        rms_magnitude_batch(np.zeros((1, 3, 2)), np.array([4]))
+    with pytest.raises(ValueError, match=r'\(B, T, D\)'):
+        rms_magnitude_batch(np.zeros((3, 2)))

@@ -1,4 +1,4 @@
-"""G Only and G + H rewards against values computed by hand.
+"""G Only, G + H and G + F rewards against values computed by hand.
 
 In float64 whatever the input precision, with integer flags, and refusals that name the
 problem.
@@ -8,7 +8,16 @@ import numpy as np
 import pytest
 
 from guide_common import paper
-from guide_policy.rewards import REWARDS, completion_time_s, g_only, g_plus_h, hit_cap, reward
+from guide_policy.rewards import (
+    FORCE_WEIGHT,
+    REWARDS,
+    completion_time_s,
+    g_only,
+    g_plus_f,
+    g_plus_h,
+    hit_cap,
+    reward,
+)
 
 
 def test_the_papers_weights():
@@ -31,6 +40,15 @@ def test_g_plus_h_by_hand():
     out = g_plus_h(np.array([10.0, 25.0]), np.array([0.2, 1.0]), np.array([False, True]),
                    np.array([-1.4, 0.0]))
     assert out == pytest.approx([-72.0, -625.0])
+
+
+def test_g_plus_f_by_hand():
+    assert FORCE_WEIGHT == 10.0
+    assert g_plus_f(10.0, 0.2, False, force_rms_n=3.0) == pytest.approx(-30.0 - 30.0)
+    out = g_plus_f(np.array([10.0, 25.0]), np.array([0.2, 1.0]), np.array([False, True]),
+                   force_rms_n=np.array([0.5, 0.0]))
+    assert out == pytest.approx([-35.0, -625.0])
+    assert g_plus_f(10.0, 0.2, False, sparc=-9.0, force_rms_n=0.0) == pytest.approx(-30.0)
 
 
 def test_rewards_are_computed_in_float64_from_float32_inputs():
@@ -67,12 +85,15 @@ def test_completion_time_is_float64_seconds_of_steps():
 
 
 def test_reward_by_name():
-    assert sorted(REWARDS) == ['g_only', 'g_plus_h']
+    assert sorted(REWARDS) == ['g_only', 'g_plus_f', 'g_plus_h']
     args = (np.array([10.0]), np.array([0.2]), np.array([False]))
     assert reward('g_only', *args) == pytest.approx([-30.0])
     assert reward('g_plus_h', *args, sparc=np.array([-1.0])) == pytest.approx([-60.0])
     with pytest.raises(ValueError):
         reward('g_plus_h', *args)
+    assert reward('g_plus_f', *args, force_rms_n=np.array([2.0])) == pytest.approx([-50.0])
+    with pytest.raises(ValueError):
+        reward('g_plus_f', *args, sparc=np.array([-1.0]))
     with pytest.raises(ValueError):
         reward('h_only', *args)
 
@@ -81,12 +102,16 @@ def test_reward_by_name_passes_the_timeout_on():
     args = (np.array([25.0]), np.array([0.0]), np.array([True]))
     assert reward('g_only', *args).tolist() == [-525.0]
     assert reward('g_plus_h', *args, sparc=np.array([0.0])).tolist() == [-525.0]
+    assert reward('g_plus_f', *args, force_rms_n=np.array([0.0])).tolist() == [-525.0]
 
 
 def test_reward_refusals_name_the_problem():
     args = (np.array([10.0]), np.array([0.2]), np.array([False]))
     with pytest.raises(ValueError, match='^g_plus_h needs the SPARC of each episode$'):
         reward('g_plus_h', *args)
+    with pytest.raises(ValueError, match='^g_plus_f needs the RMS handle force of each '
+                                         'episode$'):
+        reward('g_plus_f', *args)
     with pytest.raises(ValueError, match=r"^unknown reward 'h_only'; one of \['g_only', "
-                                         r"'g_plus_h'\]$"):
+                                         r"'g_plus_f', 'g_plus_h'\]$"):
         reward('h_only', *args)
