@@ -234,6 +234,11 @@ def _fill(extra, tmp_path, tiny_models, others):
     ({'--sigma': '0'}, ['--sigma must be positive']),
     ({'--patience': '-1'}, ['--patience must be 0']),
     ({'--reward': 'fast'}, ["invalid choice: 'fast'"]),
+    ({'--comfort-weight': '100'}, ['--comfort-weight needs a comfort reward', 'not g_only']),
+    ({'--reward': 'g_plus_h', '--comfort-weight': '-1'},
+     ['--comfort-weight must be a finite weight of 0 or more']),
+    ({'--reward': 'g_plus_h', '--comfort-weight': 'nan'},
+     ['--comfort-weight must be a finite weight of 0 or more']),
 ])
 def test_train_policy_refuses_bad_arguments_in_one_line(tiny_models, others, tmp_path,
                                                         extra, words):

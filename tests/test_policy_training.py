@@ -136,3 +136,19 @@ def test_g_plus_f_scores_the_pull_the_simulator_predicts(tiny_models):
     per_candidate = scores.force_rms_n.reshape(3, 4).mean(axis=1)
     np.testing.assert_allclose(fit_f, fit_g - rewards.FORCE_WEIGHT * per_candidate,
                                rtol=1e-9)
+
+
+def test_a_comfort_weight_reaches_the_fitness(tiny_models):
+    """The ablation's SPARC weight: G + H at 100 is G Only + 100 x each candidate's SPARC."""
+    rng = np.random.default_rng(8)
+    model = NumpyHppn(checkpoint.load_raw(tiny_models['hppn'], 'hppn'), np.float32)
+    bank = StartBank(rng.normal(0, 0.3, size=(6, 18)), np.tile([-0.7, 0.0, 0.0], (6, 1)),
+                     list(range(6)))
+    params = rng.normal(0, 0.05, size=(3, paper.POLICY_PARAMS))
+    goals, starts = goal_paths.random_goal_paths(rng, 4), rng.integers(0, 6, 4)
+    fit_h, scores, _ = run_generation(model, bank, params, goals, starts, 'g_plus_h',
+                                      weight=100.0)
+    fit_g, _, _ = run_generation(model, bank, params, goals, starts, 'g_only')
+    sparc = scores.sparc.reshape(3, 4).mean(axis=1)
+    assert np.any(sparc < 0), 'a candidate that walks has a SPARC below 0'
+    np.testing.assert_allclose(fit_h, fit_g + 100.0 * sparc, rtol=1e-9)

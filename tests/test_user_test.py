@@ -66,6 +66,7 @@ def test_a_tiny_user_test_runs_closed_loop_and_writes_its_report(tiny_run):
         assert e['time_s'] == pytest.approx(0.25 * e['steps'])
         assert np.isfinite(e['frechet_m'])
         assert (e['sparc'] <= 0) if e['steps'] > 1 else not np.isfinite(e['sparc'])
+        assert (e['sparc_world'] <= 0) if e['steps'] >= 1 else np.isnan(e['sparc_world'])
         assert e['stop_reason'] in ('policy', 'goal_end', 'step_cap')
         # What the person felt: a pull, its peak over its RMS, the robot kept at arm's length.
         assert 0 < e['rms_force_n'] <= e['peak_force_n'] < 60.0

@@ -36,6 +36,7 @@ METRICS = (('time_s', 'completion time (s)'), ('frechet_m', 'Fréchet distance (
 SLOWDOWN = ('slowdown_steps', 'steps slowing before the stop')
 COMFORT = (('peak_force_n', 'peak pull (N)'), ('rms_force_n', 'RMS pull (N)'),
            ('force_rate_rms_nps', 'RMS rate of change of the pull (N/s)'),
+           ('sparc_world', "SPARC at the world's 20 Hz"),
            ('closest_m', 'closest approach guided (m)'),
            ('closest_after_stop_m', 'closest approach after the stop (m)'),
            ('contacts', 'contacts (steps)'), ('contacts_after_stop', 'contacts after the stop '
@@ -277,8 +278,15 @@ def comfort_summary(eps):
     return {'handle_at_wall_share': float(np.mean([e['handle_at_wall'] for e in eps])),
             'contact_share': float(np.mean([e['contacts'] + e['contacts_after_stop'] > 0
                                             for e in eps])),
-            **{m: {'mean': float(np.mean([e[m] for e in eps])),
-                   'std': float(np.std([e[m] for e in eps]))} for m, _ in COMFORT}}
+            **{m: _mean_sd([metric_value(e, m) for e in eps]) for m, _ in COMFORT}}
+
+
+def _mean_sd(values):
+    """Mean and sd of the finite values (NaN: a measure an episode has not), NaN if none."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    return {'mean': float(v.mean()) if len(v) else math.nan,
+            'std': float(v.std()) if len(v) else math.nan}
 
 
 def summary(episodes, policies):

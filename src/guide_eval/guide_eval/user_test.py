@@ -160,6 +160,9 @@ class Episode:
     """Its RMS over the guided world steps, N."""
     force_rate_rms_nps: float
     """RMS of the pull's rate of change over the guided world steps, N/s."""
+    sparc_world: float
+    """SPARC of the person's speed at the world's 20 Hz over the guided steps (the 4 Hz
+    SPARC sees only 0-2 Hz); NaN for an episode too short to have a speed."""
 
 
 class WorldSensors:
@@ -182,6 +185,8 @@ class WorldSensors:
         """Per control step: whether the handle was at its wall in any of its world steps."""
         self.pull_n = [np.array(world.person.pull_world)]
         """Per world step: the hand's pull on the handle (world frame, N)."""
+        self.torso_xy = [self.human_poses[0][:2]]
+        """Per world step: the torso's position (m), for SPARC at the world's rate."""
 
     def read(self):
         w = self.world
@@ -204,6 +209,7 @@ class WorldSensors:
             contact |= self.world.contact
             at_wall |= self.world.handle.at_wall()
             self.pull_n.append(np.array(self.world.person.pull_world))
+            self.torso_xy.append(self.world.person.torso_pose().as_array()[:2])
         self.robot_poses.append(self.world.robot.pose.as_array())
         self.human_poses.append(self.world.person.torso_pose().as_array())
         self.contacts.append(contact)
@@ -213,8 +219,10 @@ class WorldSensors:
         """Return what the person felt over steps start..end (guided) and end..after.
 
         Returns the Episode's comfort fields: wall, contacts, closest approaches (m),
-        peak and RMS pull (N), RMS rate of change of the pull (N/s).
+        peak and RMS pull (N), RMS rate of change of the pull (N/s), SPARC at the world's rate.
         """
+        from guide_policy import metrics
+
         human, robot = np.array(self.human_poses), np.array(self.robot_poses)
         gap = np.hypot(*(human[:, :2] - robot[:, :2]).T)
         pull = np.array(self.pull_n[start * SUBSTEPS:end * SUBSTEPS + 1])
@@ -228,7 +236,15 @@ class WorldSensors:
                 'closest_after_stop_m': float(gap[end:after + 1].min()),
                 'peak_force_n': float(size.max()),
                 'rms_force_n': float(np.sqrt(np.mean(size ** 2))),
-                'force_rate_rms_nps': float(np.sqrt(np.mean(rate ** 2)))}
+                'force_rate_rms_nps': float(np.sqrt(np.mean(rate ** 2))),
+                'sparc_world': self._sparc_world(start, end, metrics)}
+
+    def _sparc_world(self, start, end, metrics):
+        xy = np.array(self.torso_xy[start * SUBSTEPS:end * SUBSTEPS + 1])
+        if len(xy) < 2:
+            return math.nan
+        return metrics.spectral_arc_length(metrics.path_speed(xy, self.world.dt_s),
+                                           1.0 / self.world.dt_s)
 
 
 @dataclass

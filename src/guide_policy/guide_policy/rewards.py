@@ -45,16 +45,19 @@ def g_only(completion_time_s, frechet_m, timed_out, sparc=None, force_rms_n=None
             + np.where(late, paper.TIMEOUT_PENALTY, 0.0))
 
 
-def g_plus_h(completion_time_s, frechet_m, timed_out, sparc, force_rms_n=None):
-    """Return the G + H reward (B,): G Only + 30 x SPARC (B,) of the human's speed."""
+def g_plus_h(completion_time_s, frechet_m, timed_out, sparc, force_rms_n=None, weight=None):
+    """Return the G + H reward (B,): G Only + weight (default the paper's 30) x SPARC (B,)."""
+    weight = paper.REWARD_SPARC_WEIGHT if weight is None else weight
     return (g_only(completion_time_s, frechet_m, timed_out)
-            + paper.REWARD_SPARC_WEIGHT * np.asarray(sparc, dtype=np.float64))
+            + weight * np.asarray(sparc, dtype=np.float64))
 
 
-def g_plus_f(completion_time_s, frechet_m, timed_out, sparc=None, force_rms_n=None):
-    """Return the G + F reward (B,): G Only - FORCE_WEIGHT x RMS handle force (B,), N."""
+def g_plus_f(completion_time_s, frechet_m, timed_out, sparc=None, force_rms_n=None,
+             weight=None):
+    """Return the G + F reward (B,): G Only - weight (default FORCE_WEIGHT) x RMS force, N."""
+    weight = FORCE_WEIGHT if weight is None else weight
     return (g_only(completion_time_s, frechet_m, timed_out)
-            - FORCE_WEIGHT * np.asarray(force_rms_n, dtype=np.float64))
+            - weight * np.asarray(force_rms_n, dtype=np.float64))
 
 
 REWARDS = {'g_only': g_only, 'g_plus_h': g_plus_h, 'g_plus_f': g_plus_f}
@@ -63,11 +66,19 @@ NEEDS = {'g_plus_h': ('sparc', 'SPARC'), 'g_plus_f': ('force_rms_n', 'RMS handle
 """The per-episode term each comfort reward adds: its argument and its name."""
 
 
-def reward(name, completion_time_s, frechet_m, timed_out, sparc=None, force_rms_n=None):
-    """Return the reward called name (one of REWARDS) of episodes (B,)."""
+def reward(name, completion_time_s, frechet_m, timed_out, sparc=None, force_rms_n=None,
+           weight=None):
+    """Return the reward called name (one of REWARDS) of episodes (B,).
+
+    weight: the comfort term's (G + H's, G + F's; None: its default; G Only has none).
+    """
     if name not in REWARDS:
         raise ValueError(f'unknown reward {name!r}; one of {sorted(REWARDS)}')
     terms = {'sparc': sparc, 'force_rms_n': force_rms_n}
     if name in NEEDS and terms[NEEDS[name][0]] is None:
         raise ValueError(f'{name} needs the {NEEDS[name][1]} of each episode')
+    if weight is not None:
+        if name not in NEEDS:
+            raise ValueError(f'{name} has no comfort term to weigh')
+        terms['weight'] = weight
     return REWARDS[name](completion_time_s, frechet_m, timed_out, **terms)

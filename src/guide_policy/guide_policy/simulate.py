@@ -69,10 +69,11 @@ class Scores:
     steps: np.ndarray
     force_rms_n: np.ndarray
 
-    def reward(self, name):
+    def reward(self, name, weight=None):
+        """Return each episode's reward called name; weight: its comfort term's."""
         return rewards.reward(name, self.time_s, self.frechet_m,
                               rewards.hit_cap(self.steps, self.stopped), self.sparc,
-                              self.force_rms_n)
+                              self.force_rms_n, weight)
 
     @staticmethod
     def concat(parts) -> 'Scores':
@@ -146,10 +147,11 @@ def guide_policy(guide, goals_world, batch):
 
 
 def run_generation(model: NumpyHppn, bank: StartBank, params, goals_local, start_index,
-                   reward_name, steps=paper.EPISODE_CAP_STEPS):
+                   reward_name, steps=paper.EPISODE_CAP_STEPS, weight=None):
     """Fitness (P,) of P candidates, each on the same G (goal, start) pairs; and the scores.
 
-    goals_local (G, N, 2), start_index (G,): the generation's goals and recorded starts.
+    goals_local (G, N, 2), start_index (G,): the generation's goals and recorded starts;
+    weight: the reward's comfort weight (None: its default).
     """
     params = np.atleast_2d(params)
     p, g = len(params), len(goals_local)
@@ -161,7 +163,7 @@ def run_generation(model: NumpyHppn, bank: StartBank, params, goals_local, start
     run = rollout(model, start, steps,
                   policy=population_policy(params, goals_world, goal_index, candidate))
     scores = score(run, goals_local, goal_index, start.human_pose)
-    fitness = scores.reward(reward_name).reshape(p, g).mean(axis=1)
+    fitness = scores.reward(reward_name, weight).reshape(p, g).mean(axis=1)
     return fitness, scores, run
 
 
@@ -194,10 +196,10 @@ def _worker_ready(_):
 
 
 def _worker_generation(args):
-    params, goals_local, start_index, reward_name, steps = args
+    params, goals_local, start_index, reward_name, steps, weight = args
     model, bank = _worker
     fitness, scores, _ = run_generation(model, bank, params, goals_local, start_index,
-                                        reward_name, steps)
+                                        reward_name, steps, weight)
     return fitness, scores
 
 
@@ -236,17 +238,17 @@ class Generations:
                         os.environ[k] = v
 
     def __call__(self, params, goals_local, start_index, reward_name,
-                 steps=paper.EPISODE_CAP_STEPS):
+                 steps=paper.EPISODE_CAP_STEPS, weight=None):
         """Fitness (P,) and Scores (P x G episodes, candidate-major), as run_generation."""
         params = np.atleast_2d(params)
         if self.pool is None:
             fitness, scores, _ = run_generation(self.model, self.bank, params, goals_local,
-                                                start_index, reward_name, steps)
+                                                start_index, reward_name, steps, weight)
             return fitness, scores
         shares = [part for part in np.array_split(params, self.jobs) if len(part)]
         # A worker that dies raises BrokenProcessPool here rather than hanging the run.
         out = list(self.pool.map(_worker_generation, [(part, goals_local, start_index,
-                                                       reward_name, steps)
+                                                       reward_name, steps, weight)
                                                       for part in shares]))
         return np.concatenate([f for f, _ in out]), Scores.concat([sc for _, sc in out])
 

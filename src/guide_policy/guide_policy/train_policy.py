@@ -52,6 +52,9 @@ class TrainPolicyConfig:
     reward: str = 'g_only'
     """'g_only' (time and Fréchet), 'g_plus_h' (adds 30 x SPARC of the person's speed) or
     'g_plus_f' (subtracts 10 x the RMS of the predicted handle force, N; not the paper's)."""
+    comfort_weight: float | None = None
+    """The comfort term's weight: G + H's per unit SPARC (default the paper's 30), G + F's
+    per newton of RMS force (default 10); None: the default. An ablation setting."""
     generations: int = 250
     """Most generations to run (the paper converged after 219 and 163)."""
     population: int = paper.CMA_POPULATION
@@ -125,6 +128,10 @@ def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None, pair=No
     """
     if cfg.reward not in REWARDS:
         raise ValueError(f'reward must be one of {", ".join(REWARDS)}, not {cfg.reward!r}')
+    if cfg.comfort_weight is not None and (cfg.reward not in rewards.NEEDS or not (
+            cfg.comfort_weight >= 0 and math.isfinite(cfg.comfort_weight))):
+        raise ValueError(f'comfort_weight {cfg.comfort_weight} needs a comfort reward '
+                         f'({", ".join(rewards.NEEDS)}) and a finite weight >= 0')
     torch.set_num_threads(1)
     pair = pair or checks.check_pair(cfg.hppn, cfg.vae)
     saved = saved or resume_state(cfg)
@@ -144,9 +151,11 @@ def resume_state(cfg: TrainPolicyConfig):
         return None
     saved = checkpoint.load_raw(path, 'cma_state')
     train = saved['config'].get('train', {})
-    if train.get('seed') != cfg.seed or train.get('reward') != cfg.reward:
+    if (train.get('seed'), train.get('reward'), train.get('comfort_weight')) != \
+            (cfg.seed, cfg.reward, cfg.comfort_weight):
         raise ValueError(f'{path} is of another run (seed {train.get("seed")}, reward '
-                         f'{train.get("reward")})')
+                         f'{train.get("reward")}, comfort weight '
+                         f'{train.get("comfort_weight")})')
     return saved
 
 
@@ -194,7 +203,7 @@ def _generation(es, gen, cfg, run_generation, bank_size, history):
     """Score one generation's candidates, tell es, append its row to history; its fitness."""
     xs = np.array(es.ask())
     goals, starts = generation_draw(cfg.seed, gen, cfg.paths, bank_size)
-    fit, scores = run_generation(xs, goals, starts, cfg.reward)
+    fit, scores = run_generation(xs, goals, starts, cfg.reward, weight=cfg.comfort_weight)
     es.tell(list(xs), (-fit).tolist())
     stopped = scores.stopped.reshape(len(xs), -1)
     history.append({'generation': gen, 'best': float(fit.max()), 'mean': float(fit.mean()),
@@ -304,6 +313,13 @@ def _check_counts(p, a):
         p.error(f'--patience must be 0 (never stop early) or more, not {a.patience}')
     if not (a.min_improvement >= 0 and math.isfinite(a.min_improvement)):
         p.error(f'--min-improvement must be 0 or more reward units, not {a.min_improvement}')
+    if a.comfort_weight is not None:
+        if a.reward not in rewards.NEEDS:
+            p.error(f'--comfort-weight needs a comfort reward ({", ".join(rewards.NEEDS)}), '
+                    f'not {a.reward}')
+        if not (a.comfort_weight >= 0 and math.isfinite(a.comfort_weight)):
+            p.error(f'--comfort-weight must be a finite weight of 0 or more, not '
+                    f'{a.comfort_weight}')
 
 
 if __name__ == '__main__':

@@ -115,3 +115,15 @@ def test_reward_refusals_name_the_problem():
     with pytest.raises(ValueError, match=r"^unknown reward 'h_only'; one of \['g_only', "
                                          r"'g_plus_f', 'g_plus_h'\]$"):
         reward('h_only', *args)
+
+
+def test_a_comfort_weight_replaces_the_default_and_only_where_there_is_a_term():
+    args = (np.array([10.0]), np.array([0.2]), np.array([False]))
+    assert reward('g_plus_h', *args, sparc=np.array([-1.0]), weight=100.0) == \
+        pytest.approx([-130.0])
+    assert reward('g_plus_h', *args, sparc=np.array([-1.0]), weight=None) == \
+        pytest.approx([-60.0])
+    assert reward('g_plus_f', *args, force_rms_n=np.array([2.0]), weight=0.0) == \
+        pytest.approx([-30.0])
+    with pytest.raises(ValueError, match='^g_only has no comfort term to weigh$'):
+        reward('g_only', *args, weight=30.0)
