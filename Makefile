@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 ENV := source scripts/env.sh
 
-.PHONY: setup demo test lint unit bench mutation reproduce soak clean
+.PHONY: setup demo test lint unit bench mutation reproduce ablations soak clean
 
 setup:
 	@bash scripts/setup.sh
@@ -16,6 +16,12 @@ demo: setup
 # REPRO_DATA_SEEDS / REPRO_CMA_SEEDS (3 x 3), the demo's DEMO_* sizes, REPRO_ARGS='--jobs 2'.
 reproduce: setup
 	@$(ENV) && python scripts/reproduce.py $(REPRO_ARGS)
+
+# Why G + H is not smoother here: the cells of guide_eval.ablations over 5 CMA-ES seeds each,
+# a reduced user test on the development population; writes docs/results/ablations.md
+# (scripts/ablations.py; after `make demo`, whose HPPN it reuses). ABLATION_ARGS='--cell sparc_100'.
+ablations: setup
+	@$(ENV) && python scripts/ablations.py $(ABLATION_ARGS)
 
 # One process: with two pytest-xdist workers (pinned; `python -m pytest -n 2 --dist loadfile`
 # runs them, about 11.7 min here) test_hppn_node's malformed-depth test timed out in 2 of 4

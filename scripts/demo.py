@@ -80,9 +80,10 @@ STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
               'baseline': LEARN + ('guide_policy',), 'classical': LEARN + ('guide_policy',),
               'user_test': WORLD + ('guide_hppn', 'guide_policy', 'guide_eval')}
 """The packages whose code each stage runs: a change to their sources reruns the stage."""
-NOT_RUN = ('guide_eval/guide_eval/results_page.py', 'guide_eval/guide_eval/reproduce.py')
-"""Modules of those packages no stage runs (the pages and the reproduction's bookkeeping
-run after the stages): a change to them reruns nothing."""
+NOT_RUN = ('guide_eval/guide_eval/results_page.py', 'guide_eval/guide_eval/reproduce.py',
+           'guide_eval/guide_eval/ablations.py')
+"""Modules of those packages no stage runs (the pages, the reproduction's and the ablations'
+bookkeeping run after the stages): a change to them reruns nothing."""
 
 
 def code_digest(packages, root=ROOT, skip=NOT_RUN):
