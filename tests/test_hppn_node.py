@@ -118,20 +118,24 @@ def test_the_node_refuses_bad_checkpoints_with_a_clear_error(launcher, tiny_mode
 
 
 def bad_images(good: Image):
-    """One malformed depth image of each kind, with the words the node's refusal uses."""
-    data = bytes(good.data)
-    half = np.zeros((240, 320), np.uint16).tobytes()
+    """One malformed depth image of each kind, with the words the node's refusal uses.
+
+    Each is small (at most one row of data): the node judges the header before the data
+    (live.depth_image), and a best-effort message of 0.6-1.2 MB is the one a loaded
+    machine drops, which left a kind never refused within the deadline (under two test
+    workers, 2 of 4 runs).
+    """
+    row = bytes(good.data)[:1280]
     return {
-        '614398 data bytes': Image(height=480, width=640, encoding='16UC1', step=1280,
-                            data=data[:-2]),
-        'size 320 x 240': Image(height=240, width=320, encoding='16UC1', step=640, data=half),
+        '1280 data bytes': Image(height=480, width=640, encoding='16UC1', step=1280,
+                                 data=row),
+        'size 320 x 240': Image(height=240, width=320, encoding='16UC1', step=640,
+                                data=row[:640]),
         'big-endian': Image(height=480, width=640, encoding='16UC1', step=1280, is_bigendian=1,
-                            data=data),
-        'row step': Image(height=480, width=640, encoding='16UC1', step=1300,
-                          data=bytes(480 * 1300)),
+                            data=row),
+        'row step': Image(height=480, width=640, encoding='16UC1', step=1300, data=row),
         ' 0 data bytes': Image(height=480, width=640, encoding='16UC1', step=1280, data=b''),
-        'encoding': Image(height=480, width=640, encoding='32FC1', step=2560,
-                          data=bytes(480 * 2560)),
+        'encoding': Image(height=480, width=640, encoding='32FC1', step=2560, data=row),
     }
 
 
