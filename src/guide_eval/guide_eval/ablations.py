@@ -157,5 +157,14 @@ def body(cells):
             f'none of the three holds in {HOLDS_IN} of {CMA_SEEDS} seeds')
             + ('' if complete else f' (only {len(records)} of {CMA_SEEDS} seeds finished)'))
     lines += ['', '## Reading', '', *verdicts]
+    gaps = [r['means'][pol]['sparc_world'] - r['means'][pol]['sparc']
+            for records in cells.values() for r in records for pol in ('g_only', 'g_plus_h')]
+    gaps = [g for g in gaps if math.isfinite(g)]
+    if gaps:
+        lines += ['', f'SPARC at 20 Hz minus SPARC at 4 Hz, per policy and seed: mean '
+                  f'{_num(float(np.mean(gaps)))}, largest |difference| '
+                  f'{_num(float(np.max(np.abs(gaps))))} (over {len(gaps)} policy means). '
+                  "Where it is near 0 the person's speed has nothing above 2 Hz that reaches "
+                  "SPARC's 5 % amplitude threshold, and the two rates cannot disagree."]
     lines += ['', '## Not run', ''] + [f'- {k}: {v}' for k, v in NOT_RUN.items()]
     return '\n'.join(lines)

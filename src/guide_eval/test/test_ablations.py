@@ -75,6 +75,7 @@ def test_the_page_reads_each_cell_and_says_what_did_not_run():
     assert '| sparc_300 |' in text and 'not run' in text
     assert 'wide_wheels' in text
     assert '60 / 70' in text, 'the CMA-ES generations per policy'
+    assert 'SPARC at 20 Hz minus SPARC at 4 Hz, per policy and seed: mean' in text
 
 
 def test_cells_are_known_by_name():
