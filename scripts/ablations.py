@@ -55,10 +55,27 @@ def _log(path, text):
         f.write(text.rstrip('\n') + '\n')
 
 
-def shared(s, held_out, say):
-    """Return (stages, data): the demo's dataset, VAE and HPPN, built when not current."""
-    st = demo.Stages(demo.RUNS, say)
-    data = demo.collect_stage(st, s, demo.BAGS / 'sim', QUIET)
+def shared(c, s, held_out, out, say):
+    """Return (stages, data) of cell c's dataset, VAE and HPPN, built when not current.
+
+    The demo's (runs/demo, bags/demo) for a cell on the demo's data; else the cell's own,
+    collected over its wheel range, under out/<cell>/shared and bags/ablations/<cell>.
+    """
+    if c.wheels is None:
+        st = demo.Stages(demo.RUNS, say)
+        data = demo.collect_stage(st, s, demo.BAGS / 'sim', QUIET)
+    else:
+        st = demo.Stages(out / c.name / 'shared', say)
+        data = demo.ROOT / 'bags' / 'ablations' / c.name
+        lo, hi = (f'{w:g}' for w in c.wheels)
+        st.run('collect', f'{c.name}: offline dataset over {lo}-{hi} rad/s',
+               {k: s[k] for k in ('participants', 'episodes', 'depth_step')} | {
+                   'wheels': [lo, hi]}, [],
+               [demo.fresh(data), [demo.exe('guide_sim', 'collect'), data, '--participants',
+                                   s['participants'], '--episodes', s['episodes'],
+                                   '--depth-step', s['depth_step'], '--jobs', 2,
+                                   '--wheel-min-radps', lo, '--wheel-max-radps', hi,
+                                   *QUIET]], [data])
     demo.model_stages(st, s, data, held_out, QUIET)
     return st, data
 
@@ -68,8 +85,11 @@ def _generations(folder):
     return len(log.read_text().splitlines()) - 1 if log.exists() else None
 
 
-def train(st, s, c, reward, seed, data, held_out, folder):
-    """CMA-ES for one reward of cell c with one seed into folder / reward; the policy."""
+def train(st, s, c, reward, seed, data, models, held_out, folder):
+    """CMA-ES for one reward of cell c with one seed into folder / reward; the policy.
+
+    models: the folder of the VAE and the HPPN it trains on.
+    """
     sizes = {**s, **c.sizes}
     extra = list(c.options.get(reward, ()))
     out = folder / reward
@@ -77,8 +97,8 @@ def train(st, s, c, reward, seed, data, held_out, folder):
            {'generations': sizes['generations'], 'patience': sizes['patience'],
             'held': held_out, 'seed': seed, 'extra': extra}, ['collect', 'vae', 'hppn'],
            [demo.fresh(out), [demo.exe('guide_policy', 'train_policy'), '--reward', reward,
-                              '--data', data, '--hppn', demo.RUNS / 'hppn.pt', '--vae',
-                              demo.RUNS / 'vae.pt', '--held-out', *held_out,
+                              '--data', data, '--hppn', models / 'hppn.pt', '--vae',
+                              models / 'vae.pt', '--held-out', *held_out,
                               '--generations', sizes['generations'], '--patience',
                               sizes['patience'], '--seed', seed, *extra, '--out', out,
                               *QUIET]], [out / 'policy.pt'])
@@ -92,14 +112,15 @@ def run_cell_seed(c, seed, s, out, say):
     if record.exists():
         return json.loads(record.read_text())
     held_out = demo.held_out_of(s)
-    base, data = shared(s, held_out, say)
-    ref = None if c.name == 'reference' else run_cell_seed(ab.cell('reference'), seed, s,
-                                                           out, say)
+    base, data = shared(c, s, held_out, out, say)
+    reused = {'g_only', 'g_plus_h'} - set(c.trains)
+    ref = run_cell_seed(ab.cell('reference'), seed, s, out, say) if reused else None
     st = demo.Stages(folder, say)
     st.keys.update(base.keys)
-    policies = {r: train(st, s, c, r, seed, data, held_out, folder) for r in c.trains}
+    policies = {r: train(st, s, c, r, seed, data, base.runs, held_out, folder)
+                for r in c.trains}
     reduced = {**s, **ab.USER_TEST}
-    ut = demo.user_test_stage(st, reduced, demo.RUNS / 'vae.pt', demo.RUNS / 'hppn.pt',
+    ut = demo.user_test_stage(st, reduced, base.runs / 'vae.pt', base.runs / 'hppn.pt',
                               policies, QUIET, folder / 'user_test')
     episodes = json.loads((ut / 'episodes.json').read_text())['episodes']
     generations = {r: _generations(folder / r) for r in c.trains}

@@ -152,3 +152,30 @@ def test_a_comfort_weight_reaches_the_fitness(tiny_models):
     sparc = scores.sparc.reshape(3, 4).mean(axis=1)
     assert np.any(sparc < 0), 'a candidate that walks has a SPARC below 0'
     np.testing.assert_allclose(fit_h, fit_g + 100.0 * sparc, rtol=1e-9)
+
+
+def test_a_policy_trained_over_a_wider_wheel_range_carries_it(tiny_models, tmp_path):
+    """The ablation's wheel range: CMA-ES maps into it and the checkpoint carries it.
+
+    The guide loaded from it (the controller's, the user test's) commands inside it.
+    """
+    cfg = _cfg(tiny_models, tmp_path / 'wide', generations=1, resume=False, jobs=1,
+               wheel_min_radps=1.0)
+    train_policy(cfg)
+    hppn_ckpt = checkpoint.load_raw(tiny_models['hppn'], 'hppn')
+    guide = load_policy(tmp_path / 'wide' / 'policy.pt', hppn_ckpt)
+    assert guide.wheels == (1.0, 5.0)
+    rng = np.random.default_rng(9)
+    model = NumpyHppn(hppn_ckpt, np.float32)
+    bank = StartBank(rng.normal(0, 0.3, size=(4, 18)), np.tile([-0.7, 0.0, 0.0], (4, 1)),
+                     list(range(4)))
+    params = rng.normal(0, 0.5, size=(4, paper.POLICY_PARAMS))
+    goals, starts = goal_paths.random_goal_paths(rng, 4), rng.integers(0, 4, 4)
+    _, _, run = run_generation(model, bank, params, goals, starts, 'g_only',
+                               wheels=(1.0, 5.0))
+    acted = run.action[np.arange(run.action.shape[1])[None, :] < run.length[:, None]]
+    assert acted.min() >= 1.0 and acted.max() <= 5.0
+    assert acted.min() < 2.5, 'the wider range is used below the paper floor'
+    with pytest.raises(ValueError, match='another run'):
+        train_policy(_cfg(tiny_models, tmp_path / 'wide', generations=2, resume=True,
+                          jobs=1))

@@ -27,6 +27,9 @@ HOLDS_IN = 4
 """Seeds of CMA_SEEDS a finding must hold in for the cell to count it."""
 USER_TEST = {'test_participants': 8, 'trials': 1}
 """The reduced user test: 8 development people x 7 paths x 1 trial per policy."""
+WIDE_WHEELS = (1.0, 5.0)
+"""The wide_wheels cell's range, rad/s: the floor 1 rad/s (~0.08 m/s at the wheel) lets a
+guide slow to 40 % of the paper's 2.5 rad/s (~0.19 m/s) floor; the top is the driver's."""
 
 
 @dataclass(frozen=True)
@@ -34,7 +37,9 @@ class Cell:
     """One ablation: what it changes, as train_policy options per reward.
 
     options: reward -> extra train_policy options; a reward absent from trains is the
-    reference cell's (shared, not retrained).
+    reference cell's (shared, not retrained). wheels: None, the demo's dataset, VAE and
+    HPPN; else the (lo, hi) rad/s range of the cell's own dataset (collected with it, and
+    the VAE and HPPN retrained on it), into which its guides map.
     """
 
     name: str
@@ -42,6 +47,7 @@ class Cell:
     trains: tuple
     options: dict = field(default_factory=dict)
     sizes: dict = field(default_factory=dict)
+    wheels: tuple | None = None
 
 
 CELLS = (
@@ -54,15 +60,17 @@ CELLS = (
     Cell('converged', 'CMA-ES to convergence: up to 400 generations, patience 40 (the '
          "paper's 219 / 163)", ('g_only', 'g_plus_h'), sizes={'generations': 400,
                                                               'patience': 40}),
+    Cell('wide_wheels', f'the wheel range {WIDE_WHEELS[0]:g}-{WIDE_WHEELS[1]:g} rad/s (the '
+         "paper's 2.5-5): data collected with it, the VAE and the HPPN retrained on it, both "
+         'guides mapping into it', ('g_only', 'g_plus_h'),
+         dict.fromkeys(('g_only', 'g_plus_h'), ('--wheel-min-radps', f'{WIDE_WHEELS[0]:g}',
+                                                '--wheel-max-radps', f'{WIDE_WHEELS[1]:g}')),
+         wheels=WIDE_WHEELS),
 )
 """The cells, in the table's order. SPARC at the world's rate is not a cell: every cell
 measures it (the user test's sparc_world) beside the 4 Hz SPARC."""
-NOT_RUN = {
-    'wide_wheels': 'the wheel range (an HPPN retrained on data collected with a wider '
-                   'range): the 2.5-5 rad/s map is a module constant of the policy and the '
-                   'controller (guide_policy.linear_policy), not yet a property of a '
-                   'checkpoint, so a guide trained on a wider range could not be run as '
-                   'trained. Not run.'}
+NOT_RUN = {}
+"""Cells of the issue not built, with why (none)."""
 
 FINDINGS = (
     report.Finding('sparc_4hz', 'G + H smoother than G Only (SPARC at 4 Hz)', 'difference',
@@ -166,5 +174,6 @@ def body(cells):
                   f'{_num(float(np.max(np.abs(gaps))))} (over {len(gaps)} policy means). '
                   "Where it is near 0 the person's speed has nothing above 2 Hz that reaches "
                   "SPARC's 5 % amplitude threshold, and the two rates cannot disagree."]
-    lines += ['', '## Not run', ''] + [f'- {k}: {v}' for k, v in NOT_RUN.items()]
+    if NOT_RUN:
+        lines += ['', '## Not built', ''] + [f'- {k}: {v}' for k, v in NOT_RUN.items()]
     return '\n'.join(lines)

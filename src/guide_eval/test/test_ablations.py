@@ -73,7 +73,7 @@ def test_the_page_reads_each_cell_and_says_what_did_not_run():
     assert '- sparc_100: none of the three holds in 4 of 5 seeds (only 2 of 5 seeds ' \
            'finished)' in text
     assert '| sparc_300 |' in text and 'not run' in text
-    assert 'wide_wheels' in text
+    assert '| wide_wheels |' in text and 'not run' in text
     assert '60 / 70' in text, 'the CMA-ES generations per policy'
     assert 'SPARC at 20 Hz minus SPARC at 4 Hz, per policy and seed: mean' in text
 

@@ -11,6 +11,9 @@ function _map_into): each wheel speed mid + half x tanh(raw) over the range the 
 trained on (COLLECT_WHEEL_MIN_RADPS..COLLECT_WHEEL_MAX_RADPS, 2.5-5 rad/s at the
 wheel; the simulator is not to be trusted outside it, and its top is the
 driver's limit), and the stop degree the logistic sigmoid of raw, in [0, 1].
+A policy trained on an HPPN of data collected over another range (the ablations'
+wider one) maps into that range instead: wheel_range (lo, hi) rad/s, which its
+checkpoint carries (WHEEL_RANGE by default).
 The episode stops when the degree exceeds STOP_THRESHOLD (0.5), i.e. raw > 0 (to
 rounding: a zero policy never stops).
 """
@@ -25,8 +28,25 @@ from guide_common.compiled import compiled
 FEATURE_SIZE = paper.FEATURE_SIZE
 ACTION_SIZE = paper.POLICY_ACTION_SIZE
 PARAMS = paper.POLICY_PARAMS
+WHEEL_RANGE = (paper.COLLECT_WHEEL_MIN_RADPS, paper.COLLECT_WHEEL_MAX_RADPS)
+"""The paper's collection range, rad/s: what a policy maps into unless trained on another."""
 WHEEL_MID_RADPS = 0.5 * (paper.COLLECT_WHEEL_MIN_RADPS + paper.COLLECT_WHEEL_MAX_RADPS)
 WHEEL_HALF_RADPS = 0.5 * (paper.COLLECT_WHEEL_MAX_RADPS - paper.COLLECT_WHEEL_MIN_RADPS)
+DRIVER_MAX_RADPS = paper.COLLECT_WHEEL_MAX_RADPS
+"""No range may reach past the driver's limit (the paper's top of the range)."""
+
+
+def wheel_range(lo=None, hi=None):
+    """Return a checked (lo, hi) wheel range, rad/s: 0 < lo < hi <= the driver's limit.
+
+    None: the paper's bound. Raises ValueError on any other.
+    """
+    lo = WHEEL_RANGE[0] if lo is None else float(lo)
+    hi = WHEEL_RANGE[1] if hi is None else float(hi)
+    if not (0.0 < lo < hi <= DRIVER_MAX_RADPS):
+        raise ValueError(f'a wheel range needs 0 < min < max <= {DRIVER_MAX_RADPS:g} rad/s, '
+                         f'not {lo:g}..{hi:g}')
+    return lo, hi
 
 
 def unflatten(params):
@@ -130,22 +150,22 @@ _map_into, _map_rows, _act_rows = (compiled(f) for f in (_map_into, _map_rows, _
 
 
 @functools.cache
-def _mapping(dtype):
+def _mapping(dtype, wheels=WHEEL_RANGE):
     """Return the mapping's constants as scalars of dtype, so float32 stays float32.
 
-    Cached: every simulator step asks for them.
+    wheels: the (lo, hi) range, rad/s. Cached: every simulator step asks for them.
     """
     t = np.dtype(dtype).type
-    return (t(WHEEL_MID_RADPS), t(WHEEL_HALF_RADPS), t(paper.COLLECT_WHEEL_MIN_RADPS),
-            t(paper.COLLECT_WHEEL_MAX_RADPS), t(1.0),
+    lo, hi = wheels
+    return (t(0.5 * (lo + hi)), t(0.5 * (hi - lo)), t(lo), t(hi), t(1.0),
             t(0.99 * np.log(np.finfo(np.dtype(dtype)).max)))
 
 
-def map_action(raw):
+def map_action(raw, wheels=WHEEL_RANGE):
     """Return wheel speeds (..., 2), rad/s (left, right), and stop degrees (...) of raw (..., 3).
 
-    Wheels: WHEEL_MID_RADPS + WHEEL_HALF_RADPS x tanh(raw), clipped to the
-    collection range for rounding; never outside 2.5-5 rad/s. Stop degree:
+    Wheels: mid + half x tanh(raw) of the range wheels (default the collection range,
+    2.5-5 rad/s), clipped to it for rounding; never outside it. Stop degree:
     1 / (1 + exp(-raw)). A non-finite raw action maps to the slowest wheel
     speeds and stop degree 1: a broken policy stops. Computed in raw's float
     dtype (at least float32), one compiled loop over the rows.
@@ -155,19 +175,20 @@ def map_action(raw):
         raise ValueError(f'a raw action has {ACTION_SIZE} values, not shape {raw.shape}')
     dtype = np.result_type(raw.dtype, np.float32)
     flat = np.ascontiguousarray(raw, dtype=dtype).reshape(-1, ACTION_SIZE)
-    wheels = np.empty((len(flat), 2), dtype)
+    out = np.empty((len(flat), 2), dtype)
     stop = np.empty(len(flat), dtype)
-    _map_rows(flat, *_mapping(dtype), wheels, stop)
-    return wheels.reshape(raw.shape[:-1] + (2,)), stop.reshape(raw.shape[:-1])
+    _map_rows(flat, *_mapping(dtype, tuple(wheels)), out, stop)
+    return out.reshape(raw.shape[:-1] + (2,)), stop.reshape(raw.shape[:-1])
 
 
-def act_rows(w_t, b, candidate, hidden, goal_points):
+def act_rows(w_t, b, candidate, hidden, goal_points, wheels=WHEEL_RANGE):
     """Return wheels (E, 2) rad/s and stop degrees (E,) of E rows, each by its own candidate.
 
     w_t, b: stack() of P candidates; candidate (E,): whose row; hidden (E, 144) and
     goal_points (E, 16, 2): the features. The same as features(), apply() with row e's
     weights and map_action(), fused into one compiled loop (the CMA-ES simulator's
     step: no copy of each row's weights, no feature array); float32 in, float32 out.
+    wheels: the (lo, hi) range, rad/s, as map_action's.
     """
     hidden = np.ascontiguousarray(hidden, dtype=w_t.dtype)
     goal = np.ascontiguousarray(goal_points, dtype=w_t.dtype)
@@ -181,11 +202,11 @@ def act_rows(w_t, b, candidate, hidden, goal_points):
         raise ValueError('w_t and b must be stack() of the candidates')
     if np.any(candidate.view(np.uint64) >= len(w_t)):  # a negative one is huge unsigned
         raise IndexError(f'candidates must be in 0..{len(w_t) - 1}')
-    wheels = np.empty((e, 2), w_t.dtype)
+    out = np.empty((e, 2), w_t.dtype)
     stop = np.empty(e, w_t.dtype)
     _act_rows(w_t, b, candidate, hidden, goal.reshape(e, 2 * paper.GOAL_POINTS),
-              *_mapping(w_t.dtype), wheels, stop)
-    return wheels, stop
+              *_mapping(w_t.dtype, tuple(wheels)), out, stop)
+    return out, stop
 
 
 def should_stop(stop_degree):

@@ -51,12 +51,17 @@ class Observation:
 
 
 class LinearGuide:
-    """G Only or G + H: the paper's linear policy on hidden values + immediate goal path."""
+    """G Only, G + H or G + F: the paper's linear policy on hidden values + immediate goal path.
 
-    def __init__(self, params, name='linear'):
+    wheels: the (lo, hi) wheel range, rad/s, its commands map into: the range of the data its
+    HPPN was trained on (the paper's unless trained otherwise).
+    """
+
+    def __init__(self, params, name='linear', wheels=linear_policy.WHEEL_RANGE):
         self.params = np.asarray(params, dtype=np.float64).reshape(paper.POLICY_PARAMS)
         self.w_t, self.b = linear_policy.stack(self.params[None], np.float64)
         self.name = name
+        self.wheels = linear_policy.wheel_range(*wheels)
         self.goal = None
 
     def reset(self, goal_xy):
@@ -71,7 +76,7 @@ class LinearGuide:
         points, self.progress = self.track.immediate(obs.human_pose, self.progress)
         feature = linear_policy.features(obs.hidden, points.astype(np.float64))
         raw = linear_policy.apply_stacked(self.w_t, self.b, feature[None])[0]
-        wheels, stop = linear_policy.map_action(raw)
+        wheels, stop = linear_policy.map_action(raw, self.wheels)
         return wheels, stop, points
 
     def reached_end(self):
@@ -117,4 +122,10 @@ def load_policy(path, hppn_ckpt: dict = None):
     params = linear_policy.flatten(sd['weight'].numpy(), sd['bias'].numpy())
     if not np.all(np.isfinite(params)):
         raise CheckpointError(f'{path}: non-finite policy weights')
-    return LinearGuide(params, name=ckpt['config'].get('train', {}).get('reward', 'linear'))
+    train = ckpt['config'].get('train', {})
+    try:
+        wheels = linear_policy.wheel_range(train.get('wheel_min_radps'),
+                                           train.get('wheel_max_radps'))
+    except ValueError as err:
+        raise CheckpointError(f'{path}: {err}') from None
+    return LinearGuide(params, name=train.get('reward', 'linear'), wheels=wheels)

@@ -100,14 +100,15 @@ def score(run: Rollout, goals_local, goal_index, start_pose) -> Scores:
                   run.stopped.copy(), run.length.copy(), force)
 
 
-def population_policy(params, goals_world, goal_of_episode, candidate):
+def population_policy(params, goals_world, goal_of_episode, candidate,
+                      wheels=linear_policy.WHEEL_RANGE):
     """Return the rollout callback for P linear candidates, each on its own episodes.
 
     params (P, 531); goals_world (G, N, 2) placed goals; goal_of_episode (B,) and
     candidate (B,): each episode's goal and whose episode it is. The candidates share
     the G placed goals (one GoalTrack of G goals, not of B). One compiled loop per step
     over all active episodes, each row with its own candidate's weights
-    (linear_policy.act_rows).
+    (linear_policy.act_rows); wheels: the (lo, hi) range, rad/s, they map into.
     """
     w_t, b = linear_policy.stack(params, np.float32)
     track = goal_paths.GoalTrack(np.asarray(goals_world, dtype=np.float32))
@@ -116,8 +117,8 @@ def population_policy(params, goals_world, goal_of_episode, candidate):
     def policy(k, idx, hidden, robot, human, response):
         points, progress[idx] = track.immediate(human.astype(np.float32), progress[idx],
                                                 rows=goal_of_episode[idx])
-        wheels, stop = linear_policy.act_rows(w_t, b, candidate[idx], hidden, points)
-        return wheels, linear_policy.should_stop(stop)
+        out, stop = linear_policy.act_rows(w_t, b, candidate[idx], hidden, points, wheels)
+        return out, linear_policy.should_stop(stop)
     return policy
 
 
@@ -147,11 +148,12 @@ def guide_policy(guide, goals_world, batch):
 
 
 def run_generation(model: NumpyHppn, bank: StartBank, params, goals_local, start_index,
-                   reward_name, steps=paper.EPISODE_CAP_STEPS, weight=None):
+                   reward_name, steps=paper.EPISODE_CAP_STEPS, weight=None,
+                   wheels=linear_policy.WHEEL_RANGE):
     """Fitness (P,) of P candidates, each on the same G (goal, start) pairs; and the scores.
 
     goals_local (G, N, 2), start_index (G,): the generation's goals and recorded starts;
-    weight: the reward's comfort weight (None: its default).
+    weight: the reward's comfort weight (None: its default); wheels: the wheel range.
     """
     params = np.atleast_2d(params)
     p, g = len(params), len(goals_local)
@@ -161,7 +163,8 @@ def run_generation(model: NumpyHppn, bank: StartBank, params, goals_local, start
     goals_world = goal_paths.place(goals_local, start.human_pose[:g])
     candidate = np.repeat(np.arange(p), g)
     run = rollout(model, start, steps,
-                  policy=population_policy(params, goals_world, goal_index, candidate))
+                  policy=population_policy(params, goals_world, goal_index, candidate,
+                                           wheels))
     scores = score(run, goals_local, goal_index, start.human_pose)
     fitness = scores.reward(reward_name, weight).reshape(p, g).mean(axis=1)
     return fitness, scores, run
@@ -183,12 +186,12 @@ _worker = None
 """In a Generations worker process: (simulator, start bank)."""
 
 
-def _worker_init(hppn_ckpt, bank, kernel):
+def _worker_init(hppn_ckpt, bank, kernel, wheels):
     global _worker
     import torch
 
     torch.set_num_threads(1)
-    _worker = (NumpyHppn(hppn_ckpt, np.float32, kernel=kernel), bank)
+    _worker = (NumpyHppn(hppn_ckpt, np.float32, kernel=kernel), bank, wheels)
 
 
 def _worker_ready(_):
@@ -197,9 +200,9 @@ def _worker_ready(_):
 
 def _worker_generation(args):
     params, goals_local, start_index, reward_name, steps, weight = args
-    model, bank = _worker
+    model, bank, wheels = _worker
     fitness, scores, _ = run_generation(model, bank, params, goals_local, start_index,
-                                        reward_name, steps, weight)
+                                        reward_name, steps, weight, wheels)
     return fitness, scores
 
 
@@ -214,10 +217,12 @@ class Generations:
     runs in this process. Use as a context manager (the workers end on exit).
     """
 
-    def __init__(self, hppn_ckpt: dict, bank: StartBank, jobs: int = 1, kernel='torch'):
+    def __init__(self, hppn_ckpt: dict, bank: StartBank, jobs: int = 1, kernel='torch',
+                 wheels=linear_policy.WHEEL_RANGE):
         if jobs < 1:
             raise ValueError(f'jobs must be at least 1, not {jobs}')
         self.jobs, self.bank = jobs, bank
+        self.wheels = linear_policy.wheel_range(*wheels)
         self.model, self.pool = None, None
         if jobs == 1:
             self.model = NumpyHppn(hppn_ckpt, np.float32, kernel=kernel)
@@ -227,7 +232,8 @@ class Generations:
             try:  # spawned workers read the environment as they start, here
                 self.pool = ProcessPoolExecutor(
                     jobs, mp_context=multiprocessing.get_context('spawn'),
-                    initializer=_worker_init, initargs=(hppn_ckpt, bank, kernel))
+                    initializer=_worker_init, initargs=(hppn_ckpt, bank, kernel,
+                                                        self.wheels))
                 # Start them all now (not lazily at the first generation), so they see it.
                 list(self.pool.map(_worker_ready, range(jobs)))
             finally:
@@ -243,7 +249,8 @@ class Generations:
         params = np.atleast_2d(params)
         if self.pool is None:
             fitness, scores, _ = run_generation(self.model, self.bank, params, goals_local,
-                                                start_index, reward_name, steps, weight)
+                                                start_index, reward_name, steps, weight,
+                                                self.wheels)
             return fitness, scores
         shares = [part for part in np.array_split(params, self.jobs) if len(part)]
         # A worker that dies raises BrokenProcessPool here rather than hanging the run.

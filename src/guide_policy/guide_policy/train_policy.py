@@ -28,7 +28,7 @@ from guide_common.cli_config import ConfigArguments, Option
 from guide_hppn import checkpoint, checks
 from guide_hppn.data import load_episodes, participant_ids, split_by_participant
 from guide_hppn.vae import encode_frames
-from guide_policy import goal_paths, rewards
+from guide_policy import goal_paths, linear_policy, rewards
 from guide_policy.policy import save_linear
 from guide_policy.simulate import Generations, StartBank
 
@@ -55,6 +55,11 @@ class TrainPolicyConfig:
     comfort_weight: float | None = None
     """The comfort term's weight: G + H's per unit SPARC (default the paper's 30), G + F's
     per newton of RMS force (default 10); None: the default. An ablation setting."""
+    wheel_min_radps: float = paper.COLLECT_WHEEL_MIN_RADPS
+    """Slowest wheel speed the policy maps into, rad/s: that of the data the HPPN was
+    trained on (collect --wheel-min-radps); the checkpoint carries it to the controller."""
+    wheel_max_radps: float = paper.COLLECT_WHEEL_MAX_RADPS
+    """Fastest wheel speed the policy maps into, rad/s (at most the driver's 5)."""
     generations: int = 250
     """Most generations to run (the paper converged after 219 and 163)."""
     population: int = paper.CMA_POPULATION
@@ -132,11 +137,12 @@ def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None, pair=No
             cfg.comfort_weight >= 0 and math.isfinite(cfg.comfort_weight))):
         raise ValueError(f'comfort_weight {cfg.comfort_weight} needs a comfort reward '
                          f'({", ".join(rewards.NEEDS)}) and a finite weight >= 0')
+    wheels = linear_policy.wheel_range(cfg.wheel_min_radps, cfg.wheel_max_radps)
     torch.set_num_threads(1)
     pair = pair or checks.check_pair(cfg.hppn, cfg.vae)
     saved = saved or resume_state(cfg)
     bank, train_eps = start_bank(cfg, pair.vae.model, episodes)
-    with Generations(pair.hppn.ckpt, bank, cfg.jobs) as run_generation:
+    with Generations(pair.hppn.ckpt, bank, cfg.jobs, wheels=wheels) as run_generation:
         return _search(cfg, run_generation, pair.hppn.ckpt, bank, train_eps, stop_after, saved)
 
 
@@ -151,11 +157,15 @@ def resume_state(cfg: TrainPolicyConfig):
         return None
     saved = checkpoint.load_raw(path, 'cma_state')
     train = saved['config'].get('train', {})
-    if (train.get('seed'), train.get('reward'), train.get('comfort_weight')) != \
-            (cfg.seed, cfg.reward, cfg.comfort_weight):
+    wheels = (train.get('wheel_min_radps', paper.COLLECT_WHEEL_MIN_RADPS),
+              train.get('wheel_max_radps', paper.COLLECT_WHEEL_MAX_RADPS))
+    if (train.get('seed'), train.get('reward'), train.get('comfort_weight'), wheels) != \
+            (cfg.seed, cfg.reward, cfg.comfort_weight,
+             (cfg.wheel_min_radps, cfg.wheel_max_radps)):
         raise ValueError(f'{path} is of another run (seed {train.get("seed")}, reward '
                          f'{train.get("reward")}, comfort weight '
-                         f'{train.get("comfort_weight")})')
+                         f'{train.get("comfort_weight")}, wheels {wheels[0]:g}..'
+                         f'{wheels[1]:g} rad/s)')
     return saved
 
 
@@ -313,6 +323,10 @@ def _check_counts(p, a):
         p.error(f'--patience must be 0 (never stop early) or more, not {a.patience}')
     if not (a.min_improvement >= 0 and math.isfinite(a.min_improvement)):
         p.error(f'--min-improvement must be 0 or more reward units, not {a.min_improvement}')
+    try:
+        linear_policy.wheel_range(a.wheel_min_radps, a.wheel_max_radps)
+    except ValueError as err:
+        p.error(f'--wheel-min-radps / --wheel-max-radps: {err}')
     if a.comfort_weight is not None:
         if a.reward not in rewards.NEEDS:
             p.error(f'--comfort-weight needs a comfort reward ({", ".join(rewards.NEEDS)}), '

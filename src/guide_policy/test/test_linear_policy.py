@@ -276,3 +276,26 @@ def test_a_float32_stop_degree_never_overflows_on_either_path():
         _, rows = lp.act_rows(w_t, b, [0], np.zeros((1, 144), np.float32),
                               np.zeros((1, 16, 2), np.float32))
     assert stop.tolist() == [0.0, 0.0] and rows.tolist() == [0.0]
+
+
+def test_a_wider_wheel_range_maps_into_itself_and_the_default_is_the_papers():
+    raw = np.array([[-30.0, 30.0, 0.0], [0.0, 0.0, 0.0], [np.nan, 0.0, 0.0]])
+    wide, _ = lp.map_action(raw, (1.0, 5.0))
+    np.testing.assert_allclose(wide[0], [1.0, 5.0])
+    np.testing.assert_allclose(wide[1], [3.0, 3.0])          # the middle of 1..5
+    np.testing.assert_allclose(wide[2], [1.0, 1.0])          # broken: its slowest, and a stop
+    paper_range, _ = lp.map_action(raw)
+    np.testing.assert_array_equal(paper_range, lp.map_action(raw, lp.WHEEL_RANGE)[0])
+    np.testing.assert_allclose(paper_range[1], [3.75, 3.75])
+    w_t, b = lp.stack(np.zeros((1, lp.PARAMS)))
+    b[0, 0, :2] = -30.0
+    wheels, _ = lp.act_rows(w_t, b, np.zeros(1, np.int64), np.zeros((1, paper.HIDDEN_SIZE)),
+                            np.zeros((1, paper.GOAL_POINTS, 2)), (1.0, 5.0))
+    np.testing.assert_allclose(wheels, [[1.0, 1.0]])
+
+
+@pytest.mark.parametrize('lo, hi', [(0.0, 5.0), (3.0, 2.0), (2.5, 5.5), (np.nan, 5.0)])
+def test_a_wheel_range_outside_the_driver_or_upside_down_is_refused(lo, hi):
+    with pytest.raises(ValueError, match='a wheel range needs 0 < min < max <= 5 rad/s'):
+        lp.wheel_range(lo, hi)
+    assert lp.wheel_range() == (2.5, 5.0)

@@ -302,7 +302,9 @@ def collect(out_dir, participants: int, episodes: int, seed: int = 0, storage='m
         bar.close()
     total.seconds = time.perf_counter() - began
     (out / 'participants.json').write_text(json.dumps(
-        {'seed': seed, 'depth_step': depth_step, 'participants': traits}, indent=1))
+        {'seed': seed, 'depth_step': depth_step,
+         'wheel_range_radps': [guidance.wheel_min_radps, guidance.wheel_max_radps],
+         'participants': traits}, indent=1))
     return total
 
 
@@ -337,6 +339,12 @@ def main(argv=None):
                             f'{n} ({w} x {h} px)' for n, (w, h) in sorted(steps.items())))
     parser.add_argument('--jobs', type=int, default=1,
                         help='sessions written in parallel (worker processes)')
+    parser.add_argument('--wheel-min-radps', type=float, default=paper.COLLECT_WHEEL_MIN_RADPS,
+                        help="slowest wheel speed the random guidance draws, rad/s (the "
+                        "paper's; lower: data on which a guide may learn to slow down)")
+    parser.add_argument('--wheel-max-radps', type=float, default=paper.COLLECT_WHEEL_MAX_RADPS,
+                        help="fastest wheel speed drawn, rad/s (at most the driver's "
+                        f'{paper.COLLECT_WHEEL_MAX_RADPS:g})')
     parser.add_argument('--no-progress', action='store_true',
                         help='no progress bar (it shows on stderr when that is a terminal)')
     args = parser.parse_args(argv)
@@ -348,6 +356,11 @@ def main(argv=None):
         if getattr(args, name) < 0:
             parser.error(f'--{name.replace("_", "-")} must be 0 or more, not '
                          f'{getattr(args, name)}')
+    if not (0.0 < args.wheel_min_radps < args.wheel_max_radps
+            <= paper.COLLECT_WHEEL_MAX_RADPS):
+        parser.error(f'--wheel-min-radps / --wheel-max-radps: need 0 < min < max <= '
+                     f'{paper.COLLECT_WHEEL_MAX_RADPS:g} rad/s, not '
+                     f'{args.wheel_min_radps:g}..{args.wheel_max_radps:g}')
     if args.depth_step not in steps:
         parser.error(f'--depth-step {args.depth_step}: the dataset reader accepts only '
                      + ' or '.join(f'{n} ({w} x {h} px)' for n, (w, h) in sorted(steps.items())))
@@ -366,7 +379,9 @@ def main(argv=None):
         parser.error(f'cannot create {out} ({err.strerror}); give a folder you can write to')
     summary = collect(args.out, args.participants, args.episodes, args.seed, args.storage,
                       args.depth_step, args.first_participant,
-                      not args.no_progress and sys.stderr.isatty(), args.jobs)
+                      not args.no_progress and sys.stderr.isatty(), args.jobs,
+                      GuidanceConfig(wheel_min_radps=args.wheel_min_radps,
+                                     wheel_max_radps=args.wheel_max_radps))
     print(f'collect: {summary.line()}')
 
 
