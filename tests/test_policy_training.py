@@ -179,3 +179,22 @@ def test_a_policy_trained_over_a_wider_wheel_range_carries_it(tiny_models, tmp_p
     with pytest.raises(ValueError, match='another run'):
         train_policy(_cfg(tiny_models, tmp_path / 'wide', generations=2, resume=True,
                           jobs=1))
+
+
+def test_the_start_bank_reads_one_depth_frame_an_episode_and_is_the_same(tiny_models):
+    """CMA-ES needs each episode's first frame: decoding one gives the bank all frames give."""
+    from guide_hppn.data import load_episodes
+
+    cfg = _cfg(tiny_models, 'unused')
+    vae = load_vae(tiny_models['vae'])
+    first, _ = load_episodes(cfg.data, depth_frames=1)
+    every, _ = load_episodes(cfg.data)
+    assert [len(e.depth) for e in first] == [1] * len(every)
+    assert all(len(e.depth) == len(e.force) for e in every)
+    for a, b in zip(first, every):
+        np.testing.assert_array_equal(a.depth[0], b.depth[0])
+        np.testing.assert_array_equal(a.action, b.action)
+    bank, _ = start_bank(cfg, vae)  # what train_policy reads: one frame an episode
+    full, _ = start_bank(cfg, vae, every)
+    np.testing.assert_array_equal(bank.response, full.response)
+    np.testing.assert_array_equal(bank.relative_pose, full.relative_pose)

@@ -85,7 +85,8 @@ class Episode:
         (m, m, rad), from motion capture.
     relative_pose (T + 1, 3): person (x, y, theta) in the robot frame at each boundary.
     force (T + 1, 2): handle force the user applies (x, y), N.
-    depth (T + 1, ...): depth images (uint16 mm) or whatever depth_transform made of them.
+    depth (T + 1, ...): depth images (uint16 mm) or whatever depth_transform made of them
+        (only the first depth_frames of them when the reader was asked for fewer).
     robot_pose, human_pose (T + 1, 3): mocap poses in the mocap frame.
     time_s (T + 1,): boundary times from the episode start, s.
     """
@@ -259,7 +260,8 @@ def _decode_depth(t_ns, data, limits: ReadLimits, shape):
     return image
 
 
-def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform, limits: ReadLimits):
+def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform, limits: ReadLimits,
+              depth_frames=None):
     if buf.problem:
         raise ValueError(buf.problem)
     for topic in layout.REQUIRED:
@@ -295,7 +297,7 @@ def _assemble(buf: _EpisodeBuffer, stop_ns, depth_transform, limits: ReadLimits)
             _check_depth(t_ns, value, limits)
         stream = buf.streams[layout.DEPTH]
         frames, shape = [], None
-        for i in _sample_indices(stream, times, layout.DEPTH):
+        for i in _sample_indices(stream, times, layout.DEPTH)[:depth_frames]:
             t_ns, (_, data) = stream[i]
             image = _decode_depth(t_ns, data, limits, shape)
             shape = image.shape
@@ -322,11 +324,14 @@ def _decode(store, topic, raw, msgtype):
 
 
 def read_bag(path, depth_transform=None, report: Report | None = None,
-             limits: ReadLimits = ReadLimits(), participants=None):
+             limits: ReadLimits = ReadLimits(), participants=None, depth_frames=None):
     """Yield the good episodes of one bag; skipped ones go to report.
 
     depth_transform: None keeps uint16 images, False skips depth, or a function
     applied to each decoded image (e.g. downsampling, a VAE encoder).
+    depth_frames: decode only each episode's first depth_frames frames (None: all; the
+    CMA-ES start bank reads one). Every message is still checked for its stamp and
+    format; a later frame is not decoded, so a corrupt PNG there goes unnoticed.
     limits: what a kept episode must satisfy (ReadLimits).
     participants: ids to keep (None: all). The episode of anyone else is passed
     over from its START: none of its messages is decoded, buffered or checked,
@@ -337,7 +342,7 @@ def read_bag(path, depth_transform=None, report: Report | None = None,
     wanted = set(layout.TOPICS)
     if depth_transform is False:
         wanted.discard(layout.DEPTH)
-    scan = _BagScan(path, report, limits, depth_transform, participants)
+    scan = _BagScan(path, report, limits, depth_transform, participants, depth_frames)
     try:
         reader = Reader(path)
         reader.open()
@@ -378,9 +383,11 @@ def _recovered_text(recovery: Recovery):
 class _BagScan:
     """One pass over a bag's messages: the episode being buffered and the state before it."""
 
-    def __init__(self, path, report, limits, depth_transform, participants):
+    def __init__(self, path, report, limits, depth_transform, participants,
+                 depth_frames=None):
         self.path, self.report, self.limits = path, report, limits
         self.depth_transform, self.participants = depth_transform, participants
+        self.depth_frames = depth_frames
         self.store = layout.typestore()
         self.max_episode_ns = int(limits.max_episode_s * 1e9)
         self.buf = None
@@ -461,7 +468,8 @@ class _BagScan:
                              f'{_stamp_text(t_ns)}: aborted: {value.reason}')
             return None
         try:
-            episode = _assemble(done, t_ns, self.depth_transform, self.limits)
+            episode = _assemble(done, t_ns, self.depth_transform, self.limits,
+                                self.depth_frames)
         except ValueError as err:
             self.report.skip(path, done.episode_id, f'{path}: {err}')
             return None
@@ -571,8 +579,8 @@ def _over_bags(bags, show_progress):
 
 def read_dataset(roots, depth_transform=None, report: Report | None = None,
                  participants=None, limits: ReadLimits = ReadLimits(),
-                 show_progress: bool = True):
-    """Yield episodes from every bag under roots.
+                 show_progress: bool = True, depth_frames=None):
+    """Yield episodes from every bag under roots (depth_frames: as read_bag's).
 
     participants: ids to keep (None: all), filtered before anything is decoded:
     a collected bag of someone else (collected_participant) is not opened, and
@@ -590,7 +598,7 @@ def read_dataset(roots, depth_transform=None, report: Report | None = None,
         bags = [b for b in bags
                 if collected_participant(b, listed) in participants | {None}]
     for bag in _over_bags(bags, show_progress):
-        yield from read_bag(bag, depth_transform, report, limits, participants)
+        yield from read_bag(bag, depth_transform, report, limits, participants, depth_frames)
 
 
 def load_traits(root):

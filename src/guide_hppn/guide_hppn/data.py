@@ -17,11 +17,15 @@ def _reduce(image):
     return downsample(image).astype(np.float16)
 
 
-def load_episodes(roots, participants=None, depth=True, report=None):
-    """Episodes of the bags under roots (depth as 60 x 80 float16 frames, or none)."""
+def load_episodes(roots, participants=None, depth=True, report=None, depth_frames=None):
+    """Episodes of the bags under roots (depth as 60 x 80 float16 frames, or none).
+
+    depth_frames: only each episode's first frames (None: all), for a reader of starts.
+    """
     report = report if report is not None else Report()
     episodes = list(read_dataset(roots, depth_transform=_reduce if depth else False,
-                                 report=report, participants=participants))
+                                 report=report, participants=participants,
+                                 depth_frames=depth_frames))
     return episodes, report
 
 

@@ -115,8 +115,8 @@ def generation_draw(seed, generation, paths, bank_size):
 
 
 def start_bank(cfg: TrainPolicyConfig, vae, episodes=None):
-    if episodes is None:
-        episodes, _ = load_episodes(cfg.data)
+    if episodes is None:  # the starts need each episode's first depth frame only
+        episodes, _ = load_episodes(cfg.data, depth_frames=1)
     train_eps, _ = split_by_participant(episodes, cfg.held_out)
     if not train_eps:
         raise ValueError('no training episodes: every participant is held out')
