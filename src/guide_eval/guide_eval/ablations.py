@@ -85,6 +85,10 @@ FINDINGS = (
 """The family of each (cell, seed), Holm-corrected over its three findings."""
 
 
+AT_ONCE_S = 1.0
+"""A cell whose G + H takes less than this on average, s, is read as stopping at once."""
+
+
 def cell(name) -> Cell:
     for c in CELLS:
         if c.name == name:
@@ -141,29 +145,37 @@ def body(cells):
         "seeds, with the 95 % t-interval over seeds. SPARC at 20 Hz is the person's torso "
         "speed at the world's rate (the 4 Hz SPARC sees only 0-2 Hz).", '',
         '| cell | what changes | seeds | ' + ' | '.join(f.finding for f in FINDINGS)
-        + ' | Fréchet G + H − G Only (m) | CMA-ES generations (G Only / G + H) |',
-        '| --- |' + ' --- |' * (4 + len(FINDINGS))]
+        + ' | Fréchet G + H − G Only (m) | completion time G Only / G + H (s) '
+        '| CMA-ES generations (G Only / G + H) |',
+        '| --- |' + ' --- |' * (5 + len(FINDINGS))]
     verdicts = []
     for c in CELLS:
         records = cells.get(c.name)
         if not records:
-            lines.append(f'| {c.name} | {c.what} | 0 |' + ' not run |' * (len(FINDINGS) + 2))
+            lines.append(f'| {c.name} | {c.what} | 0 |' + ' not run |' * (len(FINDINGS) + 3))
             continue
         pooled = pool_cell(records)
         frechet = [r['means']['g_plus_h']['frechet_m'] - r['means']['g_only']['frechet_m']
                    for r in records]
+        times = [_nanmean([r['means'][p]['time_s'] for r in records])
+                 for p in ('g_only', 'g_plus_h')]
         gens = ' / '.join(_num(_nanmean([r['generations'].get(p, math.nan) for r in records]),
                                0) for p in ('g_only', 'g_plus_h'))
         cells_text = [f'{p["holds"]} of {p["seeds"]}: {_num(p["mean_diff"])} '
                       f'[{_num(p["ci"][0])}, {_num(p["ci"][1])}]' for p in pooled]
         lines.append(f'| {c.name} | {c.what} | {len(records)} | ' + ' | '.join(cells_text)
-                     + f' | {_num(_nanmean(frechet))} | {gens} |')
+                     + f' | {_num(_nanmean(frechet))} | {_num(times[0], 2)} / '
+                     f'{_num(times[1], 2)} | {gens} |')
         held = [p['finding'] for p in pooled if p['in_cell']]
         complete = len(records) >= CMA_SEEDS
         verdicts.append(f'- {c.name}: ' + (
             ('holds in the cell: ' + '; '.join(held)) if held else
             f'none of the three holds in {HOLDS_IN} of {CMA_SEEDS} seeds')
-            + ('' if complete else f' (only {len(records)} of {CMA_SEEDS} seeds finished)'))
+            + ('' if complete else f' (only {len(records)} of {CMA_SEEDS} seeds finished)')
+            + (f'. G + H stops at once (mean completion time {times[1]:.2f} s, path error '
+               f'{_nanmean(frechet):+.2f} m against G Only): SPARC scores a person who does '
+               'not walk 0, its best, so a large enough weight makes not guiding the optimum '
+               '(and leaves no SPARC to compare)' if times[1] < AT_ONCE_S else ''))
     lines += ['', '## Reading', '', *verdicts]
     gaps = [r['means'][pol]['sparc_world'] - r['means'][pol]['sparc']
             for records in cells.values() for r in records for pol in ('g_only', 'g_plus_h')]

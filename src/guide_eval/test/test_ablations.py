@@ -75,6 +75,12 @@ def test_the_page_reads_each_cell_and_says_what_did_not_run():
     assert '| sparc_300 |' in text and 'not run' in text
     assert '| wide_wheels |' in text and 'not run' in text
     assert '60 / 70' in text, 'the CMA-ES generations per policy'
+    assert '12.00 / 12.00' in text, 'the completion times per policy'
+    assert 'stops at once' not in text
+    still = _records([False] * 5)
+    for r in still:
+        r['means']['g_plus_h']['time_s'] = 0.0
+    assert 'G + H stops at once (mean completion time 0.00 s' in ab.body({'sparc_300': still})
     assert 'SPARC at 20 Hz minus SPARC at 4 Hz, per policy and seed: mean' in text
 
 
