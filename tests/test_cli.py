@@ -136,8 +136,9 @@ def test_help_describes_every_option_with_its_default_and_ends_with_an_example(n
     (['--jobs', '0'], ['--jobs must be at least 1']),
     (['--first-participant', '-1'], ['--first-participant must be 0 or more']),
     (['--depth-step', '4'], ['--depth-step 4', '1 (640 x 480 px)', '8 (80 x 60 px)']),
-    (['--wheel-min-radps', '0'], ['need 0 < min < max <= 5 rad/s, not 0..5']),
-    (['--wheel-max-radps', '6'], ['need 0 < min < max <= 5 rad/s, not 2.5..6']),
+    (['--wheel-min-radps', '0'], ['--wheel-min-radps', 'needs 0 < min < max <= 5 rad/s',
+                                  'not 0..5']),
+    (['--wheel-max-radps', '6'], ['needs 0 < min < max <= 5 rad/s, not 2.5..6']),
     (['--wheel-min-radps', '4', '--wheel-max-radps', '3'], ['not 4..3']),
 ])
 def test_collect_refuses_bad_counts_and_writes_nothing(tmp_path, args, words):

@@ -8,7 +8,9 @@ wheel speed beyond reject_wheel_radps or a stale stamp; it stops on a stop
 request; it clamps a speed beyond max_wheel_radps and executes the rest as sent.
 
 What the HPPN was trained on is another matter: the collection range the
-policies map into is the paper's (paper.COLLECT_WHEEL_MIN_RADPS and _MAX_RADPS).
+policies map into is the paper's (paper.COLLECT_WHEEL_MIN_RADPS and _MAX_RADPS),
+or another a dataset was collected over (check_wheel_range: inside what the base
+executes).
 """
 
 from dataclasses import dataclass
@@ -27,6 +29,21 @@ COMMAND_TIMEOUT_S = 2.0 * paper.STEP_S
 """No command for this long stops the base (the watchdog), s."""
 STAMP_TOLERANCE_S = 0.1
 """Clock offset allowed between a command's sender and its receiver, s."""
+ABLATION_WHEEL_MIN_RADPS = 1.0
+"""The floor of the ablations' wider collection range, rad/s (guide_eval.ablations): 40 %
+of the paper's 2.5 (~0.08 m/s at the wheel against ~0.19), so a guide may slow down."""
+
+
+def check_wheel_range(lo, hi):
+    """Return (lo, hi) as floats, rad/s, if 0 < lo < hi <= MAX_WHEEL_RADPS; else ValueError.
+
+    A collection range and a policy's map: nothing faster than the base executes.
+    """
+    lo, hi = float(lo), float(hi)
+    if not (0.0 < lo < hi <= MAX_WHEEL_RADPS):
+        raise ValueError(f'a wheel range needs 0 < min < max <= {MAX_WHEEL_RADPS:g} rad/s, '
+                         f'not {lo:g}..{hi:g}')
+    return lo, hi
 
 
 class Refusal(enum.Enum):

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from guide_common import command, paper
 from guide_eval import report, statistics
 
 CMA_SEEDS = 5
@@ -27,9 +28,9 @@ HOLDS_IN = 4
 """Seeds of CMA_SEEDS a finding must hold in for the cell to count it."""
 USER_TEST = {'test_participants': 8, 'trials': 1}
 """The reduced user test: 8 development people x 7 paths x 1 trial per policy."""
-WIDE_WHEELS = (1.0, 5.0)
-"""The wide_wheels cell's range, rad/s: the floor 1 rad/s (~0.08 m/s at the wheel) lets a
-guide slow to 40 % of the paper's 2.5 rad/s (~0.19 m/s) floor; the top is the driver's."""
+WIDE_WHEELS = (command.ABLATION_WHEEL_MIN_RADPS, paper.COLLECT_WHEEL_MAX_RADPS)
+"""The wide_wheels cell's range, rad/s: its floor lets a guide slow to 40 % of the paper's
+2.5 rad/s; its top is the paper's, the base's limit."""
 
 
 @dataclass(frozen=True)

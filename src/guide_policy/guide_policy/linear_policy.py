@@ -23,6 +23,7 @@ import functools
 import numpy as np
 
 from guide_common import paper
+from guide_common.command import check_wheel_range
 from guide_common.compiled import compiled
 
 FEATURE_SIZE = paper.FEATURE_SIZE
@@ -32,21 +33,15 @@ WHEEL_RANGE = (paper.COLLECT_WHEEL_MIN_RADPS, paper.COLLECT_WHEEL_MAX_RADPS)
 """The paper's collection range, rad/s: what a policy maps into unless trained on another."""
 WHEEL_MID_RADPS = 0.5 * (paper.COLLECT_WHEEL_MIN_RADPS + paper.COLLECT_WHEEL_MAX_RADPS)
 WHEEL_HALF_RADPS = 0.5 * (paper.COLLECT_WHEEL_MAX_RADPS - paper.COLLECT_WHEEL_MIN_RADPS)
-DRIVER_MAX_RADPS = paper.COLLECT_WHEEL_MAX_RADPS
-"""No range may reach past the driver's limit (the paper's top of the range)."""
 
 
 def wheel_range(lo=None, hi=None):
-    """Return a checked (lo, hi) wheel range, rad/s: 0 < lo < hi <= the driver's limit.
+    """Return a checked (lo, hi) wheel range, rad/s (command.check_wheel_range).
 
-    None: the paper's bound. Raises ValueError on any other.
+    None: the paper's bound. Raises ValueError on a range the base would not execute.
     """
-    lo = WHEEL_RANGE[0] if lo is None else float(lo)
-    hi = WHEEL_RANGE[1] if hi is None else float(hi)
-    if not (0.0 < lo < hi <= DRIVER_MAX_RADPS):
-        raise ValueError(f'a wheel range needs 0 < min < max <= {DRIVER_MAX_RADPS:g} rad/s, '
-                         f'not {lo:g}..{hi:g}')
-    return lo, hi
+    return check_wheel_range(WHEEL_RANGE[0] if lo is None else lo,
+                             WHEEL_RANGE[1] if hi is None else hi)
 
 
 def unflatten(params):

@@ -20,6 +20,7 @@ from guide_collect.random_guidance import GuidanceConfig, session_rng, session_t
 from guide_common import bag_layout as layout
 from guide_common import paper, streams
 from guide_common.bag_writer import SessionWriter
+from guide_common.command import MAX_WHEEL_RADPS, check_wheel_range
 from guide_common.depth_codec import encode_png
 from guide_common.messages import MessageFactory
 from guide_drivers.xtion.depth_render import CameraModel, render_scene
@@ -343,8 +344,8 @@ def main(argv=None):
                         help="slowest wheel speed the random guidance draws, rad/s (the "
                         "paper's; lower: data on which a guide may learn to slow down)")
     parser.add_argument('--wheel-max-radps', type=float, default=paper.COLLECT_WHEEL_MAX_RADPS,
-                        help="fastest wheel speed drawn, rad/s (at most the driver's "
-                        f'{paper.COLLECT_WHEEL_MAX_RADPS:g})')
+                        help="fastest wheel speed drawn, rad/s (at most the base's "
+                        f'{MAX_WHEEL_RADPS:g})')
     parser.add_argument('--no-progress', action='store_true',
                         help='no progress bar (it shows on stderr when that is a terminal)')
     args = parser.parse_args(argv)
@@ -356,11 +357,10 @@ def main(argv=None):
         if getattr(args, name) < 0:
             parser.error(f'--{name.replace("_", "-")} must be 0 or more, not '
                          f'{getattr(args, name)}')
-    if not (0.0 < args.wheel_min_radps < args.wheel_max_radps
-            <= paper.COLLECT_WHEEL_MAX_RADPS):
-        parser.error(f'--wheel-min-radps / --wheel-max-radps: need 0 < min < max <= '
-                     f'{paper.COLLECT_WHEEL_MAX_RADPS:g} rad/s, not '
-                     f'{args.wheel_min_radps:g}..{args.wheel_max_radps:g}')
+    try:
+        check_wheel_range(args.wheel_min_radps, args.wheel_max_radps)
+    except ValueError as err:
+        parser.error(f'--wheel-min-radps / --wheel-max-radps: {err}')
     if args.depth_step not in steps:
         parser.error(f'--depth-step {args.depth_step}: the dataset reader accepts only '
                      + ' or '.join(f'{n} ({w} x {h} px)' for n, (w, h) in sorted(steps.items())))
