@@ -155,6 +155,8 @@ def merge(a):
     body = ab.body(cells)
     header = results_page.header_block(demo.ROOT, times, [
         ('records', f'{sum(map(len, cells.values()))} of {len(ab.CELLS) * ab.CMA_SEEDS}'),
+        ('records run at commits', ', '.join(sorted({r.get('commit', '?')[:12]
+                                                       for rs in cells.values() for r in rs}))),
         ('stage times', 'summed over the seeds of each cell')])
     a.results.mkdir(parents=True, exist_ok=True)
     page = a.results / 'ablations.md'
