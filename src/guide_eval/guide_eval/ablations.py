@@ -138,7 +138,8 @@ def _num(x, digits=3):
 def body(cells):
     """Return the page's body: cells {name: [run_summary per seed]} (missing cells absent)."""
     lines = [
-        f"Each cell trains with {CMA_SEEDS} CMA-ES seeds on the demo's HPPN and runs the "
+        f"Each cell trains with {CMA_SEEDS} CMA-ES seeds on the demo's HPPN (wide_wheels: on "
+        'its own) and runs the '
         f'user test on {USER_TEST["test_participants"]} development people x 7 paths x '
         f'{USER_TEST["trials"]} trial per policy. Per seed the three findings are one family, '
         "Holm-corrected (one-sided, the paper's direction); a finding holds in the cell when "
