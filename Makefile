@@ -23,11 +23,11 @@ reproduce: setup
 ablations: setup
 	@$(ENV) && python scripts/ablations.py $(ABLATION_ARGS)
 
-# One process: with two pytest-xdist workers (pinned; `python -m pytest -n 2 --dist loadfile`
-# runs them, about 11.7 min here) test_hppn_node's malformed-depth test timed out in 2 of 4
-# runs, so CI stays serial until that is understood.
+# Two pytest-xdist workers (pinned), one test file each at a time, the longest first
+# (tests/conftest.py SLOW_FIRST). test_hppn_node's malformed-depth test, which timed out under
+# two workers in 2 of 4 runs, sends only small malformed images now (see bad_images).
 test: setup lint
-	@$(ENV) && python -m pytest -q
+	@$(ENV) && python -m pytest -q -n 2 --dist loadfile
 
 lint: setup
 	@$(ENV) && ruff check .
