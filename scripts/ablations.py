@@ -61,21 +61,10 @@ def shared(c, s, held_out, out, say):
     The demo's (runs/demo, bags/demo) for a cell on the demo's data; else the cell's own,
     collected over its wheel range, under out/<cell>/shared and bags/ablations/<cell>.
     """
-    if c.wheels is None:
-        st = demo.Stages(demo.RUNS, say)
-        data = demo.collect_stage(st, s, demo.BAGS / 'sim', QUIET)
-    else:
-        st = demo.Stages(out / c.name / 'shared', say)
-        data = demo.ROOT / 'bags' / 'ablations' / c.name
-        lo, hi = (f'{w:g}' for w in c.wheels)
-        st.run('collect', f'{c.name}: offline dataset over {lo}-{hi} rad/s',
-               {k: s[k] for k in ('participants', 'episodes', 'depth_step')} | {
-                   'wheels': [lo, hi]}, [],
-               [demo.fresh(data), [demo.exe('guide_sim', 'collect'), data, '--participants',
-                                   s['participants'], '--episodes', s['episodes'],
-                                   '--depth-step', s['depth_step'], '--jobs', 2,
-                                   '--wheel-min-radps', lo, '--wheel-max-radps', hi,
-                                   *QUIET]], [data])
+    own = c.wheels is not None
+    st = demo.Stages(out / c.name / 'shared' if own else demo.RUNS, say)
+    data = demo.ROOT / 'bags' / 'ablations' / c.name if own else demo.BAGS / 'sim'
+    demo.collect_stage(st, s, data, QUIET, wheels=c.wheels)
     demo.model_stages(st, s, data, held_out, QUIET)
     return st, data
 
@@ -90,19 +79,9 @@ def train(st, s, c, reward, seed, data, models, held_out, folder):
 
     models: the folder of the VAE and the HPPN it trains on.
     """
-    sizes = {**s, **c.sizes}
-    extra = list(c.options.get(reward, ()))
-    out = folder / reward
-    st.run(reward, f'{c.name}: CMA-ES {reward}, seed {seed}',
-           {'generations': sizes['generations'], 'patience': sizes['patience'],
-            'held': held_out, 'seed': seed, 'extra': extra}, ['collect', 'vae', 'hppn'],
-           [demo.fresh(out), [demo.exe('guide_policy', 'train_policy'), '--reward', reward,
-                              '--data', data, '--hppn', models / 'hppn.pt', '--vae',
-                              models / 'vae.pt', '--held-out', *held_out,
-                              '--generations', sizes['generations'], '--patience',
-                              sizes['patience'], '--seed', seed, *extra, '--out', out,
-                              *QUIET]], [out / 'policy.pt'])
-    return out / 'policy.pt'
+    return demo.policy_stage(st, {**s, **c.sizes}, reward, data, models / 'vae.pt',
+                             models / 'hppn.pt', held_out, QUIET, out=folder / reward,
+                             seed=seed, extra=c.options.get(reward, ()))
 
 
 def run_cell_seed(c, seed, s, out, say):

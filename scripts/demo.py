@@ -268,14 +268,20 @@ def _data_stages(st, s, progress):
     return data
 
 
-def collect_stage(st, s, data, progress, seed=0):
-    """Collect the offline dataset into data (population and guidance seeded by seed)."""
+def collect_stage(st, s, data, progress, seed=0, wheels=None):
+    """Collect the offline dataset into data (population and guidance seeded by seed).
+
+    wheels: (lo, hi) rad/s of the random guidance (None: the paper's, the demo's key).
+    """
     n = s['participants']
+    extra = [] if wheels is None else ['--wheel-min-radps', f'{wheels[0]:g}',
+                                       '--wheel-max-radps', f'{wheels[1]:g}']
     st.run('collect', f'offline dataset: {n} participants x {s["episodes"]} episodes',
-           seeded({k: s[k] for k in ('participants', 'episodes', 'depth_step')}, seed), [],
+           seeded({k: s[k] for k in ('participants', 'episodes', 'depth_step')}, seed)
+           | ({} if wheels is None else {'wheels': extra[1::2]}), [],
            [fresh(data), [exe('guide_sim', 'collect'), data, '--participants', n, '--episodes',
                           s['episodes'], '--depth-step', s['depth_step'], '--jobs', 2,
-                          '--seed', seed, *progress]], [data])
+                          '--seed', seed, *extra, *progress]], [data])
     return data
 
 
@@ -309,16 +315,22 @@ def model_stages(st, s, data, held_out, progress, seed=0):
     return vae, hppn
 
 
-def policy_stage(st, s, reward, data, vae, hppn, held_out, progress, out=None, seed=0):
-    """CMA-ES with one reward into out (default st.runs / reward); return the policy."""
+def policy_stage(st, s, reward, data, vae, hppn, held_out, progress, out=None, seed=0,
+                 extra=()):
+    """CMA-ES with one reward into out (default st.runs / reward); return the policy.
+
+    extra: more train_policy options (the ablations'; none: the demo's key).
+    """
     out = out or st.runs / reward
     st.run(reward, f'CMA-ES with the {reward} reward on the HPPN simulator',
            seeded({'generations': s['generations'], 'patience': s['patience'],
-                   'held': held_out}, seed), ['collect', 'vae', 'hppn'],
+                   'held': held_out}, seed) | ({'extra': list(extra)} if extra else {}),
+           ['collect', 'vae', 'hppn'],
            [fresh(out), [exe('guide_policy', 'train_policy'), '--reward', reward, '--data',
                          data, '--hppn', hppn, '--vae', vae, '--held-out', *held_out,
                          '--generations', s['generations'], '--patience', s['patience'],
-                         '--seed', seed, '--out', out, *progress]], [out / 'policy.pt'])
+                         '--seed', seed, *extra, '--out', out, *progress]],
+           [out / 'policy.pt'])
     return out / 'policy.pt'
 
 

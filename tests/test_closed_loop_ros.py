@@ -174,11 +174,13 @@ def _still(odom, after_t, v_mps=1e-3, w_radps=1e-3):
                  and abs(m.twist.twist.angular.z) < w_radps), None)
 
 
-def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, closed_loop):
-    """(a) and (d): the HPPN world over DDS; send_goal reports the three metrics."""
-    models = closed_loop
+def virtual_human_graph(launcher, probe, models):
+    """Start the HPPN world, hppn_node and policy_controller (models['policy']).
+
+    The world starts from the bank's first start; return the three processes once the
+    HPPN's state flows and the controller awaits a goal.
+    """
     bank = models['bank']
-    odom = Timed(probe, Odometry, 'odom')
     world = launcher.run_node('guide_sim', 'virtual_human', params={
         'hppn_checkpoint': str(models['hppn']), 'vae_checkpoint': str(models['vae']),
         'depth_output': 'latent', 'start_response': _array(bank.response[0]),
@@ -189,6 +191,14 @@ def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, close
         proc.wait_line('every' if proc is not controller else 'waiting for a goal', 60.0)
     probe.record(HppnState, 'hppn/state')
     probe.wait_message('hppn/state', deadline_s=30.0)
+    return world, hppn, controller
+
+
+def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, closed_loop):
+    """(a) and (d): the HPPN world over DDS; send_goal reports the three metrics."""
+    models = closed_loop
+    odom = Timed(probe, Odometry, 'odom')
+    world, hppn, controller = virtual_human_graph(launcher, probe, models)
     offline, offline_steps = offline_frechet(models, 'curve1')
     ratios = []
     for _ in range(EPISODES_TRIED):
@@ -309,22 +319,10 @@ def test_a_trained_g_plus_f_guide_drives_the_virtual_human_to_an_end(launcher, p
     policy_controller loads it by its reward's name and guides the HPPN world until the
     episode ends with STOP (its own stop, the goal's end or the step cap); the base rests.
     """
-    models = closed_loop
-    bank = models['bank']
     odom = Timed(probe, Odometry, 'odom')
-    world = launcher.run_node('guide_sim', 'virtual_human', params={
-        'hppn_checkpoint': str(models['hppn']), 'vae_checkpoint': str(models['vae']),
-        'depth_output': 'latent', 'start_response': _array(bank.response[0]),
-        'start_relative_pose': _array(bank.relative_pose[0])})
-    hppn = _hppn(launcher, models, depth_latent_topic='sim/depth_latent')
-    controller = _controller(launcher, {**models,
-                                        'policy': tiny_policies['g_plus_f']['path']})
-    for proc in (world, hppn):
-        proc.wait_line('every', 60.0)
+    world, hppn, controller = virtual_human_graph(
+        launcher, probe, {**closed_loop, 'policy': tiny_policies['g_plus_f']['path']})
     controller.wait_line('(g_plus_f)', 60.0)
-    controller.wait_line('waiting for a goal', 60.0)
-    probe.record(HppnState, 'hppn/state')
-    probe.wait_message('hppn/state', deadline_s=30.0)
     sender = launcher.run_node('guide_policy', 'send_goal',
                                args=['straight', '--timeout-s', '60'])
     result = _metrics(sender)

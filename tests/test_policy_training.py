@@ -118,14 +118,20 @@ def test_a_generation_shared_over_workers_scores_every_episode_the_same(tiny_mod
         Generations(hppn, bank, jobs=0)
 
 
-def test_g_plus_f_scores_the_pull_the_simulator_predicts(tiny_models):
-    """G + F's term is the RMS of the HPPN's predicted force over each episode's boundaries."""
-    rng = np.random.default_rng(7)
+def _small_generation(tiny_models, seed):
+    """Return a float32 simulator, 6 random starts, 3 candidates, 4 goals and their starts."""
+    rng = np.random.default_rng(seed)
     model = NumpyHppn(checkpoint.load_raw(tiny_models['hppn'], 'hppn'), np.float32)
     bank = StartBank(rng.normal(0, 0.3, size=(6, 18)), np.tile([-0.7, 0.0, 0.0], (6, 1)),
                      list(range(6)))
     params = rng.normal(0, 0.05, size=(3, paper.POLICY_PARAMS))
     goals, starts = goal_paths.random_goal_paths(rng, 4), rng.integers(0, 6, 4)
+    return model, bank, params, goals, starts
+
+
+def test_g_plus_f_scores_the_pull_the_simulator_predicts(tiny_models):
+    """G + F's term is the RMS of the HPPN's predicted force over each episode's boundaries."""
+    model, bank, params, goals, starts = _small_generation(tiny_models, 7)
     fit_f, scores, run = run_generation(model, bank, params, goals, starts, 'g_plus_f')
     fit_g, _, _ = run_generation(model, bank, params, goals, starts, 'g_only')
     force = run.response[..., :paper.FORCE_SIZE]
@@ -140,12 +146,7 @@ def test_g_plus_f_scores_the_pull_the_simulator_predicts(tiny_models):
 
 def test_a_comfort_weight_reaches_the_fitness(tiny_models):
     """The ablation's SPARC weight: G + H at 100 is G Only + 100 x each candidate's SPARC."""
-    rng = np.random.default_rng(8)
-    model = NumpyHppn(checkpoint.load_raw(tiny_models['hppn'], 'hppn'), np.float32)
-    bank = StartBank(rng.normal(0, 0.3, size=(6, 18)), np.tile([-0.7, 0.0, 0.0], (6, 1)),
-                     list(range(6)))
-    params = rng.normal(0, 0.05, size=(3, paper.POLICY_PARAMS))
-    goals, starts = goal_paths.random_goal_paths(rng, 4), rng.integers(0, 6, 4)
+    model, bank, params, goals, starts = _small_generation(tiny_models, 8)
     fit_h, scores, _ = run_generation(model, bank, params, goals, starts, 'g_plus_h',
                                       weight=100.0)
     fit_g, _, _ = run_generation(model, bank, params, goals, starts, 'g_only')

@@ -133,10 +133,9 @@ def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None, pair=No
     """
     if cfg.reward not in REWARDS:
         raise ValueError(f'reward must be one of {", ".join(REWARDS)}, not {cfg.reward!r}')
-    if cfg.comfort_weight is not None and (cfg.reward not in rewards.NEEDS or not (
-            cfg.comfort_weight >= 0 and math.isfinite(cfg.comfort_weight))):
-        raise ValueError(f'comfort_weight {cfg.comfort_weight} needs a comfort reward '
-                         f'({", ".join(rewards.NEEDS)}) and a finite weight >= 0')
+    problem = comfort_weight_problem(cfg.reward, cfg.comfort_weight)
+    if problem:
+        raise ValueError(f'comfort_weight {problem}')
     wheels = linear_policy.wheel_range(cfg.wheel_min_radps, cfg.wheel_max_radps)
     torch.set_num_threads(1)
     pair = pair or checks.check_pair(cfg.hppn, cfg.vae)
@@ -144,6 +143,17 @@ def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None, pair=No
     bank, train_eps = start_bank(cfg, pair.vae.model, episodes)
     with Generations(pair.hppn.ckpt, bank, cfg.jobs, wheels=wheels) as run_generation:
         return _search(cfg, run_generation, pair.hppn.ckpt, bank, train_eps, stop_after, saved)
+
+
+def comfort_weight_problem(reward, weight) -> str:
+    """Return what is wrong with a comfort weight for reward ('' if nothing; None: default)."""
+    if weight is None:
+        return ''
+    if reward not in rewards.NEEDS:
+        return f'needs a comfort reward ({", ".join(rewards.NEEDS)}), not {reward}'
+    if not (weight >= 0 and math.isfinite(weight)):
+        return f'must be a finite weight of 0 or more, not {weight}'
+    return ''
 
 
 def resume_state(cfg: TrainPolicyConfig):
@@ -327,13 +337,9 @@ def _check_counts(p, a):
         linear_policy.wheel_range(a.wheel_min_radps, a.wheel_max_radps)
     except ValueError as err:
         p.error(f'--wheel-min-radps / --wheel-max-radps: {err}')
-    if a.comfort_weight is not None:
-        if a.reward not in rewards.NEEDS:
-            p.error(f'--comfort-weight needs a comfort reward ({", ".join(rewards.NEEDS)}), '
-                    f'not {a.reward}')
-        if not (a.comfort_weight >= 0 and math.isfinite(a.comfort_weight)):
-            p.error(f'--comfort-weight must be a finite weight of 0 or more, not '
-                    f'{a.comfort_weight}')
+    problem = comfort_weight_problem(a.reward, a.comfort_weight)
+    if problem:
+        p.error(f'--comfort-weight {problem}')
 
 
 if __name__ == '__main__':
