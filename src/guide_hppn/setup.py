@@ -27,6 +27,7 @@ setup(
             'train_hppn = guide_hppn.train_hppn:main',
             'evaluate_hppn = guide_hppn.evaluate:main',
             'hppn_node = guide_hppn.hppn_node:main',
+            'adapt_hppn = guide_hppn.adapt_hppn:main',
 
         ],
     },

@@ -29,6 +29,7 @@ setup(
             'train_baseline = guide_policy.train_baseline:main',
             'guidance_view = guide_policy.guidance_view_node:main',
             'fit_classical = guide_policy.fit_classical:main',
+            'adapt_policy = guide_policy.adapt_policy:main',
         ],
     },
 )

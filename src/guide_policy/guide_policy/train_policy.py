@@ -29,7 +29,7 @@ from guide_hppn import checkpoint, checks
 from guide_hppn.data import load_episodes, participant_ids, split_by_participant
 from guide_hppn.vae import encode_frames
 from guide_policy import goal_paths, linear_policy, rewards
-from guide_policy.policy import save_linear
+from guide_policy.policy import LinearGuide, load_policy, save_linear
 from guide_policy.simulate import Generations, StartBank
 
 CHECKPOINT = 'policy.pt'
@@ -85,6 +85,9 @@ class TrainPolicyConfig:
     change the fitness only by float32 rounding."""
     show_progress: bool = True
     """Show a progress bar over the generations (on stderr, when that is a terminal)."""
+    init: str = ''
+    """A linear policy checkpoint whose parameters the search starts from ('': zeros);
+    adapt_policy starts from the generic guide."""
 
 
 REWARDS = tuple(rewards.REWARDS)
@@ -99,10 +102,28 @@ def _sampler(seed):
     return lambda lam, n: rng.standard_normal((lam, n))
 
 
+def initial_params(cfg: TrainPolicyConfig) -> np.ndarray:
+    """Return where the search starts: zeros, or the parameters of the cfg.init guide.
+
+    The start must be a linear guide whose wheel range is cfg's (a CheckpointError or a
+    ValueError says otherwise).
+    """
+    if not cfg.init:
+        return np.zeros(paper.POLICY_PARAMS)
+    guide = load_policy(cfg.init)
+    if not isinstance(guide, LinearGuide):
+        raise ValueError(f'{cfg.init}: a {type(guide).__name__}, not a linear guide; CMA-ES '
+                         'can only start from a linear one')
+    if tuple(guide.wheels) != (cfg.wheel_min_radps, cfg.wheel_max_radps):
+        raise ValueError(f'{cfg.init} maps into {guide.wheels[0]:g}..{guide.wheels[1]:g} rad/s, '
+                         f'not {cfg.wheel_min_radps:g}..{cfg.wheel_max_radps:g}')
+    return guide.params.copy()
+
+
 def _strategy(cfg: TrainPolicyConfig):
     import cma
 
-    return cma.CMAEvolutionStrategy(np.zeros(paper.POLICY_PARAMS), cfg.sigma, {
+    return cma.CMAEvolutionStrategy(initial_params(cfg), cfg.sigma, {
         'popsize': cfg.population, 'seed': np.nan, 'randn': _sampler(cfg.seed),
         'verbose': -9, 'maxiter': 10 ** 9, 'tolfun': 0, 'tolfunhist': 0, 'tolx': 0,
         'tolflatfitness': 10 ** 9, 'tolstagnation': 10 ** 9, 'CMA_diagonal': False})
@@ -169,13 +190,13 @@ def resume_state(cfg: TrainPolicyConfig):
     train = saved['config'].get('train', {})
     wheels = (train.get('wheel_min_radps', paper.COLLECT_WHEEL_MIN_RADPS),
               train.get('wheel_max_radps', paper.COLLECT_WHEEL_MAX_RADPS))
-    if (train.get('seed'), train.get('reward'), train.get('comfort_weight'), wheels) != \
-            (cfg.seed, cfg.reward, cfg.comfort_weight,
-             (cfg.wheel_min_radps, cfg.wheel_max_radps)):
+    if (train.get('seed'), train.get('reward'), train.get('comfort_weight'), wheels,
+            train.get('init', '')) != (cfg.seed, cfg.reward, cfg.comfort_weight,
+                                       (cfg.wheel_min_radps, cfg.wheel_max_radps), cfg.init):
         raise ValueError(f'{path} is of another run (seed {train.get("seed")}, reward '
                          f'{train.get("reward")}, comfort weight '
                          f'{train.get("comfort_weight")}, wheels {wheels[0]:g}..'
-                         f'{wheels[1]:g} rad/s)')
+                         f'{wheels[1]:g} rad/s, start {train.get("init") or "zeros"})')
     return saved
 
 
@@ -250,7 +271,7 @@ def _save(cfg, es, history, hppn_ckpt, bank, train_eps):
     provenance = {'hppn': str(cfg.hppn), 'hppn_sha256': hppn_ckpt['sha256'],
                   'vae': str(cfg.vae), 'reward': cfg.reward, 'generation': len(history),
                   'participants': participant_ids(train_eps), 'held_out': sorted(cfg.held_out),
-                  'starts': len(bank)}
+                  'starts': len(bank), **personal_provenance(cfg, hppn_ckpt)}
     last = {k: v for k, v in history[-1].items() if k != 'fitness'}
     save_linear(out / CHECKPOINT, mean, {'train': asdict(cfg)}, {'last': last}, provenance)
     fitness = torch.tensor([h['fitness'] for h in history], dtype=torch.float64)
@@ -259,6 +280,25 @@ def _save(cfg, es, history, hppn_ckpt, bank, train_eps):
     checkpoint.save(out / STATE, 'cma_state', state, {'train': asdict(cfg)},
                     {'history': [{k: v for k, v in h.items() if k != 'fitness'}
                                  for h in history]}, provenance)
+
+
+def personal_provenance(cfg: TrainPolicyConfig, hppn_ckpt: dict) -> dict:
+    """Return what ties a guide to its start and to a person.
+
+    The start guide (its SHA-256) and, for a personalised HPPN (adapt_hppn), the person,
+    their bags and the generic HPPN.
+    """
+    found = {}
+    if cfg.init:
+        found.update(init=str(cfg.init), init_sha256=checkpoint.load_raw(cfg.init,
+                                                                          'policy')['sha256'])
+    data = hppn_ckpt['data']
+    if data.get('generic_sha256'):
+        found.update(person=data.get('person'), person_bags=data.get('person_bags'),
+                     person_bags_sha256=data.get('person_bags_sha256'),
+                     generic_hppn=data.get('generic'),
+                     generic_hppn_sha256=data['generic_sha256'])
+    return found
 
 
 def _write_log(out, history):
@@ -311,6 +351,12 @@ def main(argv=None):
     if out.exists() and not out.is_dir():
         p.error(f'--out {out} is a file; give a folder')
     cfg = CLI.config(a)
+    if cfg.init:
+        checks.check_checkpoint(p, '--init', cfg.init, 'policy')
+        try:
+            initial_params(cfg)
+        except (checkpoint.CheckpointError, ValueError) as err:
+            p.error(f'--init {err}')
     try:
         saved = resume_state(cfg)
     except checkpoint.CheckpointError as err:
