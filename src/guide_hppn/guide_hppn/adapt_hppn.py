@@ -140,6 +140,7 @@ def adapt_hppn(cfg: AdaptHppnConfig, episodes=None, pair=None) -> dict:
     pair: checks.check_pair(cfg.generic, cfg.vae) already read (else read here).
     """
     started = time.perf_counter()
+    torch.set_num_threads(1)  # batches of tiny LSTM steps: a second thread only contends
     pair = pair or checks.check_pair(cfg.generic, cfg.vae)
     refuse_personalised(pair.hppn.ckpt, cfg.generic)
     person, mine = calibration_episodes(cfg, episodes)
