@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 ENV := source scripts/env.sh
 
-.PHONY: setup demo test lint unit bench mutation reproduce ablations soak clean
+.PHONY: setup demo test lint unit bench mutation reproduce ablations adaptation soak clean
 
 setup:
 	@bash scripts/setup.sh
@@ -22,6 +22,12 @@ reproduce: setup
 # (scripts/ablations.py; after `make demo`, whose HPPN it reuses). ABLATION_ARGS='--cell sparc_100'.
 ablations: setup
 	@$(ENV) && python scripts/ablations.py $(ABLATION_ARGS)
+
+# Generic against personalised guidance on new people (#26): calibration, adapt_hppn,
+# adapt_policy and the user test per person, two draws; writes docs/results/adaptation.md
+# (scripts/adaptation.py; after `make demo`, whose models it starts from). ADAPTATION_ARGS.
+adaptation: setup
+	@$(ENV) && python scripts/adaptation.py $(ADAPTATION_ARGS)
 
 # Two pytest-xdist workers (pinned), one test file each at a time, the longest first
 # (tests/conftest.py SLOW_FIRST). test_hppn_node's malformed-depth test, which timed out under

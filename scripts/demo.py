@@ -81,9 +81,11 @@ STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
               'user_test': WORLD + ('guide_hppn', 'guide_policy', 'guide_eval')}
 """The packages whose code each stage runs: a change to their sources reruns the stage."""
 NOT_RUN = ('guide_eval/guide_eval/results_page.py', 'guide_eval/guide_eval/reproduce.py',
-           'guide_eval/guide_eval/ablations.py')
+           'guide_eval/guide_eval/ablations.py', 'guide_eval/guide_eval/adaptation.py',
+           'guide_hppn/guide_hppn/adapt_hppn.py', 'guide_policy/guide_policy/adapt_policy.py')
 """Modules of those packages no stage runs (the pages, the reproduction's and the ablations'
-bookkeeping run after the stages): a change to them reruns nothing."""
+bookkeeping run after the stages; the adaptation commands run after the demo): a change to
+them reruns nothing."""
 
 
 def code_digest(packages, root=ROOT, skip=NOT_RUN):

@@ -4,6 +4,8 @@ The personal values and the prior, the warm start, the provenance both record, a
 refusals of a foreign or already personalised model.
 """
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -154,3 +156,130 @@ def test_the_adapt_policy_command_names_the_foreign_guide(
     assert stop.value.code == 2
     err = capsys.readouterr().err
     assert 'adapt_policy: error:' in err and 'foreign generic guide' in err
+
+
+# --- the experiment (guide_eval.adaptation) -----------------------------------------------
+
+def test_new_people_outside_the_ranges_are_outside_them():
+    from guide_eval.user_test import test_traits
+    from guide_sim.participant import NEW_KINDS
+
+    for draw in ('new_development', 'new_confirmation'):
+        people = [test_traits(draw, 0, i) for i in range(16)]
+        for i, t in enumerate(people):
+            kind = NEW_KINDS[i % len(NEW_KINDS)]
+            if kind == 'in_range':
+                assert abs(t.lateral_offset_m) <= 0.25 and 0.6 <= t.max_speed_mps <= 1.1
+                assert 0.2 <= t.reaction_delay_s <= 0.5
+            elif kind == 'far_side':
+                assert abs(t.lateral_offset_m) >= 0.35
+            elif kind == 'slow':
+                assert t.max_speed_mps <= 0.5 and t.speed_tau_s >= 0.7
+            elif kind == 'long_delay':
+                assert t.reaction_delay_s >= 0.6
+            elif kind == 'swaying':
+                assert t.sway_amplitude_m >= 0.05
+            else:
+                assert abs(t.lateral_offset_m) >= 0.3 and t.reaction_delay_s >= 0.55
+    dev = test_traits('new_development', 0, 1)
+    conf = test_traits('new_confirmation', 0, 1)
+    assert dev.participant_id == 'ND01' and conf.participant_id == 'NC01'
+    assert dev.lateral_offset_m != conf.lateral_offset_m
+
+
+@pytest.fixture(scope='module')
+def tiny_person(tiny_models, tiny_policies, tmp_path_factory):
+    """Run a far-side new person through the whole experiment at tiny sizes."""
+    from guide_eval import adaptation as ad
+
+    models = ad.Models(str(tiny_models['hppn']), str(tiny_models['vae']),
+                       str(tiny_policies['g_only']['path']),
+                       str(tiny_policies['g_plus_h']['path']))
+    settings = ad.default_settings(curve=[1, 2], k=2, paths=['straight'], adapt_steps=10,
+                                   generations=2, holdout_episodes=2)
+    out = tmp_path_factory.mktemp('adaptation')
+    result = ad.run_person(('development', 1, models, str(out), settings))
+    return {'result': result, 'models': models, 'settings': settings, 'out': out}
+
+
+def test_a_new_person_is_calibrated_adapted_and_tested(tiny_person):
+    from guide_eval.user_test import run_participant
+
+    r = tiny_person['result']
+    assert r['person'] == 'ND01' and r['kind'] == 'far_side'
+    assert set(r['hppn_errors']) == {'generic', 'k1', 'k2'}
+    for errors in r['hppn_errors'].values():
+        assert errors['1s'] > 0
+    assert r['hppn_errors']['k1'] != r['hppn_errors']['generic']
+    assert [r['adaptation'][k]['episodes'] for k in ('1', '2')] == [1, 2]
+    assert r['guide']['generations'] == 2
+    assert sorted(e['policy'] for e in r['episodes']) == ['baseline', 'g_only',
+                                                          'g_only_personal']
+    # common random numbers: the generic guide's episode is the user test's without the
+    # personalised guide beside it
+    m = tiny_person['models']
+    alone = run_participant(('new_development', 0, 1, m.hppn, m.vae, {'g_only': m.g_only},
+                             ['straight'], 1, 'blocks'))
+    mine = next(e for e in r['episodes'] if e['policy'] == 'g_only')
+    assert alone[0]['human_xy'] == mine['human_xy']
+    folder = tiny_person['out'] / 'development' / 'ND01'
+    personal = checkpoint.load_raw(folder / 'guide' / 'policy.pt', 'policy')['data']
+    assert personal['person'] == 'ND01'
+    assert personal['hppn_sha256'] == checkpoint.load_raw(folder / 'hppn_k2.pt',
+                                                          'hppn')['sha256']
+
+
+def test_a_finished_person_is_read_back_and_other_settings_redo_it(tiny_person, monkeypatch):
+    from guide_eval import adaptation as ad
+
+    def refuse(*args, **kwargs):
+        raise AssertionError('a finished person was recorded again')
+    monkeypatch.setattr(ad, '_record_sessions', refuse)
+    again = ad.run_person(('development', 1, tiny_person['models'], str(tiny_person['out']),
+                           tiny_person['settings']))
+    assert json.dumps(again) == json.dumps(tiny_person['result'])
+    with pytest.raises(AssertionError, match='recorded again'):
+        ad.run_person(('development', 1, tiny_person['models'], str(tiny_person['out']),
+                       {**tiny_person['settings'], 'generations': 3}))
+
+
+def _synthetic(person, kind, generic_m, personal_m, hppn_generic, hppn_personal, rng):
+    episodes = []
+    for policy, frechet in (('baseline', generic_m + 0.3), ('g_only', generic_m),
+                            ('g_only_personal', personal_m)):
+        for path in range(3):
+            f = frechet + rng.normal(0, 0.01)
+            episodes.append({'participant': person, 'policy': policy, 'path': str(path),
+                             'frechet_m': f, 'sparc': -2.0, 'time_s': 12.0, 'stopped': True,
+                             'human_xy': [[0, 0], [4, 0]], 'goal_xy': [[0, 0], [4, 0]]})
+    errors = {h: hppn_generic * s for h, s in (('1s', 0.2), ('2s', 0.4), ('5s', 1), ('10s', 2))}
+    mine = {h: hppn_personal * s for h, s in (('1s', 0.2), ('2s', 0.4), ('5s', 1), ('10s', 2))}
+    return {'person': person, 'kind': kind, 'settings': {'k': 5, 'curve': [5]},
+            'hppn_errors': {'generic': errors, 'k5': mine}, 'episodes': episodes}
+
+
+def test_the_report_finds_only_the_planted_effects():
+    from guide_eval import adaptation as ad
+
+    rng = np.random.default_rng(3)
+    results = [_synthetic(f'X{i}', 'far_side', 0.8 + 0.05 * i, 0.6 + 0.05 * i,
+                          1.0 + 0.1 * i, 0.5 + 0.05 * i + rng.normal(0, 0.02), rng)
+               for i in range(6)]
+    results += [_synthetic(f'I{i}', 'in_range', 0.4 + 0.03 * i, 0.4 + 0.03 * i
+                           + rng.normal(0, 0.005), 0.6, 0.6, rng) for i in range(5)]
+    rep = ad.evaluate(results)
+    assert [c['met'] for c in rep['criteria']] == [True] * 5
+    assert rep['criteria'][2]['value'] == pytest.approx(0.5, abs=0.05)
+    # the personalised guide worse inside by more than the margin: not non-inferior
+    worse = results[:6] + [_synthetic(f'I{i}', 'in_range', 0.4, 0.5 + rng.normal(0, 0.005),
+                                      0.6, 0.6, rng) for i in range(5)]
+    rep = ad.evaluate(worse)
+    assert rep['criteria'][4]['met'] is False
+    # no effect outside: neither personalised finding holds
+    flat = [_synthetic(f'X{i}', 'slow', 0.8 + 0.05 * i, 0.8 + 0.05 * i + rng.normal(0, 0.01),
+                       1.0, 1.0 + rng.normal(0, 0.01), rng) for i in range(6)] + results[6:]
+    rep = ad.evaluate(flat)
+    met = {c['check']: c['met'] for c in rep['criteria']}
+    assert [met[k] for k in met if 'personalised' in k and 'outside' in k] == [False, False]
+    text = ad.markdown({'development': rep})
+    assert '### The checks of #26, as measured' in text and '| far_side |' not in text

@@ -26,7 +26,11 @@ class Population(enum.IntEnum):
     TRAINING = 1
     DEVELOPMENT = 2
     CONFIRMATION = 3
-    OFF_DISTRIBUTION = 4
+    NEW_DEVELOPMENT = 4
+    """New people of the adaptation experiment, in and outside the training ranges: the
+    draw its design is tried on."""
+    NEW_CONFIRMATION = 5
+    """A second such draw, for the adaptation experiment's figures only."""
 
 
 class Purpose(enum.IntEnum):

@@ -68,7 +68,9 @@ class Finding:
 
     kind 'difference': one-sided paired tests of mean(a - b) in `alternative`'s direction
     ('less' or 'greater'). kind 'equivalence': TOST of a - b against +-margin, the margin
-    absolute (`margin`) or a share of b's mean (`margin_share`).
+    absolute (`margin`) or a share of b's mean (`margin_share`). kind 'noninferiority':
+    the one-sided paired test that mean(a - b) is below +margin (a is not worse than b by
+    margin or more, lower being better).
     """
 
     id: str
@@ -228,6 +230,12 @@ def evaluate(spec, episodes):
            'a': spec.a, 'b': spec.b, 'paper': spec.paper, 'participants': common}
     if spec.kind == 'difference':
         return row | _difference(x, y, spec.alternative)
+    if spec.kind == 'noninferiority':
+        shifted = _difference(x - spec.margin, y, 'less')
+        plain = _difference(x, y, 'two-sided')
+        return row | shifted | {'mean_a': plain['mean_a'], 'mean_diff': plain['mean_diff'],
+                                'ci': plain['ci'], 'margin': spec.margin,
+                                'alternative': 'noninferiority'}
     margin = spec.margin
     if spec.margin_share is not None:
         margin = spec.margin_share * float(np.mean(y)) if len(y) else math.nan
@@ -238,7 +246,7 @@ def evaluate(spec, episodes):
 def _holds(row):
     if not row['p_holm'] < ALPHA:
         return False
-    if row['kind'] == 'equivalence' or row['alternative'] == 'two-sided':
+    if row['kind'] in ('equivalence', 'noninferiority') or row['alternative'] == 'two-sided':
         return True
     return bool(row['mean_diff'] < 0 if row['alternative'] == 'less' else row['mean_diff'] > 0)
 

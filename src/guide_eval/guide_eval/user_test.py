@@ -50,13 +50,17 @@ from guide_common.streams import SHARED, Population, Purpose, StreamKey, generat
 from guide_drivers.xtion.depth_render import CameraModel, SensorNoise, render_scene
 from guide_hppn.depth_preprocess import downsample
 from guide_sim.depth_blocks import BLOCK_SHAPE, render_block_means
-from guide_sim.participant import draw_traits
+from guide_sim.participant import NEW_KINDS, draw_new_person, draw_traits
 
 POPULATIONS = {'development': (Population.DEVELOPMENT, 'T'),
-               'confirmation': (Population.CONFIRMATION, 'C')}
+               'confirmation': (Population.CONFIRMATION, 'C'),
+               'new_development': (Population.NEW_DEVELOPMENT, 'ND'),
+               'new_confirmation': (Population.NEW_CONFIRMATION, 'NC')}
 """Test populations by name: their stream and their participants' id prefix. The
 development population is for trying things; the confirmation population is drawn
-only by the reproduction (guide_eval.reproduce), a fresh one for every run."""
+only by the reproduction (guide_eval.reproduce), a fresh one for every run. The new
+people (guide_eval.adaptation) are of the kinds of guide_sim.participant.NEW_KINDS,
+in and outside the training ranges: a development draw and a confirmation draw."""
 DEPTH_STEP = 1
 """Render every pixel, as the camera does and as the training bags hold: the VAE then
 reads the 8x block mean of the same image it was trained on. Rendering only its 80 x 60
@@ -111,7 +115,10 @@ def run_streams(population: str, run: int, participants: int, paths: int, trials
 def test_traits(population: str, run: int, index: int):
     """Return the index-th participant of a test population (T00.. or C00..)."""
     prefix = POPULATIONS[population][1]
-    return draw_traits(stream(population, run, index, Purpose.TRAITS), f'{prefix}{index:02d}')
+    rng = stream(population, run, index, Purpose.TRAITS)
+    if population.startswith('new_'):
+        return draw_new_person(rng, f'{prefix}{index:02d}', NEW_KINDS[index % len(NEW_KINDS)])
+    return draw_traits(rng, f'{prefix}{index:02d}')
 
 
 test_traits.__test__ = False
@@ -382,7 +389,12 @@ def live_core(pair, depth='blocks'):
 
 
 def run_participant(args) -> list:
-    """All episodes of one test participant (a worker's job)."""
+    """All episodes of one test participant (a worker's job).
+
+    args: (population, run, index, hppn, vae, {policy: checkpoint}, path names, trials,
+    depth[, {policy: hppn}]): a policy named in the optional last dict reads that HPPN (a
+    personalised guide its person's, guide_eval.adaptation), every other one hppn.
+    """
     import torch
 
     from guide_hppn.checks import check_pair
@@ -390,10 +402,12 @@ def run_participant(args) -> list:
     from guide_policy.policy import load_policy
 
     torch.set_num_threads(1)
-    population, run, index, hppn, vae, policy_paths, path_names, trials, depth = args
-    pair = check_pair(hppn, vae)
-    guides = {name: load_policy(path, pair.hppn.ckpt) for name, path in policy_paths.items()}
-    live = live_core(pair, depth)
+    population, run, index, hppn, vae, policy_paths, path_names, trials, depth, *more = args
+    hppn_of = {name: more[0].get(name, hppn) if more else hppn for name in policy_paths}
+    pairs = {path: check_pair(path, vae) for path in sorted(set(hppn_of.values()))}
+    guides = {name: load_policy(path, pairs[hppn_of[name]].hppn.ckpt)
+              for name, path in policy_paths.items()}
+    lives = {path: live_core(pair, depth) for path, pair in pairs.items()}
     traits = test_traits(population, run, index)
     camera = CameraModel()
     goals = goal_paths.user_test_paths()
@@ -404,7 +418,8 @@ def run_participant(args) -> list:
         streams = {p: stream(population, run, index, p, path_index[path], trial + 1)
                    for p in (Purpose.WORLD, Purpose.GAIT, Purpose.DEPTH_NOISE)}
         guided, human, robot, goal_world = run_episode(traits, guides[policy], goals[path],
-                                                       live, camera, streams, depth)
+                                                       lives[hppn_of[policy]], camera, streams,
+                                                       depth)
         k = guided.steps
         frechet, sparc, h_speed = _score(human[:, :2], goal_world, k)
         r_speed = np.hypot(*np.diff(robot[:, :2], axis=0).T) / paper.STEP_S

@@ -168,6 +168,25 @@ def errors(pred, truth):
     return pos, head
 
 
+def closed_loop_errors(model: NumpyHppn, episodes, latents, warmup: int = 8, stride: int = 4,
+                       horizons_s=HORIZONS_S) -> dict:
+    """Return {'1s': m, ...}: the mean closed-loop position error at each horizon.
+
+    The mean is over every start of the episodes that has that much left (None where none
+    has), as evaluate's table.
+    """
+    found = {}
+    for h in horizons_s:
+        horizon = int(round(h / paper.STEP_S))
+        pos = []
+        for episode, latent in zip(episodes, latents):
+            result = rollouts(model, episode, latent, warmup, horizon, stride)
+            if result is not None:
+                pos.append(errors(result[0]['hppn_closed_loop'][:, -1], result[1][:, -1])[0])
+        found[f'{h:g}s'] = float(np.concatenate(pos).mean()) if pos else None
+    return found
+
+
 def latent_probe(vae, train_episodes, test_episodes):
     """R^2 of a linear probe from the latent to the relative pose (fit on train)."""
     def stack(episodes):

@@ -167,11 +167,30 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
     0 encodes in line). The bag is the same either way. models: the handle, camera
     and encoder it records through (SessionModels).
     """
-    traits = participant_traits(seed, participant_index)
-    world = World(traits, streams.training(seed, participant_index, streams.Purpose.WORLD),
-                  handle=models.handle)
-    actions_rng = session_rng(seed, participant_index)
-    depth_rng = streams.training(seed, participant_index, streams.Purpose.DEPTH_NOISE)
+    def stream(purpose, episode=None):
+        if purpose == streams.Purpose.GUIDANCE:
+            return session_rng(seed, participant_index)
+        if purpose == streams.Purpose.GAIT:
+            return episode_rng(seed, participant_index, episode)
+        return streams.training(seed, participant_index, purpose)
+    return collect_person(path, participant_traits(seed, participant_index), stream, episodes,
+                          storage, depth_step, guidance, start_ns, progress, encode_ahead,
+                          models)
+
+
+def collect_person(path, traits, stream, episodes: int, storage='mcap', depth_step: int = 1,
+                   guidance=GuidanceConfig(), start_ns: int = 1_700_000_000 * 10 ** 9,
+                   progress=None, encode_ahead: int = 4,
+                   models: SessionModels = SessionModels()) -> Summary:
+    """Record a session of any person: collect_session's, with the traits and streams given.
+
+    stream(purpose, episode=None) -> the Generator of a Purpose: WORLD, GUIDANCE and
+    DEPTH_NOISE for the session, GAIT for each episode (from 0). A calibration session of
+    a new person (guide_eval.adaptation) is recorded through it.
+    """
+    world = World(traits, stream(streams.Purpose.WORLD), handle=models.handle)
+    actions_rng = stream(streams.Purpose.GUIDANCE)
+    depth_rng = stream(streams.Purpose.DEPTH_NOISE)
     camera = CameraModel()
     factory = MessageFactory()
     event = factory.store.types[layout.TOPICS[layout.EPISODE]]
@@ -187,7 +206,7 @@ def collect_session(path, seed: int, participant_index: int, episodes: int,
                 if tick.done:
                     break
                 if tick.event == 'start':
-                    world.start_episode(episode_rng(seed, participant_index, tick.episode))
+                    world.start_episode(stream(streams.Purpose.GAIT, tick.episode))
                     writer.write(layout.EPISODE, t_ns, factory.serialize(factory.episode_event(
                         t_ns, event.START, tick.episode, traits.participant_id), layout.EPISODE))
                     last = None

@@ -112,6 +112,38 @@ def draw_traits(rng: np.random.Generator, participant_id: str) -> Traits:
     )
 
 
+NEW_KINDS = ('in_range', 'far_side', 'slow', 'long_delay', 'in_range', 'swaying', 'combined',
+             'in_range')
+"""The kinds of new people (the adaptation experiment), by index modulo 8: three of eight in
+the training ranges, five outside them (docs/participants.md, "New people")."""
+
+
+def draw_new_person(rng: np.random.Generator, participant_id: str, kind: str) -> Traits:
+    """Draw a new person of a kind: the training ranges, then the kind's traits outside them.
+
+    far_side: the hand 0.35-0.45 m to the side (training 0-0.25 m); slow: top speed
+    0.35-0.5 m/s and a speed lag of 0.7-0.9 s (0.6-1.1 m/s, 0.3-0.6 s); long_delay: a
+    reaction delay of 0.6-0.9 s (0.2-0.5 s); swaying: sway 0.05-0.08 m and heading drift
+    0.06-0.1 rad/s (0.01-0.035 m, 0.01-0.05 rad/s); combined: the hand 0.3-0.4 m to the
+    side, top speed 0.45-0.55 m/s and a delay of 0.55-0.7 s together.
+    """
+    base = draw_traits(rng, participant_id)
+    u = rng.uniform
+    side = 1.0 if rng.random() < 0.5 else -1.0
+    changes = {
+        'in_range': {},
+        'far_side': {'lateral_offset_m': side * u(0.35, 0.45)},
+        'slow': {'max_speed_mps': u(0.35, 0.5), 'speed_tau_s': u(0.7, 0.9)},
+        'long_delay': {'reaction_delay_s': u(0.6, 0.9)},
+        'swaying': {'sway_amplitude_m': u(0.05, 0.08), 'heading_drift_radps': u(0.06, 0.1)},
+        'combined': {'lateral_offset_m': side * u(0.3, 0.4), 'max_speed_mps': u(0.45, 0.55),
+                     'reaction_delay_s': u(0.55, 0.7)},
+    }
+    if kind not in changes:
+        raise ValueError(f'unknown kind of new person {kind!r}; one of {sorted(changes)}')
+    return Traits(**{**base.as_dict(), **changes[kind]})
+
+
 def participant_traits(seed: int, index: int) -> Traits:
     """Return the index-th participant of a seeded population (P00, P01, ...)."""
     return draw_traits(streams.training(seed, index, streams.Purpose.TRAITS),
