@@ -283,3 +283,24 @@ def test_the_report_finds_only_the_planted_effects():
     assert [met[k] for k in met if 'personalised' in k and 'outside' in k] == [False, False]
     text = ad.markdown({'development': rep})
     assert '### The checks of #26, as measured' in text and '| far_side |' not in text
+
+
+def test_noninferiority_is_the_one_sided_paired_test_against_the_margin():
+    from scipy import stats
+
+    from guide_eval import report
+
+    rng = np.random.default_rng(5)
+    y = rng.uniform(0.3, 0.6, 8)
+    x = y + 0.02 + rng.normal(0, 0.01, 8)
+    records = [{'participant': f'P{i}', 'policy': p, 'frechet_m': v}
+               for i in range(8) for p, v in (('a', x[i]), ('b', y[i]))]
+    spec = report.Finding('ni', 'a not worse than b', 'noninferiority', 'frechet_m', 'a', 'b',
+                          '', margin=0.05)
+    row = report.evaluate_family(records, {'a', 'b'}, (spec,))[0]
+    assert row['p_t'] == pytest.approx(stats.ttest_rel(x - 0.05, y, alternative='less').pvalue)
+    assert row['mean_diff'] == pytest.approx(np.mean(x - y)) and row['mean_diff'] > 0
+    assert row['holds']
+    worse = [dict(r, frechet_m=r['frechet_m'] + 0.06) if r['policy'] == 'a' else r
+             for r in records]
+    assert not report.evaluate_family(worse, {'a', 'b'}, (spec,))[0]['holds']
