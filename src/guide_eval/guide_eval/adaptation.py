@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass
 import json
 import math
 import pathlib
+import shutil
 import time
 
 import numpy as np
@@ -117,16 +118,12 @@ def kind_of(index: int) -> str:
 
 def _record_sessions(folder, traits, population, run, index, episodes, holdout):
     """Record the calibration and held-out sessions; return their folders (one bag each)."""
-    import shutil
-
     from guide_sim.collect import collect_person
 
     bags = {}
     for name, slot, count in (('calibration', CALIBRATION_SLOT, episodes),
                               ('holdout', HOLDOUT_SLOT, holdout)):
         bag = folder / name / traits.participant_id
-        if bag.exists():
-            shutil.rmtree(bag)
         collect_person(bag, traits, session_stream(population, run, index, slot), count)
         bags[name] = bag.parent
     return bags
@@ -165,7 +162,9 @@ def run_person(args) -> dict:
         saved = json.loads(done.read_text())
         if saved.get('settings') == settings:
             return saved
-    folder.mkdir(parents=True, exist_ok=True)
+    if folder.exists():  # unfinished or of other settings: nothing of it is reused
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True)
     bags = _record_sessions(folder, traits, population, 0, index, max(settings['curve']),
                             settings['holdout_episodes'])
     calibration = [str(bags['calibration'])]
