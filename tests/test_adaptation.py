@@ -282,7 +282,8 @@ def test_the_report_finds_only_the_planted_effects():
     met = {c['check']: c['met'] for c in rep['criteria']}
     assert [met[k] for k in met if 'personalised' in k and 'outside' in k] == [False, False]
     text = ad.markdown({'development': rep})
-    assert '### The checks of #26, as measured' in text and '| far_side |' not in text
+    assert '### The checks of #26, as measured' in text
+    assert '| slow | g_only_personal | 18 |' in text and '| far_side |' not in text
 
 
 def test_noninferiority_is_the_one_sided_paired_test_against_the_margin():
@@ -300,7 +301,32 @@ def test_noninferiority_is_the_one_sided_paired_test_against_the_margin():
     row = report.evaluate_family(records, {'a', 'b'}, (spec,))[0]
     assert row['p_t'] == pytest.approx(stats.ttest_rel(x - 0.05, y, alternative='less').pvalue)
     assert row['mean_diff'] == pytest.approx(np.mean(x - y)) and row['mean_diff'] > 0
-    assert row['holds']
+    assert row['holds'] and row['ci90'][1] < 0.05
     worse = [dict(r, frechet_m=r['frechet_m'] + 0.06) if r['policy'] == 'a' else r
              for r in records]
     assert not report.evaluate_family(worse, {'a', 'b'}, (spec,))[0]['holds']
+
+
+def test_the_sessions_of_new_people_have_streams_of_their_own():
+    from guide_common.streams import Purpose
+    from guide_eval import adaptation as ad
+    from guide_eval.user_test import run_streams, stream_key
+
+    seen = {}
+    for population in ad.DRAWS.values():
+        keys = run_streams(population, 0, ad.PEOPLE, 7, 3)
+        for i in range(ad.PEOPLE):
+            for slot, count in ((ad.CALIBRATION_SLOT, max(ad.CURVE)),
+                                (ad.HOLDOUT_SLOT, ad.HOLDOUT_EPISODES)):
+                keys += [stream_key(population, 0, i, p, slot) for p in
+                         (Purpose.WORLD, Purpose.GUIDANCE, Purpose.DEPTH_NOISE)]
+                keys += [stream_key(population, 0, i, Purpose.GAIT, slot, e + 1)
+                         for e in range(count)]
+        for key in keys:
+            vector = key.vector()
+            assert vector not in seen or seen[vector] == key, (key, seen[vector])
+            seen[vector] = key
+    calibration = ad.session_stream('new_development', 0, 3, ad.CALIBRATION_SLOT)
+    holdout = ad.session_stream('new_development', 0, 3, ad.HOLDOUT_SLOT)
+    assert calibration(Purpose.GUIDANCE).random() != holdout(Purpose.GUIDANCE).random()
+    assert calibration(Purpose.GAIT, 0).random() != calibration(Purpose.GAIT, 1).random()

@@ -99,6 +99,12 @@ class Models:
             raise FileNotFoundError(f'not found: {", ".join(missing)}; run make demo first')
         return models
 
+    def digests(self) -> dict:
+        """Return {name: SHA-256 of the checkpoint's tensors}."""
+        from guide_hppn import checkpoint
+
+        return {name: checkpoint.read(path)['sha256'] for name, path in asdict(self).items()}
+
 
 def session_stream(population: str, run: int, index: int, slot: int):
     """Return the stream(purpose, episode=None) of one of a new person's sessions."""
@@ -172,7 +178,9 @@ def run_person(args) -> dict:
     for k in settings['curve']:
         path = folder / f'hppn_k{k}.pt'
         adapted[k] = adapt_hppn(AdaptHppnConfig(models.hppn, models.vae, calibration, str(path),
-                                                episodes=k, steps=settings['adapt_steps']))
+                                                episodes=k, steps=settings['adapt_steps'],
+                                                prior_weight=settings['prior_weight'],
+                                                lr=settings['lr']))
         hppns[f'k{k}'] = str(path)
     personal_hppn = hppns[f'k{settings["k"]}']
     guide = adapt_policy(AdaptPolicyConfig(models.g_only, personal_hppn, models.vae,
@@ -199,8 +207,11 @@ def run_person(args) -> dict:
 
 def run_draw(draw: str, models: Models, out, people: int = PEOPLE, jobs: int = 2,
              settings=None, progress=print) -> list:
-    """Return every person's result of a draw (the finished ones read back)."""
-    settings = settings or default_settings()
+    """Return every person's result of a draw (the finished ones read back).
+
+    The generic models' SHA-256 join the settings: a person done with other models is redone.
+    """
+    settings = {**(settings or default_settings()), 'models': models.digests()}
     jobs_args = [(draw, i, models, str(out), settings) for i in range(people)]
     results = []
     if jobs <= 1:
@@ -224,11 +235,12 @@ def default_settings(**changes) -> dict:
     paths: the user test's paths (None: all seven); adapt_steps, generations: adapt_hppn's
     and adapt_policy's budgets.
     """
-    from guide_hppn.adapt_hppn import STEPS
+    from guide_hppn.adapt_hppn import PRIOR_WEIGHT, STEPS, AdaptHppnConfig
     from guide_policy.adapt_policy import GENERATIONS
 
     settings = {'curve': list(CURVE), 'k': K_DEFAULT, 'trials': TRIALS, 'paths': None,
                 'holdout_episodes': HOLDOUT_EPISODES, 'adapt_steps': STEPS,
+                'prior_weight': PRIOR_WEIGHT, 'lr': AdaptHppnConfig('', '', [], '').lr,
                 'generations': GENERATIONS}
     unknown = set(changes) - set(settings)
     if unknown:
@@ -350,13 +362,13 @@ def _fmt(value, digits=3):
     return f'{value:.{digits}f}'
 
 
-def _family_lines(rows):
-    lines = ['| finding | n | mean a | mean b | a - b [95 % CI] | p (Holm) | holds |',
+def _family_lines(rows, ci='ci', label='95 % CI'):
+    lines = [f'| finding | n | mean a | mean b | a - b [{label}] | p (Holm) | holds |',
              '| --- | --- | --- | --- | --- | --- | --- |']
     for r in rows:
         lines.append(f'| {r["finding"]} | {r["n"]} | {_fmt(r["mean_a"])} | '
-                     f'{_fmt(r["mean_b"])} | {_fmt(r["mean_diff"])} [{_fmt(r["ci"][0])}, '
-                     f'{_fmt(r["ci"][1])}] | {_fmt(r["p_holm"])} | '
+                     f'{_fmt(r["mean_b"])} | {_fmt(r["mean_diff"])} [{_fmt(r[ci][0])}, '
+                     f'{_fmt(r[ci][1])}] | {_fmt(r["p_holm"])} | '
                      f'{"yes" if r["holds"] else "no"} |')
     return lines
 
@@ -375,9 +387,9 @@ def draw_markdown(name: str, rep: dict) -> str:
                      f'{"yes" if c["met"] else "no"} |')
     lines += ['', '### Outside the training ranges (one family, Holm)', '',
               *_family_lines(rep['outside_family']), '',
-              '### In the training ranges (non-inferiority, one-sided; a - b is the plain '
-              'difference, p tests it against the margin)', '',
-              *_family_lines(rep['inside_family']), '',
+              '### In the training ranges (non-inferiority, one-sided: p tests a - b against '
+              "the margin; the 90 % CI's upper end is below the margin when it holds)", '',
+              *_family_lines(rep['inside_family'], 'ci90', '90 % CI'), '',
               '### Learning curve: HPPN closed-loop position error (m) on the held-out session',
               '', '| people | model | 1 s | 2 s | 5 s | 10 s |',
               '| --- | --- | --- | --- | --- | --- |']

@@ -70,7 +70,8 @@ class Finding:
     ('less' or 'greater'). kind 'equivalence': TOST of a - b against +-margin, the margin
     absolute (`margin`) or a share of b's mean (`margin_share`). kind 'noninferiority':
     the one-sided paired test that mean(a - b) is below +margin (a is not worse than b by
-    margin or more, lower being better).
+    margin or more, lower being better); its row's ci90 is the interval whose upper end
+    matches the test (below the margin when it holds), its t and d_z of (a - margin) - b.
     """
 
     id: str
@@ -233,8 +234,10 @@ def evaluate(spec, episodes):
     if spec.kind == 'noninferiority':
         shifted = _difference(x - spec.margin, y, 'less')
         plain = _difference(x, y, 'two-sided')
+        ci90 = (list(statistics.t_interval(x - y, 0.90)) if len(x) > 1
+                else [math.nan, math.nan])
         return row | shifted | {'mean_a': plain['mean_a'], 'mean_diff': plain['mean_diff'],
-                                'ci': plain['ci'], 'margin': spec.margin,
+                                'ci': plain['ci'], 'ci90': ci90, 'margin': spec.margin,
                                 'alternative': 'noninferiority'}
     margin = spec.margin
     if spec.margin_share is not None:

@@ -12,18 +12,21 @@ gate biases, so the biases are the embedding of Moon & Seo (2021) without an ext
 the head says how this person's pose and push follow from the shared dynamics. Shared,
 and never changed: the robot part (the robot's own motion does not depend on who holds
 the handle), the LSTM weights and the normalisers, so the 144 hidden values the policy
-reads keep their meaning and scale and a generic guide still reads a personalised HPPN.
+reads keep their meaning and scale, and the generic guide is a start that means the same
+on the personalised HPPN (adapt_policy fine-tunes from it; a guide still runs only with the
+HPPN it was trained on).
 
 The generic model is the prior: the loss is the closed-loop stage's (train_hppn: a
 warm-up on recorded steps, then a free run on its own predicted responses; the pose and
-response error over it) on the person's windows, plus PRIOR_WEIGHT times the mean squared
-distance of the personal values from the generic ones (a Gaussian prior centred on the
-generic model: a MAP estimate). With one short episode the prior holds the model near the
-generic one; with more data the person's own error wins. The budget is a fixed number of
-Adam steps: there is no validation split of a calibration session as short as one
-episode. The checkpoint is an ordinary HPPN checkpoint (it loads wherever the generic one
-does) whose data section names the generic model (its SHA-256), the person and the bags
-(each with its SHA-256).
+response error over it) on the person's windows, plus PRIOR_WEIGHT x REFERENCE_WINDOWS /
+windows times the mean squared distance of the personal values from the generic ones (a
+Gaussian prior centred on the generic model: a MAP estimate, whose data term grows with
+the windows while the prior's does not, so with one short episode the prior holds the
+model near the generic one and with ten the person's own error weighs more). The budget
+is a fixed number of Adam steps: there is no validation split of a calibration session as
+short as one episode. The checkpoint is an ordinary HPPN checkpoint (it loads wherever the
+generic one does) whose data section names the generic model (its SHA-256), the person and
+the bags (each with its SHA-256).
 """
 
 from dataclasses import asdict, dataclass, field
@@ -41,11 +44,15 @@ from guide_hppn.train_hppn import _closed_loop_loss, _Tensors, latents_of
 from guide_hppn.training import DEVICES, device_of, say, seed_everything
 
 PRIOR_WEIGHT = 10.0
-"""Weight of the prior (mean squared distance of the personal values from the generic
-ones, beside a normalised loss of ~0.3-1.5): set before any adaptation ran, so that a
-shift of 0.1 in every personal value costs 0.1, about a tenth of the data loss."""
+"""Weight of the prior at REFERENCE_WINDOWS windows (the mean squared distance of the
+personal values from the generic ones, beside a normalised loss of ~0.3-1.5): set before
+any adaptation ran, so that a shift of 0.1 in every personal value costs 0.1, about a
+tenth of the data loss."""
+REFERENCE_WINDOWS = 100
+"""Windows at which the prior weighs PRIOR_WEIGHT: about five calibration episodes' (48-step
+windows at stride 2); at n windows it weighs PRIOR_WEIGHT x REFERENCE_WINDOWS / n."""
 STEPS = 150
-"""Adam steps of an adaptation (at batch 64 about two passes over five episodes' windows)."""
+"""Adam steps of an adaptation (at batch 64, ~90 passes over five episodes' ~110 windows)."""
 
 
 def personal_names(model: HPPN) -> list:
@@ -85,7 +92,7 @@ class AdaptHppnConfig:
     batch: int = 64
     """Windows per step."""
     prior_weight: float = PRIOR_WEIGHT
-    """Weight of the generic model as the prior (0: no prior)."""
+    """Weight of the generic model as the prior at REFERENCE_WINDOWS windows (0: no prior)."""
     stride: int = 2
     """Steps between window starts."""
     warmup: int = 8
@@ -161,6 +168,7 @@ def adapt_hppn(cfg: AdaptHppnConfig, episodes=None, pair=None) -> dict:
     personal = [params[n].requires_grad_(True) for n in names]
     prior = [p.detach().clone() for p in personal]
     size = sum(p.numel() for p in personal)
+    prior_weight = cfg.prior_weight * REFERENCE_WINDOWS / len(windows)
     opt = torch.optim.Adam(personal, lr=cfg.lr)
     generator = torch.Generator().manual_seed(cfg.seed)
     model.train()
@@ -168,7 +176,7 @@ def adapt_hppn(cfg: AdaptHppnConfig, episodes=None, pair=None) -> dict:
     for step in range(cfg.steps):
         idx = torch.randint(len(windows), (min(cfg.batch, len(windows)),), generator=generator)
         distance = sum(((p - q) ** 2).sum() for p, q in zip(personal, prior)) / size
-        loss = _closed_loop_loss(model, windows, idx, run_cfg) + cfg.prior_weight * distance
+        loss = _closed_loop_loss(model, windows, idx, run_cfg) + prior_weight * distance
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(personal, 1.0)
@@ -179,7 +187,8 @@ def adapt_hppn(cfg: AdaptHppnConfig, episodes=None, pair=None) -> dict:
     with torch.no_grad():
         distance = float(sum(((p - q) ** 2).sum() for p, q in zip(personal, prior)) / size)
     metrics = {'person': person, 'episodes': len(mine), 'windows': len(windows),
-               'window_steps': length, 'personal_values': size, 'loss_before': before,
+               'window_steps': length, 'personal_values': size, 'prior_weight': prior_weight,
+               'loss_before': before,
                'loss_after': after, 'prior_distance': distance,
                'seconds': time.perf_counter() - started}
     _save(cfg, model, pair, person, mine, names, metrics)
@@ -211,8 +220,9 @@ def _save(cfg, model, pair, person, mine, names, metrics):
     for p in model.parameters():
         p.requires_grad_(False)
     settings = {**asdict(cfg), 'personal': names}
+    kept = {k: v for k, v in metrics.items() if k not in checkpoint.WALL_CLOCK_KEYS}
     checkpoint.save(cfg.out, 'hppn', model, {**generic['config'], 'adapt': settings},
-                    {'adaptation': metrics}, data)
+                    {'adaptation': kept}, data)
 
 
 CLI = ConfigArguments(AdaptHppnConfig, {

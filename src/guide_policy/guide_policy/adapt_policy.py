@@ -113,7 +113,8 @@ def adapt_policy(cfg: AdaptPolicyConfig, episodes=None, pair=None) -> dict:
     policy_ckpt = checkpoint.load_raw(cfg.generic, 'policy')
     check_generic(policy_ckpt, cfg.generic, pair.hppn.ckpt, cfg.hppn)
     run = training_config(cfg, policy_ckpt, pair.hppn.ckpt)
-    return tp.train_policy(run, episodes=episodes, pair=pair, saved=tp.resume_state(run))
+    return tp.train_policy(run, episodes=episodes, pair=pair,
+                           saved=tp.resume_state(run, pair.hppn.sha256))
 
 
 CLI = ConfigArguments(AdaptPolicyConfig, {
@@ -141,9 +142,12 @@ def main(argv=None):
         check_generic(policy_ckpt, a.generic, pair.hppn.ckpt, a.hppn)
         run = training_config(cfg, policy_ckpt, pair.hppn.ckpt)
         tp.initial_params(run)
-        saved = tp.resume_state(run)
     except (AdaptError, checkpoint.CheckpointError, ValueError) as err:
         p.error(str(err))
+    try:
+        saved = tp.resume_state(run, pair.hppn.sha256)
+    except (checkpoint.CheckpointError, ValueError) as err:
+        p.error(f'{err}; give another --out, or remove it to start over')
     m = tp.train_policy(run, pair=pair, saved=saved)
     print(f'adapt_policy: {run.reward} for {pair.hppn.ckpt["data"].get("person")}, '
           f'{m["generations"]} generations from {a.generic}, mean reward '

@@ -160,10 +160,12 @@ def train_policy(cfg: TrainPolicyConfig, episodes=None, stop_after=None, pair=No
     wheels = linear_policy.wheel_range(cfg.wheel_min_radps, cfg.wheel_max_radps)
     torch.set_num_threads(1)
     pair = pair or checks.check_pair(cfg.hppn, cfg.vae)
-    saved = saved or resume_state(cfg)
+    saved = saved or resume_state(cfg, pair.hppn.sha256)
     bank, train_eps = start_bank(cfg, pair.vae.model, episodes)
+    extra = personal_provenance(cfg, pair.hppn.ckpt)
     with Generations(pair.hppn.ckpt, bank, cfg.jobs, wheels=wheels) as run_generation:
-        return _search(cfg, run_generation, pair.hppn.ckpt, bank, train_eps, stop_after, saved)
+        return _search(cfg, run_generation, pair.hppn.ckpt, bank, train_eps, stop_after, saved,
+                       extra)
 
 
 def comfort_weight_problem(reward, weight) -> str:
@@ -177,11 +179,11 @@ def comfort_weight_problem(reward, weight) -> str:
     return ''
 
 
-def resume_state(cfg: TrainPolicyConfig):
+def resume_state(cfg: TrainPolicyConfig, hppn_sha256: str | None = None):
     """Return the dict of out/cma_state.pt when cfg resumes from one, else None.
 
-    An unreadable state is a CheckpointError; one of another run (another seed or
-    reward) a ValueError.
+    An unreadable state is a CheckpointError; one of another run (another seed, reward,
+    start, or another HPPN than hppn_sha256 when given) a ValueError.
     """
     path = pathlib.Path(cfg.out) / STATE
     if not (cfg.resume and path.exists()):
@@ -197,6 +199,15 @@ def resume_state(cfg: TrainPolicyConfig):
                          f'{train.get("reward")}, comfort weight '
                          f'{train.get("comfort_weight")}, wheels {wheels[0]:g}..'
                          f'{wheels[1]:g} rad/s, start {train.get("init") or "zeros"})')
+    data = saved['data']
+    if hppn_sha256 is not None and data.get('hppn_sha256') != hppn_sha256:
+        raise ValueError(f'{path} is of a search on another HPPN (sha256 '
+                         f'{str(data.get("hppn_sha256"))[:12]}), not {cfg.hppn} '
+                         f'({hppn_sha256[:12]})')
+    if cfg.init and data.get('init_sha256') not in (None, checkpoint.load_raw(
+            cfg.init, 'policy')['sha256']):
+        raise ValueError(f'{path} is of a search from another {cfg.init} (sha256 '
+                         f'{str(data.get("init_sha256"))[:12]})')
     return saved
 
 
@@ -210,7 +221,7 @@ def _replay(es, saved):
     return [dict(h, fitness=row.tolist()) for h, row in zip(saved['metrics']['history'], fitness)]
 
 
-def _search(cfg, run_generation, hppn_ckpt, bank, train_eps, stop_after, saved):
+def _search(cfg, run_generation, hppn_ckpt, bank, train_eps, stop_after, saved, extra):
     out = pathlib.Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     es = _strategy(cfg)
@@ -221,7 +232,7 @@ def _search(cfg, run_generation, hppn_ckpt, bank, train_eps, stop_after, saved):
     stop_reason = 'generations'
     for gen in bar:
         fit = _generation(es, gen, cfg, run_generation, len(bank), history)
-        _save(cfg, es, history, hppn_ckpt, bank, train_eps)
+        _save(cfg, es, history, hppn_ckpt, bank, train_eps, extra)
         if hasattr(bar, 'set_postfix'):
             bar.set_postfix(best=f'{fit.max():.0f}', mean=f'{fit.mean():.0f}')
         if _converged(history, cfg):
@@ -265,13 +276,13 @@ def _converged(history, cfg):
     return max(window[-cfg.patience:]) < best_before + cfg.min_improvement
 
 
-def _save(cfg, es, history, hppn_ckpt, bank, train_eps):
+def _save(cfg, es, history, hppn_ckpt, bank, train_eps, extra):
     out = pathlib.Path(cfg.out)
     mean = np.asarray(es.mean, dtype=np.float64)
     provenance = {'hppn': str(cfg.hppn), 'hppn_sha256': hppn_ckpt['sha256'],
                   'vae': str(cfg.vae), 'reward': cfg.reward, 'generation': len(history),
                   'participants': participant_ids(train_eps), 'held_out': sorted(cfg.held_out),
-                  'starts': len(bank), **personal_provenance(cfg, hppn_ckpt)}
+                  'starts': len(bank), **extra}
     last = {k: v for k, v in history[-1].items() if k != 'fitness'}
     save_linear(out / CHECKPOINT, mean, {'train': asdict(cfg)}, {'last': last}, provenance)
     fitness = torch.tensor([h['fitness'] for h in history], dtype=torch.float64)
@@ -358,7 +369,7 @@ def main(argv=None):
         except (checkpoint.CheckpointError, ValueError) as err:
             p.error(f'--init {err}')
     try:
-        saved = resume_state(cfg)
+        saved = resume_state(cfg, pair.hppn.sha256)
     except checkpoint.CheckpointError as err:
         p.error(f'{err}; remove it, or start over with --no-resume')
     except ValueError as err:
