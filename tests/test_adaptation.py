@@ -126,6 +126,10 @@ def test_adapt_policy_starts_at_the_generic_guide_and_records_the_person(
     assert 0 < np.abs(mine.params - generic.params).max() < 1.0
     with pytest.raises(checkpoint.CheckpointError, match='another HPPN'):
         load_policy(cfg.generic, hppn_ckpt=pair.hppn.ckpt)
+    # a second search into the same folder resumes only on the same HPPN
+    assert tp.resume_state(run, pair.hppn.sha256) is not None
+    with pytest.raises(ValueError, match='search on another HPPN'):
+        tp.resume_state(run, 'f' * 64)
 
 
 def test_adapt_policy_refuses_a_foreign_generic_guide_and_a_generic_hppn(
