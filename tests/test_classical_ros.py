@@ -18,6 +18,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from test_closed_loop_ros import (
+    STEADY_STATES,
     Timed,
     _fresh_states,
     _hppn,
@@ -114,7 +115,8 @@ def test_the_classical_guide_guides_sees_the_person_and_stops_on_faults(
     # The camera back, then hppn_node killed mid-episode: the controller's watchdog stop.
     restarted = time.monotonic()
     launcher.run_node('guide_drivers', 'xtion_depth', params=camera_params)
-    _wait(lambda: _fresh_states(states, restarted, 4), 60.0, 'fresh depth again', [hppn])
+    _wait(lambda: _fresh_states(states, restarted, STEADY_STATES), 60.0, 'fresh depth again',
+          [hppn])
     mark = start_moving(goal_pub, goal, cmds, 'the third episode moving', [controller, hppn])
     hppn.signal(signal.SIGKILL)
     killed = time.monotonic()

@@ -119,6 +119,12 @@ def _wait(condition, deadline_s, what, procs):
         raise TimeoutError(f'{err}\n{_logs(*procs)}') from None
 
 
+STEADY_STATES = 12
+"""States in a row on fresh inputs (3 s) that show a restarted node steady again: in one CI
+run a restarted camera's first four frames came, then a gap, and the episode started on
+them aborted on stale depth 0.2 s in."""
+
+
 def _fresh_states(states, after_t, count):
     """Return when count states in a row after after_t were stepped on fresh inputs."""
     run = 0
@@ -299,7 +305,7 @@ def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher
     restarted = time.monotonic()
     hppn = _hppn(launcher, models, **hppn_params)
     hppn.wait_line('stepping every', 60.0)
-    _wait(lambda: _fresh_states(states, restarted, 4), 60.0,
+    _wait(lambda: _fresh_states(states, restarted, STEADY_STATES), 60.0,
           'the new hppn_node on fresh depth and force', [hppn])
     mark = start_moving(goal_pub, goal, cmds, 'the third episode moving', [controller, hppn])
     controller.signal(signal.SIGKILL)
