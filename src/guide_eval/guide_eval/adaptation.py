@@ -136,19 +136,21 @@ def _record_sessions(folder, traits, population, run, index, episodes, holdout):
 
 
 def _hppn_errors(paths: dict, vae: str, holdout):
-    """Return {name: closed-loop errors} of each HPPN on the held-out episodes."""
+    """Return {name: closed-loop errors} of each HPPN on the held-out episodes.
+
+    Every HPPN is checked against the one VAE, whose latents are encoded once.
+    """
     from guide_hppn.checks import check_pair
     from guide_hppn.data import load_episodes
     from guide_hppn.evaluate import closed_loop_errors
     from guide_hppn.vae import encode_frames
 
     episodes, _ = load_episodes([str(holdout)])
-    out = {}
-    for name, path in paths.items():
-        pair = check_pair(path, vae)
-        latents = [encode_frames(pair.vae.model, e.depth[:, None]) for e in episodes]
-        out[name] = closed_loop_errors(pair.hppn.model, episodes, latents)
-    return out
+    pairs = {name: check_pair(path, vae) for name, path in paths.items()}
+    encoder = next(iter(pairs.values())).vae.model
+    latents = [encode_frames(encoder, e.depth[:, None]) for e in episodes]
+    return {name: closed_loop_errors(pair.hppn.model, episodes, latents)
+            for name, pair in pairs.items()}
 
 
 def run_person(args) -> dict:
