@@ -37,6 +37,14 @@ LIVE_OVER_OFFLINE_MAX = 2.5
 """The live virtual-human loop's Fréchet distance at most this times the offline one's."""
 EPISODES_TRIED = 2
 """Episodes of the live loop the test runs at most, until one is within the bound."""
+MAX_LOAD_ABORTS = 2
+"""Episodes that may end in the controller's stale-input abort before one completes. In a
+fresh-clone CI run (two test workers on two cores) an episode aborted 2.3 s in: the
+virtual human's depth and force were over stale_steps (0.5 s) old. That abort is the
+controller doing its job on a stalled process, not this test's subject (test_hppn_node and
+test_policy_controller hold it); it is retried, and the episodes that do complete are held
+to the bound."""
+STALE_ABORT = 'the HPPN stepped on stale input'
 
 
 @pytest.fixture(scope='session')
@@ -206,12 +214,20 @@ def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, close
     odom = Timed(probe, Odometry, 'odom')
     world, hppn, controller = virtual_human_graph(launcher, probe, models)
     offline, offline_steps = offline_frechet(models, 'curve1')
-    ratios = []
-    for _ in range(EPISODES_TRIED):
+    ratios, load_aborts = [], []
+    for _ in range(EPISODES_TRIED + MAX_LOAD_ABORTS):
         sender = launcher.run_node('guide_policy', 'send_goal',
                                    args=['curve1', '--timeout-s', '60'])
         result = _metrics(sender)
         code = sender.popen.wait(30)
+        ended = time.monotonic()
+        if result['event'] == 'ABORT' and str(result['reason']).startswith(STALE_ABORT) \
+                and len(load_aborts) < MAX_LOAD_ABORTS:
+            load_aborts.append(result['reason'])
+            print(f'closed loop curve1: episode aborted on {result["reason"]!r} (a stalled '
+                  f'process on a loaded machine); trying another')
+            wait_for(lambda t=ended: _still(odom, t - 0.5), 10.0, what='the virtual robot at rest')
+            continue
         assert result['event'] == 'STOP' and code == 0, (
             f'{result}, send_goal exit {code}\n{_logs(sender, controller, hppn, world)}')
         ratios.append(result['frechet_m'] / offline)
@@ -220,9 +236,8 @@ def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, close
               f'{offline_steps} steps; ratio {ratios[-1]:.2f}; SPARC {result["sparc"]:.3f}')
         assert result['completion_time_s'] <= 100 * 0.25 + 0.5
         assert np.isfinite(result['sparc']) and result['sparc'] <= 0.0
-        if ratios[-1] <= LIVE_OVER_OFFLINE_MAX:
+        if ratios[-1] <= LIVE_OVER_OFFLINE_MAX or len(ratios) == EPISODES_TRIED:
             break
-        ended = time.monotonic()
         wait_for(lambda t=ended: _still(odom, t - 0.5), 10.0, what='the virtual robot at rest')
     # The live loop is not deterministic (DDS timing sets the phase of hppn_node's steps
     # against the world's): on this machine the ratio spread 0.56-1.96 over sixteen runs with
@@ -231,6 +246,7 @@ def test_virtual_human_loop_matches_the_offline_simulator(launcher, probe, close
     # same start, so a second episode is a second sample of the same loop: one of two must
     # be within 2.5, which a loop that does not track the goal never is. Why it spreads is
     # open.
+    assert ratios, f'no episode completed: {load_aborts}'
     assert min(ratios) <= LIVE_OVER_OFFLINE_MAX, ratios
     stop_t = time.monotonic()
     wait_for(lambda: _still(odom, stop_t - 0.5), 10.0, what='the virtual robot at rest')

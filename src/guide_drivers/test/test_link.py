@@ -1,9 +1,11 @@
-"""B2Link: a reply already waiting when a descheduled driver wakes past its deadline counts."""
+"""B2Link: a reply waiting past the deadline counts; any failure of the port is a lost link."""
+
+import termios
 
 import pytest
 
 from guide_drivers.stella_b2 import link as link_module
-from guide_drivers.stella_b2.link import B2Link, ReplyTimeout
+from guide_drivers.stella_b2.link import B2Link, LinkLost, ReplyTimeout
 from guide_drivers.stella_b2.protocol import encoder_reply
 
 
@@ -45,3 +47,17 @@ def test_no_reply_at_all_is_still_a_timeout(monkeypatch):
     monkeypatch.setattr(link_module.time, 'monotonic', lambda: next(clock))
     with pytest.raises(ReplyTimeout):
         B2Link(port, reply_timeout_s=0.1).encoders()
+
+
+class DrainFailsPort(LatePort):
+    """A pty whose other end closed between write and flush: tcdrain raises termios.error."""
+
+    def flush(self):
+        raise termios.error(5, 'Input/output error')
+
+
+@pytest.mark.parametrize('exchange', ['stop', 'encoders', 'state'])
+def test_a_port_failing_in_flush_is_a_lost_link_not_an_escaped_error(exchange):
+    link = B2Link(DrainFailsPort(b''), reply_timeout_s=0.1)
+    with pytest.raises(LinkLost, match='write failed: error'):
+        getattr(link, exchange)()

@@ -95,6 +95,18 @@ def test_a_state_older_than_two_steps_stops_and_ends_the_episode():
     assert core.on_state(state(11.0, step=2), 11.0).command in (None, STOP_COMMAND)
 
 
+@pytest.mark.parametrize('flag', ['depth_stale', 'force_stale'])
+def test_a_state_stepped_on_stale_depth_or_force_mid_episode_stops_and_aborts(flag):
+    core = ControllerCore(forward_guide())
+    start_episode(core)
+    moving = core.on_state(state(10.25, step=1), 10.25).command
+    assert moving is not None and moving[2] < 0.5
+    decision = core.on_state(state(10.5, step=2, **{flag: True}), 10.5)
+    assert decision.command == STOP_COMMAND and decision.level == WARN
+    assert [e.kind for e in decision.events] == [ABORT]
+    assert f'stale input: {flag.split("_")[0]}' in decision.message
+
+
 @pytest.mark.parametrize('where', ['hidden', 'human', 'robot'])
 def test_a_non_finite_state_stops_with_an_error(where):
     core = ControllerCore(forward_guide())

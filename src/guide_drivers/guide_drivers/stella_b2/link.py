@@ -39,8 +39,10 @@ class B2Link:
         try:
             self.port.write(data)
             self.port.flush()
-        except (OSError, ValueError, TypeError) as err:  # serial.SerialException is an OSError
-            raise LinkLost(f'write failed: {err}') from err
+        except Exception as err:
+            # Not only OSError: pyserial's flush is termios.tcdrain, whose termios.error (an
+            # Exception, not an OSError) is what a pty closed between write and flush raises.
+            raise LinkLost(f'write failed: {type(err).__name__}: {err}') from err
 
     def _request(self, data: bytes) -> str:
         try:
