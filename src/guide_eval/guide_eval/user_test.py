@@ -292,6 +292,8 @@ def guide_episode(sensors, live, core, goal_local, pre_roll_steps=PRE_ROLL_STEPS
     from guide_policy.controller import ABORT, GOAL_START_FRAME, START, STOP_COMMAND
 
     see = getattr(core.guide, 'see', None)
+    if see is None and core.person_check:
+        from guide_policy.person_trust import see_person as see
 
     def person(depth):
         return None if see is None else see(downsample(depth))
@@ -341,7 +343,8 @@ def _state(live, result, stamp_s, person_xy=None, odom_pose=None):
                  np.array(live.response), person_xy, odom_pose)
 
 
-def run_episode(traits, guide, goal_local, live, camera, streams, depth='blocks'):
+def run_episode(traits, guide, goal_local, live, camera, streams, depth='blocks',
+                person_check=True):
     """One guided episode on a fresh world; the true paths, what the robot did.
 
     streams: purpose -> generator for this (participant, path, trial), shared by every
@@ -355,7 +358,8 @@ def run_episode(traits, guide, goal_local, live, camera, streams, depth='blocks'
     world = World(traits, streams[Purpose.WORLD])
     world.start_episode(streams[Purpose.GAIT])
     sensors = WorldSensors(world, camera, streams[Purpose.DEPTH_NOISE], depth)
-    guided = guide_episode(sensors, live, ControllerCore(guide), goal_local)
+    guided = guide_episode(sensors, live, ControllerCore(guide, person_check=person_check),
+                           goal_local)
     end = len(sensors.robot_poses) - 1
     human = np.array(sensors.human_poses[PRE_ROLL_STEPS:])
     robot = np.array(sensors.robot_poses[PRE_ROLL_STEPS:])
@@ -392,8 +396,9 @@ def run_participant(args) -> list:
     """All episodes of one test participant (a worker's job).
 
     args: (population, run, index, hppn, vae, {policy: checkpoint}, path names, trials,
-    depth[, {policy: hppn}]): a policy named in the optional last dict reads that HPPN (a
-    personalised guide its person's, guide_eval.adaptation), every other one hppn.
+    depth[, {policy: hppn}[, person_check]]): a policy named in the optional dict reads that
+    HPPN (a personalised guide its person's, guide_eval.adaptation), every other one hppn;
+    person_check (default True) is ControllerCore's.
     """
     import torch
 
@@ -404,6 +409,7 @@ def run_participant(args) -> list:
     torch.set_num_threads(1)
     population, run, index, hppn, vae, policy_paths, path_names, trials, depth, *more = args
     hppn_of = {name: more[0].get(name, hppn) if more else hppn for name in policy_paths}
+    person_check = bool(more[1]) if len(more) > 1 else True
     pairs = {path: check_pair(path, vae) for path in sorted(set(hppn_of.values()))}
     guides = {name: load_policy(path, pairs[hppn_of[name]].hppn.ckpt)
               for name, path in policy_paths.items()}
@@ -419,7 +425,7 @@ def run_participant(args) -> list:
                    for p in (Purpose.WORLD, Purpose.GAIT, Purpose.DEPTH_NOISE)}
         guided, human, robot, goal_world = run_episode(traits, guides[policy], goals[path],
                                                        lives[hppn_of[policy]], camera, streams,
-                                                       depth)
+                                                       depth, person_check)
         k = guided.steps
         frechet, sparc, h_speed = _score(human[:, :2], goal_world, k)
         r_speed = np.hypot(*np.diff(robot[:, :2], axis=0).T) / paper.STEP_S
@@ -490,7 +496,8 @@ def latent_agreement(vae_path, population='development', run=0, frames=48,
 
 def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
                   trials: int = 3, paths=None, population: str = 'development', run: int = 0,
-                  jobs: int = 2, show_progress: bool = True, depth: str = 'blocks') -> dict:
+                  jobs: int = 2, show_progress: bool = True, depth: str = 'blocks',
+                  person_check: bool = True) -> dict:
     """Run the user test; write episodes.json (and its wall time to timing.json); return them."""
     from guide_policy import goal_paths
 
@@ -499,7 +506,7 @@ def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
     out.mkdir(parents=True, exist_ok=True)
     paths_by_name = {k: str(v) for k, v in policy_paths.items()}
     jobs_args = [(population, run, i, str(hppn), str(vae), paths_by_name, path_names, trials,
-                  depth) for i in range(participants)]
+                  depth, {}, person_check) for i in range(participants)]
     began = time.perf_counter()
     bar = None
     if show_progress and sys.stderr.isatty():
@@ -528,7 +535,8 @@ def run_user_test(hppn, vae, policy_paths: dict, out_dir, participants: int = 8,
              'traits': [t.as_dict() for t in people],
              'paths': path_names, 'trials': trials, 'policies': list(policy_paths),
              'population': population, 'run': run, 'pre_roll_steps': PRE_ROLL_STEPS,
-             'depth': depth, 'depth_step': DEPTH_STEP, 'post_stop_s': POST_STOP_S}
+             'depth': depth, 'depth_step': DEPTH_STEP, 'post_stop_s': POST_STOP_S,
+             'person_check': person_check}
     seconds = time.perf_counter() - began
     (out / 'episodes.json').write_text(json.dumps({'facts': facts, 'episodes': episodes}))
     (out / 'timing.json').write_text(json.dumps({'seconds': seconds, 'episodes': len(episodes)}))
@@ -582,6 +590,9 @@ def main(argv=None):
                    help='participants run in parallel (worker processes)')
     p.add_argument('--no-progress', action='store_true',
                    help='no progress bar (it shows on stderr when that is a terminal)')
+    p.add_argument('--no-person-check', action='store_true',
+                   help='the controller without its person check (guide_policy.person_trust):'
+                   ' for comparing the check against none')
     a = p.parse_args(argv)
     from guide_hppn import checkpoint, checks
     from guide_policy.policy import load_policy
@@ -612,7 +623,8 @@ def main(argv=None):
     except OSError as err:
         p.error(f'cannot create --out {out} ({err.strerror}); give a folder you can write to')
     result = run_user_test(a.hppn, a.vae, policies, a.out, a.participants, a.trials, a.paths,
-                           a.population, a.run, a.jobs, not a.no_progress, a.depth)
+                           a.population, a.run, a.jobs, not a.no_progress, a.depth,
+                           not a.no_person_check)
     from guide_eval.report import write_report
 
     report = write_report(result, a.out, hppn=a.hppn, vae=a.vae, policy_paths=policies)

@@ -24,6 +24,12 @@ arrays. One episode runs like this:
    (state, response, action), on a state whose depth or force input was stale
    (stop_on_stale_input), or when hppn_node does not confirm the reset. After
    an ABORT only a new goal moves the robot again.
+5. With person_check (the default; not for the classical guide, which has only the
+   camera), every step judges the HPPN's person against the depth camera's
+   (guide_policy.person_trust): while it is not trusted the robot guides slower, on
+   the camera's person where it sees one, refuses a stop with more than
+   stop_left_m of the goal ahead by measurement, and stops where its own progress
+   reaches the goal's end; each such decision is a WARN.
 
 Goal frames (the frame_id of the nav_msgs/Path):
 
@@ -49,6 +55,7 @@ from guide_common import paper
 from guide_common.command import MAX_WHEEL_RADPS, STAMP_TOLERANCE_S
 from guide_common.geometry import compose_poses, relative_poses
 from guide_policy import goal_paths, linear_policy
+from guide_policy.person_trust import DISAGREES, MeasuredProgress, TrustConfig, judge, slowed
 from guide_policy.policy import Observation
 
 GOAL_START_FRAME = 'goal_start'
@@ -223,7 +230,7 @@ class ControllerCore:
 
     def __init__(self, guide, step_s=paper.STEP_S, stale_steps=2,
                  max_steps=paper.EPISODE_CAP_STEPS, start_timeout_s=1.0, start_retries=3,
-                 stop_on_stale_input=True):
+                 stop_on_stale_input=True, person_check=True, trust=TrustConfig()):
         if not (step_s > 0 and stale_steps > 0 and max_steps > 0
                 and start_timeout_s > 0 and start_retries >= 0):
             raise ValueError('step_s, stale_steps, max_steps and start_timeout_s must be > 0, '
@@ -251,6 +258,14 @@ class ControllerCore:
         self.start_tries = 0
         self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
         self.odom_start = None
+        # The person check (guide_policy.person_trust) is for guides that act on the HPPN's
+        # person; the classical guide already acts on the camera's.
+        self.person_check = bool(person_check) and getattr(guide, 'see', None) is None
+        self.trust = trust
+        self.camera_present = False
+        self.judgement = None
+        self.measured = None
+        self.stops_refused = 0
 
     # Inputs.
 
@@ -278,6 +293,7 @@ class ControllerCore:
     def on_state(self, state: State, now_s):
         """Take a new hppn/state; return the Decision."""
         self.latest, self.new_state = state, True
+        self.camera_present = self.camera_present or state.person_xy is not None
         return self.update(now_s)
 
     # The one decision function.
@@ -374,6 +390,8 @@ class ControllerCore:
             goal = goal_paths.place(goal, goal_start_pose(person))
         self.placed_goal = goal
         self.guide.reset(goal_paths.uniform_goal(goal[None]))
+        self.measured = MeasuredProgress(goal, self.trust.lead_m)
+        self.judgement = None
         self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
         self.odom_start = None if state.odom_pose is None else \
             np.asarray(state.odom_pose, dtype=np.float64).reshape(3)
@@ -398,6 +416,11 @@ class ControllerCore:
         if robot is None:
             return self._end(ABORT, WARN, 'no odometry for a guide that drives on it', now_s)
         seen = person_seen(state.person_xy)
+        check = self._check(state, seen)
+        if check is not None and check.verdict == DISAGREES:
+            # Guide on where the camera sees the person, heading as the HPPN has it.
+            own = np.asarray(state.robot_pose, dtype=np.float64)
+            human = compose_poses(own, np.array([seen[0], seen[1], state.human_pose[2]]))
         obs = Observation(np.asarray(state.hidden, dtype=np.float64)[None],
                           np.asarray(human, dtype=np.float64)[None],
                           np.asarray(response, dtype=np.float64)[None], self.action[None],
@@ -407,17 +430,51 @@ class ControllerCore:
         stop = float(np.asarray(stop).reshape(-1)[0])
         if not (np.all(np.isfinite(wheels)) and math.isfinite(stop)):
             return self._end(ABORT, ERROR, 'non-finite policy output', now_s)
-        if linear_policy.should_stop(stop):
+        policy_stop = linear_policy.should_stop(stop)
+        at_end = bool(np.asarray(self.guide.reached_end()).reshape(-1)[0])
+        level, note = OK, ''
+        if check is not None and not check.trusted:
+            what = self._distrust_text(check)
+            if self.measured.robot_at_end():
+                return self._end(STOP, OK, f"goal's end reached by the robot's own progress "
+                                 f'({what})', now_s)
+            left = self.measured.left_m
+            if (policy_stop or at_end) and left > self.trust.stop_left_m:
+                self.stops_refused += 1
+                policy_stop = at_end = False
+                stop = 0.0
+                what += f'; its stop refused ({left:.1f} m of the goal ahead by measurement)'
+            wheels = slowed(wheels, self.trust.slow_mean_radps,
+                            getattr(self.guide, 'wheels', linear_policy.WHEEL_RANGE))
+            level, note = WARN, f'; {what}; slower (mean wheel speed at most '\
+                f'{self.trust.slow_mean_radps:g} rad/s)'
+        if policy_stop:
             return self._end(STOP, OK, f'policy stop (degree {stop:.2f})', now_s)
-        if bool(np.asarray(self.guide.reached_end()).reshape(-1)[0]):
+        if at_end:
             return self._end(STOP, OK, "goal's end reached", now_s)
         if self.steps >= self.max_steps:
             return self._end(STOP, WARN, f'step cap: {self.max_steps} steps', now_s)
         self.steps += 1
         wheels = np.clip(wheels, -MAX_WHEEL_RADPS, MAX_WHEEL_RADPS)
         self.action = wheels
-        return self._publish((float(wheels[0]), float(wheels[1]), stop), now_s, OK,
-                             f'guiding: episode {self.episode_id} step {self.steps}')
+        return self._publish((float(wheels[0]), float(wheels[1]), stop), now_s, level,
+                             f'guiding: episode {self.episode_id} step {self.steps}{note}')
+
+    def _check(self, state, seen):
+        """Judge the HPPN's person against the camera's (None: no check); track progress."""
+        if not self.person_check:
+            return None
+        self.measured.update(np.asarray(state.robot_pose, dtype=np.float64), seen)
+        self.judgement = judge(np.asarray(state.human_pose, dtype=np.float64)[:2], seen,
+                               self.camera_present, self.trust.agree_m)
+        return self.judgement
+
+    def _distrust_text(self, check):
+        if check.verdict == DISAGREES:
+            return (f'person estimate not trusted: the camera sees the person {check.gap_m:.2f}'
+                    f" m from the HPPN's (over {self.trust.agree_m:.2f} m), guiding on the "
+                    f"camera's")
+        return 'person estimate not trusted: the camera does not see the person'
 
     def _robot_pose(self, state):
         """Return the robot's pose in the episode frame, as the guide reads it.

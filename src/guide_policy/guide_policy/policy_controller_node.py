@@ -11,14 +11,17 @@ there is nothing to act on, episode (guide_msgs/EpisodeEvent START / STOP /
 ABORT: hppn_node resets on START) and /diagnostics (every decision with its
 level: at once when it changes, and once a second).
 
-With the classical guide (guide_policy.classical) it also subscribes
-camera/depth/image_raw (sensor_msgs/Image 16UC1, depth_height_px x
-depth_width_px), finding the person in each image itself
-(guide_hppn.depth_person), and odom (nav_msgs/Odometry, the driver's wheel
-odometry, which that guide pursues on); a state is acted on with the newest
-detection and odometry no older than stale_steps steps: an older detection is
-"not seen", no fresh odometry ABORTs the episode. A refused image is a WARN
-line and counts as not seen.
+With the classical guide (guide_policy.classical), or with person_check for the
+others, it also subscribes camera/depth/image_raw (sensor_msgs/Image 16UC1,
+depth_height_px x depth_width_px), finding the person in each image itself
+(guide_hppn.depth_person); the person check (guide_policy.person_trust) judges the
+HPPN's person against it every step, says its verdict on /diagnostics (WARN while the
+estimate is not trusted: slower, no early stop) and needs no camera to run (without
+images it judges nothing). The classical guide also subscribes odom
+(nav_msgs/Odometry, the driver's wheel odometry, which that guide pursues on); a
+state is acted on with the newest detection and odometry no older than stale_steps
+steps: an older detection is "not seen", no fresh odometry ABORTs the episode. A
+refused image is a WARN line and counts as not seen.
 
 A watchdog timer at check_rate_hz re-decides between states, so a state
 older than stale_steps steps stops the robot within one check period of
@@ -41,6 +44,7 @@ from guide_hppn.depth_preprocess import downsample
 from guide_hppn.live import BadInput, depth_image
 from guide_msgs.msg import EpisodeEvent, HppnState, HumanResponse, WheelCommand
 from guide_policy.controller import ABORT, EPISODE_FRAME, START, ControllerCore, State
+from guide_policy.person_trust import TrustConfig, see_person
 from guide_policy.policy import load_policy
 
 LEVELS = {0: ros_util.OK, 1: ros_util.WARN, 2: ros_util.ERROR}
@@ -103,6 +107,16 @@ PARAMETERS = (
       'classical guide only)', params.Integer(60, 4800)),
     P('depth_width_px', paper.DEPTH_WIDTH_PX, 'accepted depth image width, px (the '
       'classical guide only)', params.Integer(80, 6400)),
+    P('person_check', True, "judge the HPPN's person against the depth camera's every step "
+      '(guide_policy.person_trust; not for the classical guide)', params.Flag()),
+    P('person_agree_m', TrustConfig.agree_m, 'camera and HPPN agree within this, m',
+      params.positive(5.0, 'm')),
+    P('person_slow_mean_radps', TrustConfig.slow_mean_radps, 'mean wheel speed at most this '
+      'while the estimate is not trusted, rad/s', params.positive(20.0, 'rad/s')),
+    P('person_stop_left_m', TrustConfig.stop_left_m, 'while not trusted, a stop with more '
+      'than this of the goal ahead is refused, m', params.Number(0.0, 100.0, unit='m')),
+    P('person_lead_m', TrustConfig.lead_m, 'how far the person walks behind the robot, m',
+      params.Number(0.0, 5.0, unit='m')),
     P('participant_id', '', 'participant id put in episode events', params.Text()),
     P('goal_path_id', '', 'goal id put in episode events', params.Text()),
 )
@@ -129,12 +143,16 @@ class PolicyController(Node):
         self.participant_id, self.goal_path_id = p.participant_id, p.goal_path_id
         hppn_ckpt = checkpoint.load_raw(hppn_path, 'hppn')
         guide = load_policy(policy_path, hppn_ckpt)
+        trust = TrustConfig(p.person_agree_m, p.person_slow_mean_radps, p.person_stop_left_m,
+                            p.person_lead_m)
         self.core = ControllerCore(guide, step_s, p.stale_steps, p.max_steps,
-                                   p.start_timeout_s, p.start_retries, p.stop_on_stale_input)
+                                   p.start_timeout_s, p.start_retries, p.stop_on_stale_input,
+                                   p.person_check, trust)
         self.pending = None
         self.pending_t = 0.0
         self.response = None
         self.last_diag = None
+        self.last_message = None
         self.counts = {'commands': 0, 'episodes': 0, 'aborts': 0, 'goals_refused': 0}
         self.cmd_pub = self.create_publisher(WheelCommand, 'wheel_cmd', ros_util.COMMAND_QOS)
         self.event_pub = self.create_publisher(EpisodeEvent, 'episode', ros_util.COMMAND_QOS)
@@ -145,6 +163,8 @@ class PolicyController(Node):
                                  ros_util.COMMAND_QOS)
         self.create_subscription(Path, 'goal_path', self._on_goal, ros_util.COMMAND_QOS)
         self.see = getattr(guide, 'see', None)
+        if self.see is None and self.core.person_check:
+            self.see = see_person
         self.person, self.person_t = None, -np.inf
         if self.see is not None:
             self.depth_shape = (p.depth_height_px, p.depth_width_px)
@@ -261,14 +281,16 @@ class PolicyController(Node):
             self.counts['commands'] += 1
         if any(e.kind == START and not e.reason for e in decision.events):
             self._publish_goal(stamp)  # after the command: drawing it must not delay the robot
-        key = (decision.level, decision.message.split(' step ')[0])
+        verdict = self.core.judgement.verdict if self.core.judgement else ''
+        key = (decision.level, decision.message.split(' step ')[0], verdict)
+        self.last_message = (decision.level, decision.message)
         if key != self.last_diag:
             self.last_diag = key
             self._publish_diagnostics(decision)
 
     def _publish_diagnostics(self, decision=None):
         level, message = (decision.level, decision.message) if decision else (
-            self.last_diag or (0, 'starting'))
+            self.last_message or (0, 'starting'))
         core = self.core
         values = {'phase': core.phase, 'episode': core.episode_id, 'step': core.steps,
                   'left_radps': core.last_command[0], 'right_radps': core.last_command[1],
@@ -276,6 +298,11 @@ class PolicyController(Node):
         if self.see is not None:
             values['person_seen'] = self._person_xy(self._now()) is not None and \
                 bool(np.all(np.isfinite(self.person)))
+        if core.person_check:
+            judged = core.judgement
+            values.update(person_check=judged.verdict if judged else 'not judged yet',
+                          person_gap_m=judged.gap_m if judged else float('nan'),
+                          stops_refused=core.stops_refused)
         self.diag_pub.publish(ros_util.diagnostic(self, 'policy', LEVELS[level], message,
                                                   values))
 

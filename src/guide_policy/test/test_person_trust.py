@@ -1,0 +1,159 @@
+"""The person check: its verdicts, slower wheels, measured progress, the controller's reaction."""
+
+import math
+
+import numpy as np
+import pytest
+
+from guide_policy import goal_paths, linear_policy
+from guide_policy.controller import OK, STOP, WARN, ControllerCore, State
+from guide_policy.person_trust import (
+    DISAGREES,
+    NO_CAMERA,
+    NOT_SEEN,
+    TRUSTED,
+    MeasuredProgress,
+    TrustConfig,
+    judge,
+    slowed,
+)
+from guide_policy.policy import LinearGuide
+
+STRAIGHT = goal_paths.user_test_paths()['straight']
+BEHIND = (-0.7, 0.0)
+"""Where a follower stands in base_link, m, and where the HPPN of these tests puts them."""
+
+
+def test_verdicts():
+    assert judge(BEHIND, None, False, 0.35).verdict == NO_CAMERA
+    assert judge(BEHIND, None, True, 0.35).verdict == NOT_SEEN
+    assert judge(BEHIND, [np.nan, 0.1], True, 0.35).verdict == NOT_SEEN
+    near = judge(BEHIND, [-0.6, 0.2], True, 0.35)
+    assert near.verdict == TRUSTED and near.gap_m == pytest.approx(math.hypot(0.1, 0.2))
+    far = judge(BEHIND, [-0.7, 0.5], True, 0.35)
+    assert far.verdict == DISAGREES and far.gap_m == pytest.approx(0.5) and not far.trusted
+    assert judge(BEHIND, None, False, 0.35).trusted and near.trusted
+
+
+def test_slower_wheels_keep_their_difference_inside_the_range():
+    out = slowed([4.0, 5.0], 3.25, (2.5, 5.0))
+    assert out.mean() == pytest.approx(3.25) and out[1] - out[0] == pytest.approx(1.0)
+    assert slowed([2.6, 3.0], 3.25, (2.5, 5.0)) == pytest.approx([2.6, 3.0]), 'slow already'
+    sharp = slowed([5.0, 2.5], 3.25, (2.5, 5.0))
+    assert sharp == pytest.approx([4.0, 2.5]), 'the same turn, as sharp as the cap allows'
+
+
+def test_measured_progress_takes_the_camera_where_it_sees_else_the_robot_less_its_lead():
+    m = MeasuredProgress(STRAIGHT, lead_m=0.7)
+    assert m.left_m == pytest.approx(4.0, abs=0.05)
+    for x in np.arange(0.1, 2.01, 0.1):
+        m.update(np.array([x, 0.0, 0.0]))
+    assert m.left_m == pytest.approx(4.0 - (2.0 - 0.7), abs=0.05)
+    m.update(np.array([2.0, 0.0, 0.0]), np.array([-0.3, 0.0]))
+    assert m.left_m == pytest.approx(4.0 - 1.7, abs=0.05), 'the camera: nearer the robot'
+    assert not m.robot_at_end()
+    for x in np.arange(2.1, 4.01, 0.1):
+        m.update(np.array([x, 0.0, 0.0]))
+    assert m.robot_at_end()
+
+
+def guide(stop_raw, wheel_raw=2.0):
+    """Return a linear guide that drives fast on both wheels, its stop degree set by stop_raw."""
+    w = np.zeros((3, 176))
+    return LinearGuide(linear_policy.flatten(w, np.array([wheel_raw, wheel_raw, stop_raw])))
+
+
+class Recording:
+    """A guide that records the person pose it was given."""
+
+    def __init__(self, inner):
+        self.inner, self.seen = inner, []
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def act(self, obs):
+        self.seen.append(np.array(obs.human_pose[0]))
+        return self.inner.act(obs)
+
+
+def state(stamp_s, step, camera, robot=(0.0, 0.0, 0.0)):
+    return State(stamp_s, step, np.zeros(144), np.array([*BEHIND, 0.0]), np.array(robot),
+                 person_xy=None if camera is None else np.asarray(camera, float))
+
+
+def started(core, camera):
+    core.on_state(state(9.9, 50, camera), 9.9)
+    return core.set_goal(STRAIGHT, 'goal_start', 10.0)
+
+
+@pytest.mark.parametrize('camera', [[np.nan, np.nan], [-0.7, 0.9]],
+                         ids=['not seen', 'seen elsewhere'])
+def test_an_untrusted_estimate_refuses_an_early_stop_and_guides_slower(camera):
+    core = ControllerCore(guide(stop_raw=5.0))
+    first = started(core, camera)
+    assert [e.kind for e in first.events] == [0], 'START only: the policy stop is refused'
+    left, right, stop = first.command
+    assert stop < 0.5 and 0.5 * (left + right) <= core.trust.slow_mean_radps + 1e-9
+    assert first.level == WARN and 'not trusted' in first.message
+    assert 'its stop refused' in first.message and core.stops_refused == 1
+    assert core.judgement.verdict == (NOT_SEEN if np.isnan(camera[0]) else DISAGREES)
+
+
+def test_with_the_person_seen_where_the_hppn_puts_them_nothing_changes():
+    core = ControllerCore(guide(stop_raw=5.0))
+    decision = started(core, [-0.65, 0.05])
+    assert [e.kind for e in decision.events] == [0, STOP]
+    assert 'policy stop' in decision.events[-1].reason and decision.level == OK
+    assert core.judgement.verdict == TRUSTED and core.stops_refused == 0
+
+
+def test_without_a_camera_or_with_the_check_off_the_policy_stop_stands():
+    for core, camera in ((ControllerCore(guide(stop_raw=5.0)), None),
+                         (ControllerCore(guide(stop_raw=5.0), person_check=False),
+                          [np.nan, np.nan])):
+        decision = started(core, camera)
+        assert [e.kind for e in decision.events] == [0, STOP]
+        assert core.stops_refused == 0
+
+
+def test_an_unseen_person_near_the_end_may_stop_and_the_robot_at_the_end_stops():
+    core = ControllerCore(guide(stop_raw=-5.0), trust=TrustConfig(stop_left_m=1.0))
+    started(core, [np.nan, np.nan])
+    t, step, x, events = 10.0, 0, 0.0, []
+    while not events and step < 60:
+        t, step, x = t + 0.25, step + 1, x + 0.1
+        decision = core.on_state(state(t, step, [np.nan, np.nan], robot=(x, 0.0, 0.0)), t)
+        events = [e for e in decision.events if e.kind == STOP]
+        assert events or decision.level == WARN
+    assert events and events[0].reason.startswith("goal's end reached by the robot's own")
+    # The goal starts where the person stood, 0.7 m behind the robot.
+    assert x == pytest.approx(4.0 - 0.7 - goal_paths.END_TOLERANCE_M, abs=0.11)
+
+    core = ControllerCore(guide(stop_raw=-5.0))
+    started(core, [np.nan, np.nan])
+    for step, x in enumerate(np.arange(0.1, 3.11, 0.1), start=1):
+        core.on_state(state(10.0 + 0.25 * step, step, [np.nan, np.nan], (x, 0.0, 0.0)),
+                      10.0 + 0.25 * step)
+    assert 0.5 < core.measured.left_m < 1.0 and not core.measured.robot_at_end()
+    core.guide.b[..., 2] = 5.0  # the policy now says stop, 0.9 m from the end: it stands
+    decision = core.on_state(state(20.0, 40, [np.nan, np.nan], (3.1, 0.0, 0.0)), 20.0)
+    assert [e.kind for e in decision.events] == [STOP]
+    assert 'policy stop' in decision.events[0].reason
+
+
+def test_a_disagreeing_camera_puts_the_person_where_it_sees_them():
+    recording = Recording(guide(stop_raw=-5.0))
+    core = ControllerCore(recording)
+    started(core, [-0.7, 0.9])
+    core.on_state(state(10.25, 1, [-0.7, 0.9], robot=(0.1, 0.0, 0.0)), 10.25)
+    assert recording.seen[-1][:2] == pytest.approx([0.1 - 0.7, 0.9])
+    core.on_state(state(10.5, 2, [-0.7, 0.1], robot=(0.2, 0.0, 0.0)), 10.5)
+    assert recording.seen[-1][:2] == pytest.approx([0.2 - 0.7, 0.0]), 'trusted: the HPPN'
+
+
+def test_bad_thresholds_are_refused():
+    with pytest.raises(ValueError):
+        TrustConfig(agree_m=0.0)
+    with pytest.raises(ValueError):
+        TrustConfig(stop_left_m=-1.0)
