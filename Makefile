@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 ENV := source scripts/env.sh
 
-.PHONY: setup demo test lint unit bench mutation reproduce ablations adaptation soak clean
+.PHONY: setup demo test lint unit bench mutation reproduce ablations adaptation person-check soak clean
 
 setup:
 	@bash scripts/setup.sh
@@ -28,6 +28,12 @@ ablations: setup
 # (scripts/adaptation.py; after `make demo`, whose models it starts from). ADAPTATION_ARGS.
 adaptation: setup
 	@$(ENV) && python scripts/adaptation.py $(ADAPTATION_ARGS)
+
+# The controller's person check (#26 item 1) on the same new people: the user test of the
+# demo's generic guides with it and without it, two draws; writes docs/results/person_check.md
+# (scripts/person_check.py; after `make demo`). PERSON_CHECK_ARGS='--draw development'.
+person-check: setup
+	@$(ENV) && python scripts/person_check.py $(PERSON_CHECK_ARGS)
 
 # Two pytest-xdist workers (pinned), one test file each at a time, the longest first
 # (tests/conftest.py SLOW_FIRST). test_hppn_node's malformed-depth test, which timed out under

@@ -82,7 +82,8 @@ STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
 """The packages whose code each stage runs: a change to their sources reruns the stage."""
 NOT_RUN = ('guide_eval/guide_eval/results_page.py', 'guide_eval/guide_eval/reproduce.py',
            'guide_eval/guide_eval/ablations.py', 'guide_eval/guide_eval/adaptation.py',
-           'guide_hppn/guide_hppn/adapt_hppn.py', 'guide_policy/guide_policy/adapt_policy.py')
+           'guide_hppn/guide_hppn/adapt_hppn.py', 'guide_policy/guide_policy/adapt_policy.py',
+           'guide_eval/guide_eval/person_check.py')
 """Modules of those packages no stage runs (the pages, the reproduction's and the ablations'
 bookkeeping run after the stages; the adaptation commands run after the demo): a change to
 them reruns nothing."""

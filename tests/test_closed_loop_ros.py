@@ -149,9 +149,10 @@ def _hppn(launcher, models, **extra):
         **extra})
 
 
-def _controller(launcher, models):
+def _controller(launcher, models, **extra):
     return launcher.run_node('guide_policy', 'policy_controller', params={
-        'policy_checkpoint': str(models['policy']), 'hppn_checkpoint': str(models['hppn'])})
+        'policy_checkpoint': str(models['policy']), 'hppn_checkpoint': str(models['hppn']),
+        **extra})
 
 
 def goal_publisher(probe, name='straight'):
@@ -188,7 +189,7 @@ def _still(odom, after_t, v_mps=1e-3, w_radps=1e-3):
                  and abs(m.twist.twist.angular.z) < w_radps), None)
 
 
-def virtual_human_graph(launcher, probe, models):
+def virtual_human_graph(launcher, probe, models, controller_params=None):
     """Start the HPPN world, hppn_node and policy_controller (models['policy']).
 
     The world starts from the bank's first start; return the three processes once the
@@ -200,7 +201,7 @@ def virtual_human_graph(launcher, probe, models):
         'depth_output': 'latent', 'start_response': _array(bank.response[0]),
         'start_relative_pose': _array(bank.relative_pose[0])})
     hppn = _hppn(launcher, models, depth_latent_topic='sim/depth_latent')
-    controller = _controller(launcher, models)
+    controller = _controller(launcher, models, **(controller_params or {}))
     for proc in (world, hppn, controller):
         proc.wait_line('every' if proc is not controller else 'waiting for a goal', 60.0)
     probe.record(HppnState, 'hppn/state')
@@ -282,7 +283,7 @@ def test_participant_graph_completes_the_path_and_stops_on_killed_nodes(launcher
     hppn_params = {'depth_width_px': depth_px['width_px'],
                    'depth_height_px': depth_px['height_px']}
     hppn = _hppn(launcher, models, **hppn_params)
-    controller = _controller(launcher, models)
+    controller = _controller(launcher, models, **hppn_params)
     hppn.wait_line('stepping every', 60.0)
     controller.wait_line('waiting for a goal', 60.0)
     # The graph up: a second of HPPN steps on fresh depth and force (every sensor discovered).
