@@ -217,7 +217,10 @@ def test_every_end_of_an_episode_has_its_code(tiny_models, guide, max_steps, cod
 
     _, live = _live(tiny_models)
     sensors = StillSensors()
-    guided = guide_episode(sensors, live, ControllerCore(guide, max_steps=max_steps),
+    # No one in these sensors' depth: the person check would refuse the scripted stops
+    # (test_person_trust has that); the subject here is the codes.
+    guided = guide_episode(sensors, live, ControllerCore(guide, max_steps=max_steps,
+                                                         person_check=False),
                            goal_paths.user_test_paths()['straight'])
     assert guided.stop_reason == code
     assert guided.steps == steps

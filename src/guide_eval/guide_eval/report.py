@@ -233,6 +233,11 @@ def evaluate(spec, episodes):
         return row | _difference(x, y, spec.alternative)
     if spec.kind == 'noninferiority':
         shifted = _difference(x - spec.margin, y, 'less')
+        d = x - y
+        if len(d) > 1 and np.all(d == d[0]):
+            # Differences without spread (a policy identical to the other on every
+            # participant): the t-test's limit, certain either way.
+            shifted |= {'p_t': 0.0 if d[0] < spec.margin else 1.0, 'identical': True}
         plain = _difference(x, y, 'two-sided')
         ci90 = (list(statistics.t_interval(x - y, 0.90)) if len(x) > 1
                 else [math.nan, math.nan])

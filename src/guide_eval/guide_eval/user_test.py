@@ -170,6 +170,9 @@ class Episode:
     sparc_world: float
     """SPARC of the person's speed at the world's 20 Hz over the guided steps (the 4 Hz
     SPARC sees only 0-2 Hz); NaN for an episode too short to have a speed."""
+    person_check: dict = field(default_factory=dict)
+    """The controller's person check in this episode (ControllerCore.episode_check; empty
+    with the check off or for the classical guide)."""
 
 
 class WorldSensors:
@@ -264,6 +267,8 @@ class Guided:
     start_response: np.ndarray
     comfort: dict = field(default_factory=dict)
     """What the person felt (WorldSensors.comfort), filled in by run_episode."""
+    person_check: dict = field(default_factory=dict)
+    """ControllerCore.episode_check, filled in by run_episode."""
 
     @property
     def steps(self):
@@ -358,8 +363,9 @@ def run_episode(traits, guide, goal_local, live, camera, streams, depth='blocks'
     world = World(traits, streams[Purpose.WORLD])
     world.start_episode(streams[Purpose.GAIT])
     sensors = WorldSensors(world, camera, streams[Purpose.DEPTH_NOISE], depth)
-    guided = guide_episode(sensors, live, ControllerCore(guide, person_check=person_check),
-                           goal_local)
+    core = ControllerCore(guide, person_check=person_check)
+    guided = guide_episode(sensors, live, core, goal_local)
+    guided.person_check = dict(core.episode_check)
     end = len(sensors.robot_poses) - 1
     human = np.array(sensors.human_poses[PRE_ROLL_STEPS:])
     robot = np.array(sensors.robot_poses[PRE_ROLL_STEPS:])
@@ -436,7 +442,7 @@ def run_participant(args) -> list:
                            human[:, :2].tolist(), robot[:, :2].tolist(), goal_world.tolist(),
                            r_speed.tolist(), h_speed.tolist(), guided.start_response.tolist(),
                            true_rel.tolist(), guided.start_estimate.tolist(),
-                           **guided.comfort).__dict__)
+                           **guided.comfort, person_check=guided.person_check).__dict__)
     return out
 
 

@@ -25,11 +25,11 @@ arrays. One episode runs like this:
    (stop_on_stale_input), or when hppn_node does not confirm the reset. After
    an ABORT only a new goal moves the robot again.
 5. With person_check (the default; not for the classical guide, which has only the
-   camera), every step judges the HPPN's person against the depth camera's
-   (guide_policy.person_trust): while it is not trusted the robot guides slower, on
-   the camera's person where it sees one, refuses a stop with more than
-   stop_left_m of the goal ahead by measurement, and stops where its own progress
-   reaches the goal's end; each such decision is a WARN.
+   camera), once a depth image has come every step judges the HPPN's person against
+   the depth camera's (guide_policy.person_trust): a stop with more than stop_left_m
+   of the goal ahead by measurement is refused, and while the estimate is not trusted
+   the robot guides slower, on
+   the camera's person where it sees one; each refusal or slower step is a WARN.
 
 Goal frames (the frame_id of the nav_msgs/Path):
 
@@ -55,7 +55,14 @@ from guide_common import paper
 from guide_common.command import MAX_WHEEL_RADPS, STAMP_TOLERANCE_S
 from guide_common.geometry import compose_poses, relative_poses
 from guide_policy import goal_paths, linear_policy
-from guide_policy.person_trust import DISAGREES, MeasuredProgress, TrustConfig, judge, slowed
+from guide_policy.person_trust import (
+    DISAGREES,
+    NO_CAMERA,
+    MeasuredProgress,
+    TrustConfig,
+    judge,
+    slowed,
+)
 from guide_policy.policy import Observation
 
 GOAL_START_FRAME = 'goal_start'
@@ -266,6 +273,9 @@ class ControllerCore:
         self.judgement = None
         self.measured = None
         self.stops_refused = 0
+        self.episode_check = {}
+        """The person check in the last episode: steps judged, untrusted, stops refused, and
+        at its end the verdict and the goal left by measurement (m)."""
 
     # Inputs.
 
@@ -392,6 +402,8 @@ class ControllerCore:
         self.guide.reset(goal_paths.uniform_goal(goal[None]))
         self.measured = MeasuredProgress(goal, self.trust.lead_m)
         self.judgement = None
+        self.episode_check = {'judged_steps': 0, 'untrusted_steps': 0, 'disagrees_steps': 0,
+                              'stops_refused': 0} if self.person_check else {}
         self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
         self.odom_start = None if state.odom_pose is None else \
             np.asarray(state.odom_pose, dtype=np.float64).reshape(3)
@@ -433,21 +445,23 @@ class ControllerCore:
         policy_stop = linear_policy.should_stop(stop)
         at_end = bool(np.asarray(self.guide.reached_end()).reshape(-1)[0])
         level, note = OK, ''
-        if check is not None and not check.trusted:
-            what = self._distrust_text(check)
-            if self.measured.robot_at_end():
-                return self._end(STOP, OK, f"goal's end reached by the robot's own progress "
-                                 f'({what})', now_s)
+        if check is not None:
             left = self.measured.left_m
+            notes = []
             if (policy_stop or at_end) and left > self.trust.stop_left_m:
                 self.stops_refused += 1
+                self.episode_check['stops_refused'] += 1
                 policy_stop = at_end = False
                 stop = 0.0
-                what += f'; its stop refused ({left:.1f} m of the goal ahead by measurement)'
-            wheels = slowed(wheels, self.trust.slow_mean_radps,
-                            getattr(self.guide, 'wheels', linear_policy.WHEEL_RANGE))
-            level, note = WARN, f'; {what}; slower (mean wheel speed at most '\
-                f'{self.trust.slow_mean_radps:g} rad/s)'
+                notes.append(f'stop refused: {left:.1f} m of the goal ahead by measurement '
+                             f'(more than {self.trust.stop_left_m:g} m)')
+            if not check.trusted:
+                wheels = slowed(wheels, self.trust.slow_mean_radps,
+                                getattr(self.guide, 'wheels', linear_policy.WHEEL_RANGE))
+                notes.insert(0, f'{self._distrust_text(check)}; slower (mean wheel speed at '
+                             f'most {self.trust.slow_mean_radps:g} rad/s)')
+            if notes:
+                level, note = WARN, '; ' + '; '.join(notes)
         if policy_stop:
             return self._end(STOP, OK, f'policy stop (degree {stop:.2f})', now_s)
         if at_end:
@@ -461,13 +475,23 @@ class ControllerCore:
                              f'guiding: episode {self.episode_id} step {self.steps}{note}')
 
     def _check(self, state, seen):
-        """Judge the HPPN's person against the camera's (None: no check); track progress."""
+        """Judge the HPPN's person against the camera's; track progress.
+
+        None: nothing to react to (the check off, or no depth image yet).
+        """
         if not self.person_check:
             return None
         self.measured.update(np.asarray(state.robot_pose, dtype=np.float64), seen)
         self.judgement = judge(np.asarray(state.human_pose, dtype=np.float64)[:2], seen,
                                self.camera_present, self.trust.agree_m)
-        return self.judgement
+        counts = self.episode_check
+        if self.judgement.verdict != NO_CAMERA:
+            counts['judged_steps'] += 1
+            counts['untrusted_steps'] += not self.judgement.trusted
+            counts['disagrees_steps'] += self.judgement.verdict == DISAGREES
+        counts['verdict'] = self.judgement.verdict
+        counts['measured_left_m'] = self.measured.left_m
+        return None if self.judgement.verdict == NO_CAMERA else self.judgement
 
     def _distrust_text(self, check):
         if check.verdict == DISAGREES:

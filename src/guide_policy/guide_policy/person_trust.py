@@ -2,8 +2,8 @@
 
 A learnt guide acts on where the HPPN says the person is. For a person unlike anyone
 in training (a hand far to the side of the handle, a slow or late walker) that estimate
-drifts and nothing in it says so: the guide then believes the person has arrived and
-stops early, or steers for someone who is not there. The robot has one measurement of
+drifts and nothing in it says so: the guide steers for someone who is not there, and
+its learnt stop may come early. The robot has one measurement of
 the person that does not come from learning: the backward depth camera's torso
 (guide_hppn.depth_person). Every control step compares the two in base_link:
 
@@ -15,17 +15,19 @@ the person that does not come from learning: the backward depth camera's torso
 - NO_CAMERA: no image has come yet (a graph without a camera, the virtual human):
   nothing is judged.
 
-While the estimate is not trusted the controller (guide_policy.controller) reacts the
-same way for both verdicts, and says so on /diagnostics at WARN:
+The controller (guide_policy.controller) reacts in two ways, each said on /diagnostics
+at WARN:
 
-- slower: the mean wheel speed is held at most slow_mean_radps (the difference between
-  the wheels, which turns the robot, kept as far as the range allows; the result stays in
-  the wheel range the HPPN was trained on), so a person the robot cannot place well is
-  not pulled along fast;
-- no early stop: the policy's stop, and the goal's end reached on the HPPN's progress,
-  are refused while more than stop_left_m of the goal lies ahead by the measured
-  progress (the camera's person where seen, else the robot's own progress less
-  lead_m); the robot's own progress reaching the goal's end stops the episode.
+- no early stop, whatever the verdict: the policy's stop, and the goal's end reached on
+  the HPPN's progress, are refused while more than stop_left_m of the goal lies ahead by
+  the measured progress (the camera's person where seen, else the robot's own progress
+  less lead_m); the robot's own progress reaching the goal's end stops the episode. On
+  the development draw of new people every early stop of the learnt guides came with the
+  estimate trusted: the policy's own stop, not a lost person (docs/results/person_check.md);
+- slower while not trusted: the mean wheel speed is held at most slow_mean_radps (the
+  difference between the wheels, which turns the robot, kept as far as the range allows;
+  the result stays in the wheel range the HPPN was trained on), so a person the robot
+  cannot place well is not pulled along fast.
 
 It does not hold or abort on "not seen": a person half out of the camera's view stays
 out of it behind a robot that has stopped (tried: that made path error worse, see

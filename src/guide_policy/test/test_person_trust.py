@@ -89,23 +89,34 @@ def started(core, camera):
 
 @pytest.mark.parametrize('camera', [[np.nan, np.nan], [-0.7, 0.9]],
                          ids=['not seen', 'seen elsewhere'])
-def test_an_untrusted_estimate_refuses_an_early_stop_and_guides_slower(camera):
+def test_an_untrusted_estimate_guides_slower_and_refuses_an_early_stop(camera):
     core = ControllerCore(guide(stop_raw=5.0))
     first = started(core, camera)
     assert [e.kind for e in first.events] == [0], 'START only: the policy stop is refused'
     left, right, stop = first.command
     assert stop < 0.5 and 0.5 * (left + right) <= core.trust.slow_mean_radps + 1e-9
     assert first.level == WARN and 'not trusted' in first.message
-    assert 'its stop refused' in first.message and core.stops_refused == 1
+    assert 'stop refused' in first.message and core.stops_refused == 1
     assert core.judgement.verdict == (NOT_SEEN if np.isnan(camera[0]) else DISAGREES)
+    assert core.episode_check['untrusted_steps'] == core.episode_check['judged_steps'] == 1
 
 
-def test_with_the_person_seen_where_the_hppn_puts_them_nothing_changes():
+def test_a_trusted_estimate_keeps_its_speed_but_an_early_stop_is_still_refused():
     core = ControllerCore(guide(stop_raw=5.0))
     decision = started(core, [-0.65, 0.05])
-    assert [e.kind for e in decision.events] == [0, STOP]
-    assert 'policy stop' in decision.events[-1].reason and decision.level == OK
-    assert core.judgement.verdict == TRUSTED and core.stops_refused == 0
+    assert [e.kind for e in decision.events] == [0]
+    left, right, stop = decision.command
+    assert stop < 0.5 and 0.5 * (left + right) > core.trust.slow_mean_radps + 0.2
+    assert decision.level == WARN and 'stop refused' in decision.message
+    assert 'not trusted' not in decision.message
+    assert core.judgement.verdict == TRUSTED and core.episode_check['untrusted_steps'] == 0
+
+
+def test_with_the_whole_goal_ahead_and_a_forward_guide_nothing_changes():
+    core = ControllerCore(guide(stop_raw=-5.0))
+    decision = started(core, [-0.65, 0.05])
+    assert decision.level == OK and 'stop refused' not in decision.message
+    assert 0.5 * sum(decision.command[:2]) > core.trust.slow_mean_radps + 0.2
 
 
 def test_without_a_camera_or_with_the_check_off_the_policy_stop_stands():
@@ -114,10 +125,11 @@ def test_without_a_camera_or_with_the_check_off_the_policy_stop_stands():
                           [np.nan, np.nan])):
         decision = started(core, camera)
         assert [e.kind for e in decision.events] == [0, STOP]
+        assert 'policy stop' in decision.events[-1].reason
         assert core.stops_refused == 0
 
 
-def test_an_unseen_person_near_the_end_may_stop_and_the_robot_at_the_end_stops():
+def test_near_the_end_a_stop_stands_and_the_robot_at_the_end_stops():
     core = ControllerCore(guide(stop_raw=-5.0), trust=TrustConfig(stop_left_m=1.0))
     started(core, [np.nan, np.nan])
     t, step, x, events = 10.0, 0, 0.0, []
