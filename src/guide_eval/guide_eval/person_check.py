@@ -163,15 +163,18 @@ def markdown(reports: dict) -> str:
     intro = [
         "The controller's person check on new people (#26 item 1). Every control step the "
         "controller compares the HPPN's person with the depth camera's (guide_policy."
-        f'person_trust); while the estimate is not trusted (the camera sees the person more '
-        f'than {t.agree_m:g} m from it, or not at all) the robot guides slower (mean wheel '
-        f"speed at most {t.slow_mean_radps:g} rad/s), on the camera's person where it sees "
-        f'one, refuses a stop with more than {t.stop_left_m:g} m of the goal ahead by '
-        "measurement, and stops where its own progress reaches the goal's end. The user test "
-        f'runs every path {TRIALS}x per policy twice on the same streams: the check on, and '
-        'off (`_nocheck`). The people are those of docs/results/adaptation.md '
-        '(docs/participants.md, "New people"). The statistics were fixed before the first run '
-        '(guide_eval.person_check: OUTSIDE, INSIDE); the confirmation draw is the headline, '
-        'the development draw is where the design was tried.', '']
+        'person_trust). Whatever the verdict it refuses a stop with more than '
+        f"{t.stop_left_m:g} m of the goal ahead by measurement (the camera's person, else "
+        f"the robot's progress less {t.lead_m:g} m); while the estimate is not trusted (the "
+        f'camera sees the person more than {t.agree_m:g} m from it, or not at all) the robot '
+        f'guides slower (mean wheel speed at most {t.slow_mean_radps:g} rad/s), on the '
+        "camera's person where it sees one. The user test runs every path "
+        f'{TRIALS}x per policy twice on the same streams: the check on, and off (`_nocheck`). '
+        'The people are those of docs/results/adaptation.md (docs/participants.md, "New '
+        'people"). The statistics were fixed before the first run (guide_eval.person_check: '
+        'OUTSIDE, INSIDE); the confirmation draw is the headline, the development draw is '
+        'where the design was tried (its first version refused stops only while the estimate '
+        "was not trusted and ended an episode where the robot's own progress reached the goal's "
+        'end, which cut the paths about 1 m short; see the session notes).', '']
     order = [d for d in ('confirmation', 'development') if d in reports]
     return '\n'.join(intro) + '\n' + '\n\n'.join(draw_markdown(d, reports[d]) for d in order)
