@@ -82,3 +82,17 @@ def test_the_evaluation_splits_the_people_by_kind_and_names_the_unchecked_runs()
     text = pc.markdown({'development': rep})
     assert '## The development draw: 8 new people (5 outside' in text
     assert '| far_side | g_only_nocheck | 1 |' in text
+
+
+def test_the_command_without_the_demo_s_models_says_what_to_run(tmp_path):
+    import pathlib
+    import subprocess
+    import sys
+
+    script = pathlib.Path(__file__).resolve().parent.parent / 'scripts' / 'person_check.py'
+    done = subprocess.run([sys.executable, str(script), '--draw', 'development', '--models',
+                           str(tmp_path), '--out', str(tmp_path / 'out'), '--results',
+                           str(tmp_path / 'results')], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode != 0 and 'run make demo first' in done.stderr, done.stderr
+    assert not (tmp_path / 'results').exists()
