@@ -15,9 +15,10 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path
 import numpy as np
 import pytest
-from test_closed_loop_ros import Timed, _logs, goal_publisher, start_moving, virtual_human_graph
+from test_closed_loop_ros import Timed, _logs, start_moving, virtual_human_graph
 
 from guide_hppn import checkpoint
 from guide_hppn.checks import check_pair
@@ -34,6 +35,10 @@ NOT_SEEN_S = 0.25 + 0.25 + 0.5
 state it is judged with (4 Hz), + 0.5 s for DDS and a loaded machine."""
 AWAY = (-0.7, 5.0, 0.0)
 """The person 5 m to the side, base_link: out of the backward camera's view."""
+GOAL_M = 15.0
+"""A straight goal this long (about 50 s at the guide's 0.3 m/s, under max_steps): no stage
+of a slow run finds the episode ended by its goal."""
+MAX_STEPS = 400
 
 
 @pytest.fixture(scope='module')
@@ -55,6 +60,8 @@ class PersonShown:
     def __init__(self, probe):
         self.pub = probe.publisher(PoseStamped, 'sim/person_pose')
         self.fixed = None
+        self.closed = False
+        """Set when the test ends: no publishing from a callback while the probe closes."""
         self._lock = threading.Lock()
         probe.node.create_subscription(HppnState, 'hppn/state', self._on_state, 10)
 
@@ -67,7 +74,8 @@ class PersonShown:
     def _on_state(self, msg):
         with self._lock:
             fixed = self.fixed
-        self._publish(*(fixed or (msg.human_x_m, msg.human_y_m, msg.human_theta_rad)))
+        if not self.closed:
+            self._publish(*(fixed or (msg.human_x_m, msg.human_y_m, msg.human_theta_rad)))
 
     def _publish(self, x, y, theta):
         pose = PoseStamped()
@@ -97,20 +105,34 @@ def test_a_person_out_of_the_cameras_view_is_reported_and_slows_the_guide(
     events = Timed(probe, EpisodeEvent, 'episode')
     diags = Timed(probe, DiagnosticArray, '/diagnostics')
     shown = PersonShown(probe)
+    try:
+        _run(launcher, probe, forward_graph, shown, cmds, events, diags)
+    finally:
+        shown.closed = True
+
+
+def _run(launcher, probe, forward_graph, shown, cmds, events, diags):
     launcher.run_node('guide_drivers', 'xtion_depth', params={
         'backend': 'sim', 'publish_compressed': False, **DEPTH_PX})
     shape = {'depth_width_px': DEPTH_PX['width_px'], 'depth_height_px': DEPTH_PX['height_px']}
-    world, hppn, controller = virtual_human_graph(launcher, probe, forward_graph, shape)
+    world, hppn, controller = virtual_human_graph(launcher, probe, forward_graph,
+                                                  {**shape, 'max_steps': MAX_STEPS})
     procs = [controller, hppn, world]
     slow = TrustConfig().slow_mean_radps
 
-    goal_pub, goal = goal_publisher(probe)
+    def running(stage):
+        ended = [e for _, e in events.since(mark) if e.event != EpisodeEvent.START]
+        assert not ended, f'the episode ended before {stage}: {ended[0]}\n{_logs(*procs)}'
+
+    goal_pub, goal = long_goal(probe)
     mark = start_moving(goal_pub, goal, cmds, 'the episode moving', procs)
-    trusted = wait_for(lambda: _first(diags, mark, ('trusted',)), 10.0,
-                       what='the person check trusting the estimate')
-    assert trusted[1].level == DiagnosticStatus.OK, trusted[1]
-    fast = [0.5 * (m.left_wheel_radps + m.right_wheel_radps) for _, m in cmds.since(mark)]
-    assert max(fast) > slow + 0.2, f'the guide never drove faster than the cap: {fast}'
+    trusted_t, trusted = wait_for(lambda: _first(diags, mark, ('trusted',)), 10.0,
+                                  what='the person check trusting the estimate')
+    assert trusted.level == DiagnosticStatus.OK, trusted
+    fast = wait_for(lambda: next((m for _, m in cmds.since(trusted_t) if 0.5 * (
+        m.left_wheel_radps + m.right_wheel_radps) > slow + 0.2), None), 5.0,
+        what='a command faster than the cap while trusted')
+    running('the person left the view')
 
     shown.show(AWAY)
     away_t = time.monotonic()
@@ -122,9 +144,8 @@ def test_a_person_out_of_the_cameras_view_is_reported_and_slows_the_guide(
     assert status.level == DiagnosticStatus.WARN and 'does not see the person' in status.message
     wait_for(lambda: len(cmds.since(t)) >= 4, 5.0, what='four commands while not seen')
     means = [0.5 * (m.left_wheel_radps + m.right_wheel_radps) for _, m in cmds.since(t)]
-    assert all(0.0 < v <= slow + 1e-6 for v in means), means
-    assert not [e for _, e in events.since(mark) if e.event != EpisodeEvent.START], \
-        'the episode must go on while the person is not seen'
+    running('four commands while not seen')
+    assert all(0.0 < v <= slow + 1e-6 for v in means), (means, fast)
 
     shown.show(None)
     back_t = time.monotonic()
@@ -132,3 +153,17 @@ def test_a_person_out_of_the_cameras_view_is_reported_and_slows_the_guide(
                          what='the estimate trusted again')
     print(f'person back in view: trusted {t - back_t:.3f} s later')
     assert t - back_t <= NOT_SEEN_S and status.level == DiagnosticStatus.OK, status
+    running('the person came back')
+
+
+def long_goal(probe):
+    """Return a goal_path publisher with a subscriber, and a straight GOAL_M goal."""
+    pub = probe.publisher(Path, 'goal_path')
+    goal = Path()
+    goal.header.frame_id = 'goal_start'
+    for x in np.arange(0.0, GOAL_M + 1e-9, 0.1):
+        pose = PoseStamped()
+        pose.pose.position.x = float(x)
+        goal.poses.append(pose)
+    probe.wait_subscribers(pub)
+    return pub, goal

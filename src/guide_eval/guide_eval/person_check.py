@@ -164,11 +164,12 @@ def markdown(reports: dict) -> str:
         "The controller's person check on new people (#26 item 1). Every control step the "
         "controller compares the HPPN's person with the depth camera's (guide_policy."
         'person_trust). Whatever the verdict it refuses a stop with more than '
-        f"{t.stop_left_m:g} m of the goal ahead by measurement (the camera's person, else "
-        f"the robot's progress less {t.lead_m:g} m); while the estimate is not trusted (the "
-        f'camera sees the person more than {t.agree_m:g} m from it, or not at all) the robot '
-        f'guides slower (mean wheel speed at most {t.slow_mean_radps:g} rad/s), on the '
-        "camera's person where it sees one. The user test runs every path "
+        f"{t.stop_left_m:g} m of the goal ahead by measurement (the further of the camera's "
+        f"person and the robot's progress less {t.lead_m:g} m), unless the robot is at the "
+        "goal's end; while it refuses, or the estimate is not trusted (the camera sees the "
+        f'person more than {t.agree_m:g} m from it, or not at all), the robot guides slower '
+        f"(mean wheel speed at most {t.slow_mean_radps:g} rad/s), on the camera's person "
+        'where it disagrees. The user test runs every path '
         f'{TRIALS}x per policy twice on the same streams: the check on, and off (`_nocheck`). '
         'The people are those of docs/results/adaptation.md (docs/participants.md, "New '
         'people"). The statistics were fixed before the first run (guide_eval.person_check: '

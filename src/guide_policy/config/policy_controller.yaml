@@ -16,8 +16,8 @@ policy_controller:
     depth_width_px: 640            # depth image width, px (the Xtion's)
     person_check: true             # judge the HPPN's person against the camera's (person_trust)
     person_agree_m: 0.35           # camera and HPPN agree within this, m; else not trusted
-    person_slow_mean_radps: 3.25   # mean wheel speed at most this while not trusted, rad/s
-    person_stop_left_m: 1.0        # while not trusted, no stop with more goal than this ahead, m
+    person_slow_mean_radps: 3.25   # mean wheel speed at most this while not trusted or refusing, rad/s
+    person_stop_left_m: 1.0        # no stop with more goal than this ahead by measurement, m
     person_lead_m: 0.7             # how far the person walks behind the robot, m
     participant_id: ''             # participant id put in the episode events
     goal_path_id: ''               # goal id put in the episode events

@@ -27,9 +27,9 @@ arrays. One episode runs like this:
 5. With person_check (the default; not for the classical guide, which has only the
    camera), once a depth image has come every step judges the HPPN's person against
    the depth camera's (guide_policy.person_trust): a stop with more than stop_left_m
-   of the goal ahead by measurement is refused, and while the estimate is not trusted
-   the robot guides slower, on
-   the camera's person where it sees one; each refusal or slower step is a WARN.
+   of the goal ahead by measurement is refused (never with the robot at the goal's end),
+   and while it refuses or the estimate is not trusted the robot guides slower (on
+   the camera's person where the camera disagrees); each such step is a WARN.
 
 Goal frames (the frame_id of the nav_msgs/Path):
 
@@ -272,7 +272,7 @@ class ControllerCore:
         self.camera_present = False
         self.judgement = None
         self.measured = None
-        self.stops_refused = 0
+        self.refused_stop_steps = 0
         self.episode_check = {}
         """The person check in the last episode: steps judged, untrusted, stops refused, and
         at its end the verdict and the goal left by measurement (m)."""
@@ -403,7 +403,7 @@ class ControllerCore:
         self.measured = MeasuredProgress(goal, self.trust.lead_m)
         self.judgement = None
         self.episode_check = {'judged_steps': 0, 'untrusted_steps': 0, 'disagrees_steps': 0,
-                              'stops_refused': 0} if self.person_check else {}
+                              'refused_stop_steps': 0} if self.person_check else {}
         self.action = np.full(2, linear_policy.WHEEL_MID_RADPS)
         self.odom_start = None if state.odom_pose is None else \
             np.asarray(state.odom_pose, dtype=np.float64).reshape(3)
@@ -448,18 +448,26 @@ class ControllerCore:
         if check is not None:
             left = self.measured.left_m
             notes = []
-            if (policy_stop or at_end) and left > self.trust.stop_left_m:
-                self.stops_refused += 1
-                self.episode_check['stops_refused'] += 1
+            refused = (policy_stop or at_end) and left > self.trust.stop_left_m and \
+                not self.measured.robot_at_end()
+            if refused:
+                # Never past the robot at the goal's end: there the stop stands, whatever
+                # the measurement says is left.
+                self.refused_stop_steps += 1
+                self.episode_check['refused_stop_steps'] += 1
                 policy_stop = at_end = False
                 stop = 0.0
                 notes.append(f'stop refused: {left:.1f} m of the goal ahead by measurement '
                              f'(more than {self.trust.stop_left_m:g} m)')
-            if not check.trusted:
+            if refused or not check.trusted:
+                # Going on against the guide's own stop, or on a person it cannot place:
+                # not at full speed.
                 wheels = slowed(wheels, self.trust.slow_mean_radps,
                                 getattr(self.guide, 'wheels', linear_policy.WHEEL_RANGE))
-                notes.insert(0, f'{self._distrust_text(check)}; slower (mean wheel speed at '
-                             f'most {self.trust.slow_mean_radps:g} rad/s)')
+                notes.append(f'slower (mean wheel speed at most '
+                             f'{self.trust.slow_mean_radps:g} rad/s)')
+            if not check.trusted:
+                notes.insert(0, self._distrust_text(check))
             if notes:
                 level, note = WARN, '; ' + '; '.join(notes)
         if policy_stop:
@@ -515,6 +523,7 @@ class ControllerCore:
 
     def _end(self, kind, level, reason, now_s):
         self.phase = 'idle'
+        self.judgement = None
         self.goal = None
         self.outcome = (level, f'episode {self.episode_id} ended: {reason}')
         decision = self._stop(now_s, level, self.outcome[1], force=True)

@@ -20,14 +20,17 @@ at WARN:
 
 - no early stop, whatever the verdict: the policy's stop, and the goal's end reached on
   the HPPN's progress, are refused while more than stop_left_m of the goal lies ahead by
-  the measured progress (the camera's person where seen, else the robot's own progress
-  less lead_m); the robot's own progress reaching the goal's end stops the episode. On
-  the development draw of new people every early stop of the learnt guides came with the
-  estimate trusted: the policy's own stop, not a lost person (docs/results/person_check.md);
-- slower while not trusted: the mean wheel speed is held at most slow_mean_radps (the
-  difference between the wheels, which turns the robot, kept as far as the range allows;
-  the result stays in the wheel range the HPPN was trained on), so a person the robot
-  cannot place well is not pulled along fast.
+  the measured progress (MeasuredProgress: the further of the camera's person projected
+  on the goal and the robot's own progress less lead_m), unless the robot itself is at
+  the goal's end. The robot's progress is the HPPN's dead reckoning of the commanded
+  wheels (hppn/state's robot pose). On the development draw of new people every early
+  stop of the learnt guides came with the estimate trusted: the policy's own stop, not a
+  lost person (docs/results/person_check.md);
+- slower while a stop is refused or the estimate is not trusted: the mean wheel speed is
+  held at most slow_mean_radps (the difference between the wheels, which turns the robot,
+  kept as far as the range allows; the result stays in the wheel range the HPPN was
+  trained on, and a cap under the range's low end leaves both wheels there), so the robot
+  neither overrides its guide's stop nor guides a person it cannot place at full speed.
 
 It does not hold or abort on "not seen": a person half out of the camera's view stays
 out of it behind a robot that has stopped (tried: that made path error worse, see

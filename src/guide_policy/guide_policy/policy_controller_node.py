@@ -112,9 +112,11 @@ PARAMETERS = (
     P('person_agree_m', TrustConfig.agree_m, 'camera and HPPN agree within this, m',
       params.positive(5.0, 'm')),
     P('person_slow_mean_radps', TrustConfig.slow_mean_radps, 'mean wheel speed at most this '
-      'while the estimate is not trusted, rad/s', params.positive(20.0, 'rad/s')),
-    P('person_stop_left_m', TrustConfig.stop_left_m, 'while not trusted, a stop with more '
-      'than this of the goal ahead is refused, m', params.Number(0.0, 100.0, unit='m')),
+      'while a stop is refused or the estimate is not trusted, rad/s',
+      params.positive(20.0, 'rad/s')),
+    P('person_stop_left_m', TrustConfig.stop_left_m, 'a stop with more than this of the goal '
+      'ahead by measurement is refused (not with the robot at the end), m',
+      params.Number(0.0, 100.0, unit='m')),
     P('person_lead_m', TrustConfig.lead_m, 'how far the person walks behind the robot, m',
       params.Number(0.0, 5.0, unit='m')),
     P('participant_id', '', 'participant id put in episode events', params.Text()),
@@ -302,7 +304,7 @@ class PolicyController(Node):
             judged = core.judgement
             values.update(person_check=judged.verdict if judged else 'not judged yet',
                           person_gap_m=judged.gap_m if judged else float('nan'),
-                          stops_refused=core.stops_refused)
+                          refused_stop_steps=core.refused_stop_steps)
         self.diag_pub.publish(ros_util.diagnostic(self, 'policy', LEVELS[level], message,
                                                   values))
 

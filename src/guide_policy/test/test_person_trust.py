@@ -96,20 +96,21 @@ def test_an_untrusted_estimate_guides_slower_and_refuses_an_early_stop(camera):
     left, right, stop = first.command
     assert stop < 0.5 and 0.5 * (left + right) <= core.trust.slow_mean_radps + 1e-9
     assert first.level == WARN and 'not trusted' in first.message
-    assert 'stop refused' in first.message and core.stops_refused == 1
+    assert 'stop refused' in first.message and core.refused_stop_steps == 1
     assert core.judgement.verdict == (NOT_SEEN if np.isnan(camera[0]) else DISAGREES)
     assert core.episode_check['untrusted_steps'] == core.episode_check['judged_steps'] == 1
 
 
-def test_a_trusted_estimate_keeps_its_speed_but_an_early_stop_is_still_refused():
+def test_a_refused_stop_goes_on_slower_even_with_the_estimate_trusted():
     core = ControllerCore(guide(stop_raw=5.0))
     decision = started(core, [-0.65, 0.05])
     assert [e.kind for e in decision.events] == [0]
     left, right, stop = decision.command
-    assert stop < 0.5 and 0.5 * (left + right) > core.trust.slow_mean_radps + 0.2
+    assert stop < 0.5 and 0.5 * (left + right) <= core.trust.slow_mean_radps + 1e-9
     assert decision.level == WARN and 'stop refused' in decision.message
-    assert 'not trusted' not in decision.message
+    assert 'slower' in decision.message and 'not trusted' not in decision.message
     assert core.judgement.verdict == TRUSTED and core.episode_check['untrusted_steps'] == 0
+    assert core.episode_check['refused_stop_steps'] == 1
 
 
 def test_with_the_whole_goal_ahead_and_a_forward_guide_nothing_changes():
@@ -126,32 +127,50 @@ def test_without_a_camera_or_with_the_check_off_the_policy_stop_stands():
         decision = started(core, camera)
         assert [e.kind for e in decision.events] == [0, STOP]
         assert 'policy stop' in decision.events[-1].reason
-        assert core.stops_refused == 0
+        assert core.refused_stop_steps == 0
 
 
-def test_near_the_end_a_stop_stands_and_the_robot_at_the_end_stops():
-    core = ControllerCore(guide(stop_raw=-5.0), trust=TrustConfig(stop_left_m=1.0))
-    started(core, [np.nan, np.nan])
-    t, step, x, events = 10.0, 0, 0.0, []
-    while not events and step < 60:
+def walk(core, camera, until_x, stop_when=None):
+    """Step the robot 0.1 m a step along x until until_x or an episode end; return (x, ends)."""
+    t, step, x, ends = 10.0, 0, 0.0, []
+    while not ends and x < until_x - 1e-9:
         t, step, x = t + 0.25, step + 1, x + 0.1
-        decision = core.on_state(state(t, step, [np.nan, np.nan], robot=(x, 0.0, 0.0)), t)
-        events = [e for e in decision.events if e.kind == STOP]
-        assert events or decision.level == WARN
-    assert events and events[0].reason.startswith("goal's end reached by the robot's own")
-    # The goal starts where the person stood, 0.7 m behind the robot.
-    assert x == pytest.approx(4.0 - 0.7 - goal_paths.END_TOLERANCE_M, abs=0.11)
+        if stop_when is not None and x >= stop_when - 1e-9:
+            core.guide.b[..., 2] = 5.0  # from here on the policy says stop
+        decision = core.on_state(state(t, step, camera, robot=(x, 0.0, 0.0)), t)
+        ends = [e for e in decision.events if e.kind != 0]
+        assert ends or decision.level == WARN, 'not seen: every step a WARN'
+    return x, ends
 
+
+def test_an_unseen_person_ends_at_the_goals_end_not_before():
     core = ControllerCore(guide(stop_raw=-5.0))
     started(core, [np.nan, np.nan])
-    for step, x in enumerate(np.arange(0.1, 3.11, 0.1), start=1):
-        core.on_state(state(10.0 + 0.25 * step, step, [np.nan, np.nan], (x, 0.0, 0.0)),
-                      10.0 + 0.25 * step)
-    assert 0.5 < core.measured.left_m < 1.0 and not core.measured.robot_at_end()
-    core.guide.b[..., 2] = 5.0  # the policy now says stop, 0.9 m from the end: it stands
-    decision = core.on_state(state(20.0, 40, [np.nan, np.nan], (3.1, 0.0, 0.0)), 20.0)
-    assert [e.kind for e in decision.events] == [STOP]
-    assert 'policy stop' in decision.events[0].reason
+    x, ends = walk(core, [np.nan, np.nan], 8.0)
+    assert [e.kind for e in ends] == [STOP] and ends[0].reason == "goal's end reached"
+    # The goal starts where the person stood, 0.7 m behind the robot; the HPPN's person
+    # stays 0.7 m behind, so its progress is the robot's x.
+    assert x == pytest.approx(4.0 - goal_paths.END_TOLERANCE_M, abs=0.11)
+
+
+def test_a_stop_with_under_stop_left_m_ahead_stands():
+    core = ControllerCore(guide(stop_raw=-5.0))
+    started(core, [np.nan, np.nan])
+    x, ends = walk(core, [np.nan, np.nan], 8.0, stop_when=3.1)
+    assert x == pytest.approx(3.1) and [e.kind for e in ends] == [STOP]
+    assert 'policy stop' in ends[0].reason and core.episode_check['refused_stop_steps'] == 0
+
+
+def test_with_the_robot_at_the_goals_end_no_stop_is_refused():
+    """stop_left_m under lead_m: the measurement never gets there; the robot's end does."""
+    core = ControllerCore(guide(stop_raw=5.0), trust=TrustConfig(stop_left_m=0.5))
+    started(core, [np.nan, np.nan])
+    x, ends = walk(core, [np.nan, np.nan], 8.0)
+    assert [e.kind for e in ends] == [STOP] and 'policy stop' in ends[0].reason
+    # The robot at the goal's end: 0.7 m (its lead) + x past the goal's start.
+    assert 0.7 + x == pytest.approx(4.0 - goal_paths.END_TOLERANCE_M, abs=0.11)
+    assert core.episode_check['refused_stop_steps'] >= 30
+    assert core.measured.left_m > 0.5, 'the measurement alone would have refused it'
 
 
 def test_a_disagreeing_camera_puts_the_person_where_it_sees_them():
