@@ -42,7 +42,8 @@ class B2Link:
         except Exception as err:
             # Not only OSError: pyserial's flush is termios.tcdrain, whose termios.error (an
             # Exception, not an OSError) is what a pty closed between write and flush raises.
-            raise LinkLost(f'write failed: {type(err).__name__}: {err}') from err
+            what = err if isinstance(err, OSError) else f'{type(err).__name__}: {err}'
+            raise LinkLost(f'write failed: {what}') from err
 
     def _request(self, data: bytes) -> str:
         try:
