@@ -52,10 +52,15 @@ def main(argv=None):
         models = ad.Models.in_folder(a.models)
     except FileNotFoundError as err:
         sys.exit(f'adaptation: {err}')
+    # A person's folder is reused only by the same code too (its settings carry the digest
+    # of every package a person's run imports): a changed controller redoes everyone.
+    settings = {**ad.default_settings(),
+                'code': demo.code_digest(demo.WORLD + ('guide_hppn', 'guide_policy',
+                                                        'guide_eval'), skip=())}
     reports, times = {}, {}
     for draw in a.draw or list(ad.DRAWS):
         began = time.perf_counter()
-        results = ad.run_draw(draw, models, a.out, a.people, a.jobs)
+        results = ad.run_draw(draw, models, a.out, a.people, a.jobs, settings)
         times[f'{draw} draw'] = {'seconds': time.perf_counter() - began}
         reports[draw] = ad.evaluate(results)
         reports[draw]['person_seconds'] = sorted(r['seconds'] for r in results)
