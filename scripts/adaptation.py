@@ -26,24 +26,40 @@ OUT = demo.ROOT / 'runs' / 'adaptation'
 RESULTS = demo.ROOT / 'docs' / 'results'
 
 
-def parse(argv=None):
-    p = argparse.ArgumentParser(
-        prog='adaptation', formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        description='adaptation: calibration, adapt_hppn, adapt_policy and the user test for '
-        'each new person of each draw; then docs/results/adaptation.md.')
+def parse_draws(argv, prog, description, out, page, what='people'):
+    """Parse the arguments of a command over draws of new people (this one, person_check)."""
+    p = argparse.ArgumentParser(prog=prog, description=description,
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument('--draw', action='append', choices=list(ad.DRAWS),
                    help='run only this draw (repeatable; default: both)')
     p.add_argument('--people', type=int, default=ad.PEOPLE, help='people per draw')
     p.add_argument('--jobs', type=int, default=2, help='people at once (one core each)')
     p.add_argument('--models', type=pathlib.Path, default=demo.RUNS,
                    help="folder of the generic checkpoints (the demo's)")
-    p.add_argument('--out', type=pathlib.Path, default=OUT, help='folder of the people')
+    p.add_argument('--out', type=pathlib.Path, default=out, help=f'folder of the {what}')
     p.add_argument('--results', type=pathlib.Path, default=RESULTS,
-                   help='folder of adaptation.md and adaptation.json')
+                   help=f'folder of {page}.md and {page}.json')
     a = p.parse_args(argv)
     if a.people < 2 or a.jobs < 1:
         p.error('--people must be at least 2 and --jobs at least 1')
     return a
+
+
+def write_page(a, page, title, times, shas, body, reports):
+    """Write docs/results/<page>.md (header: the models, the people, the times) and its JSON."""
+    extra = [('generic models (SHA-256)', ', '.join(f'{k} {v}' for k, v in shas.items())),
+             ('people per draw', a.people)]
+    header = results_page.header_block(demo.ROOT, times, extra)
+    a.results.mkdir(parents=True, exist_ok=True)
+    (a.results / f'{page}.md').write_text(results_page.page(title, header, body))
+    (a.results / f'{page}.json').write_text(json.dumps(reports, indent=1, default=str))
+    print(f'{page}: wrote {a.results / f"{page}.md"}')
+
+
+def parse(argv=None):
+    return parse_draws(argv, 'adaptation', 'adaptation: calibration, adapt_hppn, adapt_policy '
+                       'and the user test for each new person of each draw; then '
+                       'docs/results/adaptation.md.', OUT, 'adaptation')
 
 
 def main(argv=None):
@@ -66,16 +82,8 @@ def main(argv=None):
         reports[draw]['person_seconds'] = sorted(r['seconds'] for r in results)
     shas = {name: checkpoint.read(path)['sha256'][:12]
             for name, path in vars(models).items()}
-    extra = [('generic models (SHA-256)', ', '.join(f'{k} {v}' for k, v in shas.items())),
-             ('people per draw', a.people)]
-    header = results_page.header_block(demo.ROOT, times, extra)
-    a.results.mkdir(parents=True, exist_ok=True)
-    (a.results / 'adaptation.md').write_text(results_page.page(
-        'guide adaptation: generic against personalised guidance on new people', header,
-        ad.markdown(reports)))
-    (a.results / 'adaptation.json').write_text(json.dumps(reports, indent=1, default=str))
-    print(f'adaptation: wrote {a.results / "adaptation.md"}')
-
+    write_page(a, 'adaptation', 'guide adaptation: generic against personalised guidance on '
+               'new people', times, shas, ad.markdown(reports), reports)
 
 if __name__ == '__main__':
     main()

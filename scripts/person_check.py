@@ -9,40 +9,23 @@ person_check.json.
     python scripts/person_check.py --draw development    # one draw (the page has only it)
 """
 
-import argparse
-import json
-import pathlib
 import sys
 import time
 
-import demo  # scripts/demo.py, beside this file: the paths
+import adaptation  # scripts/adaptation.py, beside this file: the arguments, the page
+import demo  # scripts/demo.py: the paths
 
 from guide_eval import person_check as pc
-from guide_eval import results_page
 from guide_hppn import checkpoint
 
 OUT = demo.ROOT / 'runs' / 'person_check'
-RESULTS = demo.ROOT / 'docs' / 'results'
 
 
 def parse(argv=None):
-    p = argparse.ArgumentParser(
-        prog='person_check', formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-        description='person_check: the user test on new people with the person check and '
-        'without it; then docs/results/person_check.md.')
-    p.add_argument('--draw', action='append', choices=list(pc.DRAWS),
-                   help='run only this draw (repeatable; default: both)')
-    p.add_argument('--people', type=int, default=pc.PEOPLE, help='people per draw')
-    p.add_argument('--jobs', type=int, default=2, help='people at once (one core each)')
-    p.add_argument('--models', type=pathlib.Path, default=demo.RUNS,
-                   help="folder of the generic checkpoints (the demo's)")
-    p.add_argument('--out', type=pathlib.Path, default=OUT, help='folder of the user tests')
-    p.add_argument('--results', type=pathlib.Path, default=RESULTS,
-                   help='folder of person_check.md and person_check.json')
-    a = p.parse_args(argv)
-    if a.people < 2 or a.jobs < 1:
-        p.error('--people must be at least 2 and --jobs at least 1')
-    return a
+    return adaptation.parse_draws(
+        argv, 'person_check', 'person_check: the user test on new people with the person '
+        'check and without it; then docs/results/person_check.md.', OUT, 'person_check',
+        what='user tests')
 
 
 def main(argv=None):
@@ -59,16 +42,9 @@ def main(argv=None):
     shas = {name: checkpoint.read(path)['sha256'][:12] for name, path in (
         ('hppn', a.models / 'hppn.pt'), ('g_only', a.models / 'g_only' / 'policy.pt'),
         ('g_plus_h', a.models / 'g_plus_h' / 'policy.pt'), ('baseline', a.models / 'baseline.pt'))}
-    extra = [('generic models (SHA-256)', ', '.join(f'{k} {v}' for k, v in shas.items())),
-             ('people per draw', a.people)]
-    header = results_page.header_block(demo.ROOT, times, extra)
-    a.results.mkdir(parents=True, exist_ok=True)
-    (a.results / 'person_check.md').write_text(results_page.page(
-        'guide person check: the generic guides with and without it on new people', header,
-        pc.markdown(reports)))
-    (a.results / 'person_check.json').write_text(json.dumps(reports, indent=1, default=str))
-    print(f'person_check: wrote {a.results / "person_check.md"}')
-
+    adaptation.write_page(a, 'person_check', 'guide person check: the generic guides with and '
+                          'without it on new people', times, shas, pc.markdown(reports),
+                          reports)
 
 if __name__ == '__main__':
     main()

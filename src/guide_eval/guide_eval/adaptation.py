@@ -375,18 +375,37 @@ def _family_lines(rows, ci='ci', label='95 % CI'):
     return lines
 
 
-def draw_markdown(name: str, rep: dict) -> str:
-    """Return one draw's section: the checks, both families, the learning curve, the kinds."""
-    lines = [f'## The {name} draw: {rep["people"]} new people ({len(rep["outside"])} outside '
-             f'the training ranges, {len(rep["inside"])} in them)', '',
-             '### The checks of #26, as measured', '', '| check | value | target | met |',
-             '| --- | --- | --- | --- |']
-    for c in rep['criteria']:
+def criteria_lines(criteria):
+    """Return the rows of a draw's table of checks: each value as measured, its target."""
+    lines = ['| check | value | target | met |', '| --- | --- | --- | --- |']
+    for c in criteria:
         value = c['value']
         shown = f'{value:.1%}' if 'premature' in c['check'] else _fmt(value)
         label = 'p (Holm) ' if 'Holm' in c['check'] or 'non-inferior' in c['check'] else ''
         lines.append(f'| {c["check"]} | {label}{shown} | {c["target"]} | '
                      f'{"yes" if c["met"] else "no"} |')
+    return lines
+
+
+def kind_lines(kinds, sparc=True):
+    """Return the table of path error, premature stops (SPARC) and time per kind and guide."""
+    extra = ' SPARC |' if sparc else ''
+    lines = [f'| kind | guide | episodes | Fréchet (m) | stopped > 1 m early |{extra} time (s) |',
+             '| --- ' * (6 + sparc) + '|']
+    for kind, by in kinds.items():
+        for policy, m in by.items():
+            cells = [kind, policy, str(m['episodes']), _fmt(m['frechet_m']),
+                     f'{m["premature"]:.0%}', *([_fmt(m['sparc'])] if sparc else []),
+                     _fmt(m['time_s'], 1)]
+            lines.append('| ' + ' | '.join(cells) + ' |')
+    return lines
+
+
+def draw_markdown(name: str, rep: dict) -> str:
+    """Return one draw's section: the checks, both families, the learning curve, the kinds."""
+    lines = [f'## The {name} draw: {rep["people"]} new people ({len(rep["outside"])} outside '
+             f'the training ranges, {len(rep["inside"])} in them)', '',
+             '### The checks of #26, as measured', '', *criteria_lines(rep['criteria'])]
     lines += ['', '### Outside the training ranges (one family, Holm)', '',
               *_family_lines(rep['outside_family']), '',
               '### In the training ranges (non-inferiority, one-sided: p tests a - b against '
@@ -400,13 +419,7 @@ def draw_markdown(name: str, rep: dict) -> str:
             label = 'generic' if model == 'generic' else f'personalised, K = {model[1:]}'
             lines.append(f'| {group} | {label} | ' + ' | '.join(_fmt(hs[h]) for h in
                                                               ('1s', '2s', '5s', '10s')) + ' |')
-    lines += ['', '### Per kind of person and guide', '',
-              '| kind | guide | episodes | Fréchet (m) | stopped > 1 m early | SPARC | time (s) |',
-              '| --- | --- | --- | --- | --- | --- | --- |']
-    for kind, by in rep['kinds'].items():
-        for policy, m in by.items():
-            lines.append(f'| {kind} | {policy} | {m["episodes"]} | {_fmt(m["frechet_m"])} | '
-                         f'{m["premature"]:.0%} | {_fmt(m["sparc"])} | {_fmt(m["time_s"], 1)} |')
+    lines += ['', '### Per kind of person and guide', '', *kind_lines(rep['kinds'])]
     lines += ['', '### Personalised against generic guide (paired, two-sided, uncorrected)', '',
               '| people | measure | n | personalised | generic | difference [95 % CI] | p |',
               '| --- | --- | --- | --- | --- | --- | --- |']

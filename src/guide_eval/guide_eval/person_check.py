@@ -13,13 +13,20 @@ FRECHET_NI_MARGIN_M). 'development' is for trying the design; 'confirmation' giv
 figures, and nothing was tuned on it.
 """
 
-import math
 import pathlib
 
-import numpy as np
-
 from guide_eval import report
-from guide_eval.adaptation import DRAWS, FRECHET_NI_MARGIN_M, PEOPLE, PREMATURE_TARGET, kind_of
+from guide_eval.adaptation import (
+    DRAWS,
+    FRECHET_NI_MARGIN_M,
+    PEOPLE,
+    PREMATURE_TARGET,
+    _family_lines,
+    _mean,
+    criteria_lines,
+    kind_lines,
+    kind_of,
+)
 from guide_eval.report import Finding
 
 POLICIES = ('baseline', 'g_only', 'g_plus_h')
@@ -79,11 +86,6 @@ def _episodes(results) -> list:
     return out
 
 
-def _mean(values):
-    values = [v for v in values if math.isfinite(v)]
-    return float(np.mean(values)) if values else math.nan
-
-
 def evaluate(results) -> dict:
     """Return the draw's report: the checks of #26, both families, per-kind tables."""
     episodes = _episodes(results)
@@ -122,36 +124,18 @@ def evaluate(results) -> dict:
             'seconds': {n: r['seconds'] for n, r in results.items()}}
 
 
-def _fmt(value, digits=3):
-    if value is None or not math.isfinite(value):
-        return 'n/a'
-    return f'{value:.{digits}f}'
-
-
 def draw_markdown(name: str, rep: dict) -> str:
     """Return one draw's section of docs/results/person_check.md."""
-    from guide_eval.adaptation import _family_lines
-
     lines = [f'## The {name} draw: {rep["people"]} new people ({len(rep["outside"])} outside '
              f'the training ranges, {len(rep["inside"])} in them)', '',
              '### The checks of #26, as measured (the generic guides, the check on)', '',
-             '| check | value | target | met |', '| --- | --- | --- | --- |']
-    for c in rep['criteria']:
-        shown = f'{c["value"]:.1%}' if 'premature' in c['check'] else \
-            f'p (Holm) {_fmt(c["value"])}'
-        lines.append(f'| {c["check"]} | {shown} | {c["target"]} | '
-                     f'{"yes" if c["met"] else "no"} |')
-    lines += ['', '### Outside the training ranges (one family, Holm)', '',
-              *_family_lines(rep['outside_family']), '',
-              '### In the training ranges (non-inferiority, one-sided against the margin)', '',
-              *_family_lines(rep['inside_family'], 'ci90', '90 % CI'), '',
-              '### Per kind of person and guide (`_nocheck`: the check off)', '',
-              '| kind | guide | episodes | Fréchet (m) | stopped > 1 m early | time (s) |',
-              '| --- | --- | --- | --- | --- | --- |']
-    for kind, by in rep['kinds'].items():
-        for policy, m in by.items():
-            lines.append(f'| {kind} | {policy} | {m["episodes"]} | {_fmt(m["frechet_m"])} | '
-                         f'{m["premature"]:.0%} | {_fmt(m["time_s"], 1)} |')
+             *criteria_lines(rep['criteria']), '',
+             '### Outside the training ranges (one family, Holm)', '',
+             *_family_lines(rep['outside_family']), '',
+             '### In the training ranges (non-inferiority, one-sided against the margin)', '',
+             *_family_lines(rep['inside_family'], 'ci90', '90 % CI'), '',
+             '### Per kind of person and guide (`_nocheck`: the check off)', '',
+             *kind_lines(rep['kinds'], sparc=False)]
     return '\n'.join(lines)
 
 
