@@ -3,6 +3,8 @@
 import fcntl
 import itertools
 import os
+import pickle
+import shutil
 import tempfile
 
 import pytest
@@ -84,16 +86,43 @@ def probe(domain_id):
     node.close()
 
 
+def shared(tmp_path_factory, name, build):
+    """Return build(folder) made once per test run, by whichever worker asks for it first.
+
+    Under pytest-xdist each worker is its own process with its own session fixtures, so
+    make test's two workers each trained the tiny models (~50 s of one core each). The
+    first worker to ask builds into a folder beside the workers' own temporary folders,
+    under a file lock, and pickles what it returns; a later one (waiting on the lock while
+    the build runs) reads that back. Without xdist, it is built in this run's folder.
+    """
+    if os.environ.get('PYTEST_XDIST_WORKER') is None:
+        return build(tmp_path_factory.mktemp(name))
+    root = tmp_path_factory.getbasetemp().parent / 'shared'
+    root.mkdir(exist_ok=True)
+    folder, made = root / name, root / f'{name}.pickle'
+    with open(root / f'{name}.lock', 'w') as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if made.is_file():
+            return pickle.loads(made.read_bytes())
+        shutil.rmtree(folder, ignore_errors=True)
+        folder.mkdir()
+        value = build(folder)
+        made.write_bytes(pickle.dumps(value))
+        return value
+
+
 @pytest.fixture(scope='session')
 def tiny_dataset(tmp_path_factory):
     """Three simulated participants, two short episodes each, coarse depth."""
     from guide_collect.random_guidance import GuidanceConfig
     from guide_sim.collect import collect
 
-    root = tmp_path_factory.mktemp('tiny_bags')
-    collect(root, participants=3, episodes=2, seed=11, depth_step=8, show_progress=False,
-            guidance=GuidanceConfig(episode_min_s=8.0, episode_max_s=10.0))
-    return root
+    def build(root):
+        collect(root, participants=3, episodes=2, seed=11, depth_step=8, show_progress=False,
+                guidance=GuidanceConfig(episode_min_s=8.0, episode_max_s=10.0))
+        return root
+
+    return shared(tmp_path_factory, 'tiny_bags', build)
 
 
 @pytest.fixture(scope='session')
@@ -106,17 +135,19 @@ def tiny_models(tiny_dataset, tmp_path_factory):
     from guide_hppn.train_hppn import TrainHppnConfig, train_hppn
     from guide_hppn.train_vae import TrainVaeConfig, train_vae
 
-    out = tmp_path_factory.mktemp('tiny_models')
-    vae_metrics = train_vae(TrainVaeConfig(
-        [str(tiny_dataset)], str(out / 'vae.pt'), epochs=4, batch=32, held_out=['P02'],
-        validation_share=0.0, model={'latent': 16, 'channels': 8, 'kl_weight': 1e-3},
-        show_progress=False))
-    hppn_metrics = train_hppn(TrainHppnConfig(
-        [str(tiny_dataset)], str(out / 'vae.pt'), str(out / 'hppn.pt'), robot_epochs=40,
-        human_epochs=20, batch=64, held_out=['P02'], validation_share=0.0,
-        show_progress=False))
-    return {'dir': out, 'vae': out / 'vae.pt', 'hppn': out / 'hppn.pt', 'data': tiny_dataset,
-            'vae_metrics': vae_metrics, 'hppn_metrics': hppn_metrics}
+    def build(out):
+        vae_metrics = train_vae(TrainVaeConfig(
+            [str(tiny_dataset)], str(out / 'vae.pt'), epochs=4, batch=32, held_out=['P02'],
+            validation_share=0.0, model={'latent': 16, 'channels': 8, 'kl_weight': 1e-3},
+            show_progress=False))
+        hppn_metrics = train_hppn(TrainHppnConfig(
+            [str(tiny_dataset)], str(out / 'vae.pt'), str(out / 'hppn.pt'), robot_epochs=40,
+            human_epochs=20, batch=64, held_out=['P02'], validation_share=0.0,
+            show_progress=False))
+        return {'dir': out, 'vae': out / 'vae.pt', 'hppn': out / 'hppn.pt',
+                'data': tiny_dataset, 'vae_metrics': vae_metrics, 'hppn_metrics': hppn_metrics}
+
+    return shared(tmp_path_factory, 'tiny_models', build)
 
 
 @pytest.fixture(scope='session')
@@ -124,13 +155,15 @@ def tiny_policies(tiny_models, tmp_path_factory):
     """G Only, G + H and G + F linear policies: a few CMA-ES generations on the tiny HPPN."""
     from guide_policy.train_policy import TrainPolicyConfig, train_policy
 
-    out = tmp_path_factory.mktemp('tiny_policies')
-    result = {}
-    for reward in ('g_only', 'g_plus_h', 'g_plus_f'):
-        metrics = train_policy(TrainPolicyConfig(
-            [str(tiny_models['data'])], str(tiny_models['hppn']), str(tiny_models['vae']),
-            str(out / reward), reward=reward, generations=8, patience=0, held_out=['P02'],
-            resume=False, show_progress=False))
-        result[reward] = {'path': out / reward / 'policy.pt', 'metrics': metrics,
-                          'dir': out / reward}
-    return result
+    def build(out):
+        result = {}
+        for reward in ('g_only', 'g_plus_h', 'g_plus_f'):
+            metrics = train_policy(TrainPolicyConfig(
+                [str(tiny_models['data'])], str(tiny_models['hppn']), str(tiny_models['vae']),
+                str(out / reward), reward=reward, generations=8, patience=0,
+                held_out=['P02'], resume=False, show_progress=False))
+            result[reward] = {'path': out / reward / 'policy.pt', 'metrics': metrics,
+                              'dir': out / reward}
+        return result
+
+    return shared(tmp_path_factory, 'tiny_policies', build)

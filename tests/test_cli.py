@@ -1,13 +1,21 @@
 """Every command a user runs: arguments checked before any work, one-line errors, help (issue 15).
 
-Each bad input runs the installed executable as a subprocess, as a user would: it must end
-in exit status 2 with a single `NAME: error: ...` line naming the problem, no traceback, and
-quickly (nothing heavy ran first). `--help` of every command of the workspace (every
-console_scripts entry point but the ROS nodes, which take --ros-args) must describe each
-option with its default and end with an example. Reading a dataset decodes only the
-participants asked for, and shows a progress bar over the bags on a terminal only.
+`--help` of every command of the workspace (every console_scripts entry point but the ROS
+nodes, which take --ros-args) runs the installed executable as a subprocess, as a user
+would: it must describe each option with its default and end with an example. Each bad
+input must end in exit status 2 with a single `NAME: error: ...` line naming the problem,
+no traceback, and nothing written. The bad inputs run the entry point's function (what the
+installed script calls) in this process with the script's sys.argv: a subprocess each cost
+~2 s of importing torch, 60 % of this file's time under make test; the help tests already
+run every script. One refusal per command still goes through the installed script
+(test_a_refusal_through_the_installed_script_is_the_same_one_line).
+Reading a dataset decodes only the participants asked for, and shows a progress bar over
+the bags on a terminal only.
 """
 
+import contextlib
+import importlib
+import io
 import os
 import pathlib
 import re
@@ -26,16 +34,20 @@ NODES = {'stella_b2_driver', 'omega7_spring', 'xtion_depth', 'sim_b2_controller'
 """Entry points that are ROS nodes (parameters via --ros-args, not argparse options)."""
 
 
-def entry_points():
-    """Return {command: package} of every console_scripts entry point in src/*/setup.py."""
+def entry_points(targets=False):
+    """Return {command: package} of every console_scripts entry point in src/*/setup.py.
+
+    targets: {command: 'module:function'} instead.
+    """
     found = {}
     for setup in sorted(REPO.glob('src/*/setup.py')):
-        for name in re.findall(r"'(\w+)\s*=\s*[\w.]+:\w+'", setup.read_text()):
-            found[name] = setup.parent.name
+        for name, target in re.findall(r"'(\w+)\s*=\s*([\w.]+:\w+)'", setup.read_text()):
+            found[name] = target if targets else setup.parent.name
     return found
 
 
 COMMANDS = {name: pkg for name, pkg in entry_points().items() if name not in NODES}
+TARGETS = entry_points(targets=True)
 
 
 def run(package, name, args, timeout=120):
@@ -45,14 +57,38 @@ def run(package, name, args, timeout=120):
     return out, time.monotonic() - began
 
 
-def assert_refused(package, name, args, *words):
+def run_in_process(name, args):
+    """Call name's entry point as its script does (sys.argv set); return a CompletedProcess.
+
+    The exit status is the SystemExit's code (0 when it returns); an exception other
+    than SystemExit propagates, failing the test with its traceback.
+    """
+    module, function = TARGETS[name].split(':')
+    main = getattr(importlib.import_module(module), function)
+    argv = [name, *map(str, args)]
+    stdout, stderr = io.StringIO(), io.StringIO()
+    saved = sys.argv
+    sys.argv = argv
+    try:
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            try:
+                code = main()
+            except SystemExit as exit_:
+                code = exit_.code
+    finally:
+        sys.argv = saved
+    code = 0 if code is None else code if isinstance(code, int) else 1
+    return subprocess.CompletedProcess(argv, code, stdout.getvalue(), stderr.getvalue())
+
+
+def assert_refused(package, name, args, *words, through_script=False):
     """Run name with args; assert exit 2 with one error line holding every word.
 
-    No time bound (a loaded CI machine took 41 s to start a trainer that then refused):
-    that the refusal comes before any work shows in the one error line being all it says
+    In this process (run_in_process), or through the installed script with through_script.
+    That the refusal comes before any work shows in the one error line being all it says
     on stderr, and in the tests that check no output was written.
     """
-    out, _ = run(package, name, args)
+    out = run(package, name, args)[0] if through_script else run_in_process(name, args)
     text = out.stdout + out.stderr
     assert out.returncode == 2, text
     assert 'Traceback' not in text, text
@@ -497,3 +533,31 @@ def test_evaluate_hppn_refuses_a_vae_for_an_hppn_and_unknown_participants(tiny_m
     assert_refused('guide_hppn', 'evaluate_hppn', ['--data', data, '--hppn', hppn, '--vae',
                                                    vae, '--participants', 'P00', '--out',
                                                    tmp_path], 'trained on them')
+
+
+# --- the installed scripts refuse as their functions do -------------------------------------
+
+THROUGH_SCRIPT = {
+    'collect': ('guide_sim', lambda d, m: [d / 'new', '--participants', '0']),
+    'live_session': ('guide_sim', lambda d, m: [d / 'live' / 'P00', '--episodes', '0']),
+    'train_vae': ('guide_hppn', lambda d, m: ['--data', m['data'], '--out', d / 'v.pt',
+                                              '--held-out', 'P99']),
+    'train_hppn': ('guide_hppn', lambda d, m: ['--data', m['data'], '--vae', m['hppn'],
+                                               '--out', d / 'h.pt']),
+    'train_policy': ('guide_policy', lambda d, m: _trainer_args(m, d / 'out',
+                                                                {'--population': '1'})),
+    'user_test': ('guide_eval', lambda d, m: ['--hppn', m['vae'], '--vae', m['vae'], '--out',
+                                              d / 'out', '--policy', f'g_only={m["hppn"]}']),
+}
+"""A bad input for each command whose refusals above run in-process (a subprocess each:
+~2 s); the others' scripts are run by the help test."""
+
+
+@pytest.mark.parametrize('name', sorted(THROUGH_SCRIPT))
+def test_a_refusal_through_the_installed_script_is_the_same_one_line(name, tiny_models,
+                                                                      tmp_path):
+    package, make_args = THROUGH_SCRIPT[name]
+    args = make_args(tmp_path, tiny_models)
+    script = assert_refused(package, name, args, through_script=True)
+    assert assert_refused(package, name, args) == script
+    assert not any(p.name in ('new', 'live', 'out', 'v.pt', 'h.pt') for p in tmp_path.iterdir())

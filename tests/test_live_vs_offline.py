@@ -22,6 +22,21 @@ SEED, PARTICIPANT, EPISODES = 4, 2, 2
 GUIDANCE = GuidanceConfig(episode_min_s=5.0, episode_max_s=6.0)
 
 
+LATE_SHARE = 0.05
+"""Share of a live episode's steps (at least one) that may miss the per-step tolerance: on a
+loaded machine a control step that ran late splits its motion over two steps (a fresh-tree
+run under make test's two workers: one step of 42 at 0.030 m live, 0.073 m offline)."""
+
+
+def _assert_close_but_late_steps(live, offline, atol, late_atol):
+    """Assert live within atol of offline at all but LATE_SHARE of the steps, late_atol there."""
+    off = np.abs(np.asarray(live) - np.asarray(offline))
+    off = off.reshape(len(off), -1).max(axis=1)
+    late = np.nonzero(off > atol)[0]
+    assert len(late) <= max(1, int(LATE_SHARE * len(off))), (late, off[late])
+    assert off.max() <= late_atol, (late, off[late])
+
+
 def test_live_and_offline_sessions_match(launcher, tmp_path):
     live_bag, offline_bag = tmp_path / 'live', tmp_path / 'offline'
     session = launcher.run_node('guide_sim', 'live_session', args=[
@@ -44,8 +59,8 @@ def test_live_and_offline_sessions_match(launcher, tmp_path):
         assert a.steps == b.steps
         np.testing.assert_array_equal(a.action, b.action)
         assert a.depth.shape == b.depth.shape == (a.steps + 1, 480, 640)
-        np.testing.assert_allclose(a.robot_motion[:, :2], b.robot_motion[:, :2], atol=0.03)
-        np.testing.assert_allclose(a.robot_motion[:, 2], b.robot_motion[:, 2], atol=0.05)
+        _assert_close_but_late_steps(a.robot_motion[:, :2], b.robot_motion[:, :2], 0.03, 0.1)
+        _assert_close_but_late_steps(a.robot_motion[:, 2], b.robot_motion[:, 2], 0.05, 0.15)
         np.testing.assert_allclose(a.relative_pose[1:, :2], b.relative_pose[1:, :2], atol=0.12)
         assert np.abs(a.relative_pose[1:, 2] - b.relative_pose[1:, 2]).mean() < 0.25
         assert np.abs(a.force[1:] - b.force[1:]).mean() < 2.0
