@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 ENV := source scripts/env.sh
 
-.PHONY: setup demo test lint unit bench mutation reproduce ablations adaptation person-check soak clean
+.PHONY: setup demo test lint unit bench mutation reproduce ablations adaptation person-check paper-estimate soak clean
 
 setup:
 	@bash scripts/setup.sh
@@ -40,6 +40,12 @@ person-check: setup
 # two workers in 2 of 4 runs, sends only small malformed images now (see bad_images).
 test: setup lint
 	@$(ENV) && python -m pytest -q -n 2 --dist loadfile
+
+# DEMO_SCALE=paper projected from each stage's rate measured at two small sizes (#24 item 4;
+# a few minutes, after `make demo`, whose models the user test runs); writes
+# docs/results/paper.md (scripts/paper_scale.py). PAPER_ARGS='--keep --work /tmp/ps'.
+paper-estimate: setup
+	@$(ENV) && python scripts/paper_scale.py $(PAPER_ARGS)
 
 lint: setup
 	@$(ENV) && ruff check .

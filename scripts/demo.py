@@ -83,7 +83,7 @@ STAGE_CODE = {'live': WORLD, 'collect': WORLD, 'read': WORLD + ('guide_hppn',),
 NOT_RUN = ('guide_eval/guide_eval/results_page.py', 'guide_eval/guide_eval/reproduce.py',
            'guide_eval/guide_eval/ablations.py', 'guide_eval/guide_eval/adaptation.py',
            'guide_hppn/guide_hppn/adapt_hppn.py', 'guide_policy/guide_policy/adapt_policy.py',
-           'guide_eval/guide_eval/person_check.py')
+           'guide_eval/guide_eval/person_check.py', 'guide_eval/guide_eval/paper_scale.py')
 """Modules of those packages no stage runs (the pages, the reproduction's and the ablations'
 bookkeeping run after the stages; the adaptation commands run after the demo): a change to
 them reruns nothing."""
