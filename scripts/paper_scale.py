@@ -57,15 +57,27 @@ def _bytes(folder) -> int:
     return sum(f.stat().st_size for f in pathlib.Path(folder).rglob('*') if f.is_file())
 
 
+QUIET, HELD = ['--no-progress'], ['--held-out', 'P01']
+"""No progress bars; P01 held out of every training (it is evaluate_hppn's participant)."""
+
+
 def measure(work: pathlib.Path, models: pathlib.Path, log) -> dict:
     """Time every stage's command at two sizes; return {name: Rate} and the slice's facts."""
-    exe, quiet, held = demo.exe, ['--no-progress'], ['--held-out', 'P01']
     rates, facts = {}, {}
     data = {n: work / f'bags_{n}' for n in (SMALL, LARGE)}
-    trained = {n: n for n in (SMALL, LARGE)}  # P00's episodes (P01 is held out)
+    _measure_data(work, data, log, rates, facts)
+    _measure_hppn(work, data, log, rates)
+    _measure_guides(work, data, log, rates)
+    _measure_user_test(work, models, log, rates, facts)
+    return rates, facts
+
+
+def _measure_data(work, data, log, rates, facts):
+    """Time collect, reading the bags back and train_vae (its steps, its loading)."""
+    exe = demo.exe
     print('collect (two participants, --jobs 2, as the demo):')
     t = [_timed([exe('guide_sim', 'collect'), data[n], '--participants', 2, '--episodes', n,
-                 '--depth-step', 1, '--jobs', 2, *quiet], log) for n in (SMALL, LARGE)]
+                 '--depth-step', 1, '--jobs', 2, *QUIET], log) for n in (SMALL, LARGE)]
     rates['collect'] = ps.Rate.fit('episode of a job', (SMALL, LARGE), t)
     facts['bag_bytes_per_episode'] = _bytes(data[LARGE]) / (2 * LARGE)
     print('reading the bags back:')
@@ -73,24 +85,30 @@ def measure(work: pathlib.Path, models: pathlib.Path, log) -> dict:
          for n in (SMALL, LARGE)]
     rates['read'] = ps.Rate.fit('episode', (2 * SMALL, 2 * LARGE), t)
     print('train_vae (P00; steps, then the loading of more episodes):')
-    vae = work / 'vae.pt'
     vae_cmd = [exe('guide_hppn', 'train_vae'), '--validation-share', 0, '--patience', 0,
-               '--no-resume', *held, *quiet]
+               '--no-resume', *HELD, *QUIET]
     t_small = _timed(vae_cmd + ['--data', data[SMALL], '--out', work / 'v_small.pt',
                                 '--steps', 10], log)
-    t = [_timed(vae_cmd + ['--data', data[LARGE], '--out', vae, '--steps', n], log)
-         for n in (10, 60)]
+    t = [_timed(vae_cmd + ['--data', data[LARGE], '--out', work / 'vae.pt', '--steps', n],
+                log) for n in (10, 60)]
     rates['vae_step'] = ps.Rate.fit('Adam step (batch 64)', (10, 60), t)
     rates['vae_load'] = ps.Rate.fit('training episode loaded', (SMALL, LARGE),
                                     (t_small, t[0]))
-    print('train_hppn (P00; one stage at a time grown from one epoch to GROWN):')
-    hppn = work / 'hppn.pt'
 
-    def hppn_run(robot, human, closed, n=LARGE, out=hppn):
-        return _timed([exe('guide_hppn', 'train_hppn'), '--data', data[n], '--vae', vae,
-                       '--out', out, '--robot-epochs', robot, '--human-epochs', human,
-                       '--closed-loop-epochs', closed, '--validation-share', 0,
-                       '--patience', 0, '--no-resume', *held, *quiet], log)
+
+def _measure_hppn(work, data, log, rates):
+    """Time train_hppn: each stage grown from one epoch to GROWN, and its loading.
+
+    The unit is P00's episodes (P01 is held out).
+    """
+    print('train_hppn (P00; one stage at a time grown from one epoch to GROWN):')
+
+    def hppn_run(robot, human, closed, n=LARGE, out=work / 'hppn.pt'):
+        return _timed([demo.exe('guide_hppn', 'train_hppn'), '--data', data[n], '--vae',
+                       work / 'vae.pt', '--out', out, '--robot-epochs', robot,
+                       '--human-epochs', human, '--closed-loop-epochs', closed,
+                       '--validation-share', 0, '--patience', 0, '--no-resume', *HELD,
+                       *QUIET], log)
     base = hppn_run(1, 1, 1, n=SMALL, out=work / 'h_small.pt')
     one = hppn_run(1, 1, 1)
     grown = {}
@@ -105,9 +123,13 @@ def measure(work: pathlib.Path, models: pathlib.Path, log) -> dict:
     for name, seconds in grown.items():
         rates[f'hppn_{name}'] = ps.Rate.fit(
             f'{name.replace("_", "-")} epoch of a training episode',
-            (trained[LARGE], GROWN[name] * trained[LARGE]), (one, seconds))
-    rates['hppn_load'] = ps.Rate.fit('training episode loaded', (trained[SMALL],
-                                                                 trained[LARGE]), (base, one))
+            (LARGE, GROWN[name] * LARGE), (one, seconds))
+    rates['hppn_load'] = ps.Rate.fit('training episode loaded', (SMALL, LARGE), (base, one))
+
+
+def _measure_guides(work, data, log, rates):
+    """Time evaluate_hppn, train_policy, train_baseline and fit_classical on the slices."""
+    exe, hppn, vae = demo.exe, work / 'hppn.pt', work / 'vae.pt'
     print('evaluate_hppn (held-out P01):')
     t = [_timed([exe('guide_hppn', 'evaluate_hppn'), '--data', data[n], '--hppn',
                  hppn if n == LARGE else work / 'h_small.pt', '--vae', vae,
@@ -117,31 +139,34 @@ def measure(work: pathlib.Path, models: pathlib.Path, log) -> dict:
     print('train_policy (generations):')
     t = [_timed([exe('guide_policy', 'train_policy'), '--data', data[LARGE], '--hppn', hppn,
                  '--vae', vae, '--out', work / f'g_only_{n}', '--generations', n,
-                 '--patience', 0, '--no-resume', *held, *quiet], log) for n in GENERATIONS]
+                 '--patience', 0, '--no-resume', *HELD, *QUIET], log) for n in GENERATIONS]
     rates['cma_generation'] = ps.Rate.fit('generation (512 episodes)', GENERATIONS, t)
     print('train_baseline (epochs):')
     t = [_timed([exe('guide_policy', 'train_baseline'), '--data', data[LARGE], '--hppn', hppn,
                  '--vae', vae, '--out', work / f'baseline_{n}.pt', '--epochs', n,
-                 '--validation-share', 0, '--patience', 0, '--no-resume', *held, *quiet],
+                 '--validation-share', 0, '--patience', 0, '--no-resume', *HELD, *QUIET],
                 log) for n in BASELINE_EPOCHS]
     rates['baseline_epoch'] = ps.Rate.fit(
-        'epoch of a training episode', tuple(e * trained[LARGE] for e in BASELINE_EPOCHS), t)
+        'epoch of a training episode', tuple(e * LARGE for e in BASELINE_EPOCHS), t)
     print('fit_classical (episodes):')
     t = [_timed([exe('guide_policy', 'fit_classical'), '--data', data[n], '--hppn',
                  hppn if n == LARGE else work / 'h_small.pt', '--vae', vae, '--out',
-                 work / f'classical_{n}.pt', *held], log) for n in (SMALL, LARGE)]
-    rates['classical'] = ps.Rate.fit('training episode', (trained[SMALL], trained[LARGE]), t)
+                 work / f'classical_{n}.pt', *HELD], log) for n in (SMALL, LARGE)]
+    rates['classical'] = ps.Rate.fit('training episode', (SMALL, LARGE), t)
+
+
+def _measure_user_test(work, models, log, rates, facts):
+    """Time the user test with the demo's models: one participant, then three, one job."""
     print("user_test (the demo's models; one participant, then three):")
     names = [k for k in demo.USER_TEST_POLICIES if (models / _policy_file(k)).is_file()]
-    ut = [exe('guide_eval', 'user_test'), '--hppn', models / 'hppn.pt', '--vae',
+    ut = [demo.exe('guide_eval', 'user_test'), '--hppn', models / 'hppn.pt', '--vae',
           models / 'vae.pt', '--policy', *[f'{k}={models / _policy_file(k)}' for k in names],
-          '--trials', 1, '--jobs', 1, *quiet]
+          '--trials', 1, '--jobs', 1, *QUIET]
     t = [_timed(ut + ['--participants', n, '--out', work / f'user_test_{n}'], log)
          for n in (1, 3)]
     per = 7 * len(names)
     rates['user_test'] = ps.Rate.fit('episode of a job', (per, 3 * per), t)
     facts['user_test_policies'] = len(names)
-    return rates, facts
 
 
 def _policy_file(name):
