@@ -12,9 +12,7 @@ The user test's sizes do not change with the scale: it runs the demo's models
 import argparse
 import datetime
 import json
-import os
 import pathlib
-import platform
 import shutil
 import subprocess
 import sys
@@ -25,6 +23,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import demo  # noqa: E402
 
 from guide_eval import paper_scale as ps  # noqa: E402
+from guide_eval import results_page  # noqa: E402
 
 ROOT = demo.ROOT
 SMALL, LARGE = 3, 18
@@ -178,35 +177,32 @@ def stages(rates, n):
     """Return the demo's stages at the paper's sizes n (paper_sizes), cost from rates."""
     r = rates
     rounds = ps.collect_rounds(n['participants'])
+    fitted = n['fitted_episodes']
     return [
         ps.Stage('collect', f'{n["participants"]} participants x {n["episodes"]} episodes, '
-                 f'two jobs ({rounds} rounds)', ((r['collect'], rounds * n['episodes'],
-                                                  'episodes of a job'),)),
+                 f'two jobs ({rounds} rounds)', ((r['collect'], rounds * n['episodes']),)),
         ps.Stage('read', f'{n["all_episodes"]} episodes read back',
-                 ((r['read'], n['all_episodes'], 'episodes'),)),
+                 ((r['read'], n['all_episodes']),)),
         ps.Stage('vae', f'{n["vae_steps"]:,} Adam steps (200 epochs) on '
                  f'{n["training_episodes"]} episodes', (
-                     (r['vae_step'], n['vae_steps'], 'steps'),
-                     (r['vae_load'], n['training_episodes'], 'episodes')), capped=True),
+                     (r['vae_step'], n['vae_steps']),
+                     (r['vae_load'], n['training_episodes'])), capped=True),
         ps.Stage('hppn', f'{n["robot_epochs"]} / {n["human_epochs"]} / '
-                 f'{n["closed_loop_epochs"]} epochs on {n["fitted_episodes"]} episodes', (
-                     (r['hppn_robot'], n['robot_epochs'] * n['fitted_episodes'], ''),
-                     (r['hppn_human'], n['human_epochs'] * n['fitted_episodes'], ''),
-                     (r['hppn_closed_loop'], n['closed_loop_epochs'] * n['fitted_episodes'],
-                      ''),
-                     (r['hppn_load'], n['training_episodes'], 'episodes')), capped=True),
+                 f'{n["closed_loop_epochs"]} epochs on {fitted} episodes', (
+                     (r['hppn_robot'], n['robot_epochs'] * fitted),
+                     (r['hppn_human'], n['human_epochs'] * fitted),
+                     (r['hppn_closed_loop'], n['closed_loop_epochs'] * fitted),
+                     (r['hppn_load'], n['training_episodes'])), capped=True),
         ps.Stage('evaluate', f'{n["held_out_episodes"]} held-out episodes',
-                 ((r['evaluate'], n['held_out_episodes'], 'episodes'),)),
+                 ((r['evaluate'], n['held_out_episodes']),)),
         ps.Stage('cma_es', f'{n["rewards"]} rewards x {n["generations"]} generations',
-                 ((r['cma_generation'], n['rewards'] * n['generations'], 'generations'),),
-                 capped=True),
-        ps.Stage('baseline', f'{n["baseline_epochs"]} epochs on {n["fitted_episodes"]} '
-                 'episodes', ((r['baseline_epoch'], n['baseline_epochs']
-                               * n['fitted_episodes'], ''),), capped=True),
+                 ((r['cma_generation'], n['rewards'] * n['generations']),), capped=True),
+        ps.Stage('baseline', f'{n["baseline_epochs"]} epochs on {fitted} episodes',
+                 ((r['baseline_epoch'], n['baseline_epochs'] * fitted),), capped=True),
         ps.Stage('classical', f'{n["training_episodes"]} training episodes',
-                 ((r['classical'], n['training_episodes'], 'episodes'),)),
-        ps.Stage('user_test', f'{n["user_test_episodes"]} episodes (the demo\'s size), two '
-                 'jobs', ((r['user_test'], n['user_test_episodes'] / 2, 'episodes of a job'),)),
+                 ((r['classical'], n['training_episodes']),)),
+        ps.Stage('user_test', f"{n['user_test_episodes']} episodes (the demo's size), two "
+                 'jobs', ((r['user_test'], n['user_test_episodes'] / 2),)),
     ]
 
 
@@ -219,7 +215,7 @@ def page(stage_list, facts, n, commit, seconds) -> str:
     lines = [
         '# DEMO_SCALE=paper on this machine: a projection from measured rates', '',
         '<!-- header -->', f'- commit: {commit}',
-        f'- machine: {_cpu()}, {os.cpu_count()} cores',
+        f'- machine: {results_page.machine()}',
         f'- date: {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC',
         f'- measured in {seconds:.0f} s by `make paper-estimate` (scripts/paper_scale.py)',
         '<!-- /header -->', '',
@@ -245,16 +241,6 @@ def page(stage_list, facts, n, commit, seconds) -> str:
     return '\n'.join(lines) + '\n'
 
 
-def _cpu():
-    try:
-        for line in open('/proc/cpuinfo'):
-            if line.startswith('model name'):
-                return line.split(':', 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument('--models', default=str(demo.RUNS), help="the demo's checkpoints")
@@ -277,8 +263,7 @@ def main(argv=None):
     seconds = time.perf_counter() - began
     n = ps.paper_sizes(demo.PAPER)
     stage_list = stages(rates, n)
-    commit = subprocess.run(['git', 'rev-parse', 'HEAD'], capture_output=True, text=True,
-                            cwd=ROOT).stdout.strip()
+    commit = results_page.commit(ROOT)
     out = pathlib.Path(a.out)
     out.write_text(page(stage_list, facts, n, commit, seconds))
     figures = {'rates': {k: vars(v) for k, v in rates.items()}, 'facts': facts, 'sizes': n,

@@ -31,7 +31,7 @@ def test_the_fit_goes_through_both_points_and_a_falling_time_is_noise():
 def test_a_stage_counts_its_fixed_cost_once_and_every_part_in_full():
     steps = ps.Rate.fit('step', (10, 60), (11.0, 16.0))      # 0.1 s a step, 10 s fixed
     loads = ps.Rate.fit('episode', (3, 9), (7.0, 12.4))      # 0.9 s an episode, 4.3 s fixed
-    stage = ps.Stage('vae', '', ((steps, 1000, ''), (loads, 100, '')), capped=True)
+    stage = ps.Stage('vae', '', ((steps, 1000), (loads, 100)), capped=True)
     assert stage.seconds() == pytest.approx(10.0 + 100.0 + 90.0)
 
 

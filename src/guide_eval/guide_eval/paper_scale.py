@@ -46,14 +46,14 @@ class Stage:
     work: str
     """What the stage does at the paper's sizes, in words."""
     terms: tuple
-    """(Rate, units at the paper's size, what the units are) per part of the stage."""
+    """(Rate, units at the paper's size) per part of the stage."""
     capped: bool = False
     """Whether the units are a cap that a patience may end sooner."""
 
     def seconds(self) -> float:
         # The intercept (imports, start-up) is counted once per stage, not per part.
-        fixed = max((rate.intercept_s for rate, _, _ in self.terms), default=0.0)
-        return fixed + sum(rate.per_unit_s * units for rate, units, _ in self.terms)
+        fixed = max((rate.intercept_s for rate, _ in self.terms), default=0.0)
+        return fixed + sum(rate.per_unit_s * units for rate, units in self.terms)
 
 
 def paper_sizes(s: dict, test_trials: int = 3, paths: int = 7, policies: int = 5,
@@ -95,8 +95,8 @@ def table(stages) -> list:
     lines = ["| stage | at the paper's size | measured rate | projected |",
              '| --- | --- | --- | --- |']
     for st in stages:
-        rates = '; '.join(f'{rate.per_unit_s:.3g} s per {rate.unit}' for rate, _, _ in st.terms)
-        fixed = max((rate.intercept_s for rate, _, _ in st.terms), default=0.0)
+        rates = '; '.join(f'{rate.per_unit_s:.3g} s per {rate.unit}' for rate, _ in st.terms)
+        fixed = max((rate.intercept_s for rate, _ in st.terms), default=0.0)
         cap = ' (cap)' if st.capped else ''
         lines.append(f'| {st.name} | {st.work} | {rates} + {fixed:.0f} s fixed | '
                      f'{fmt_s(st.seconds())}{cap} |')
